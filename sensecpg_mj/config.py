@@ -1,0 +1,361 @@
+"""Body, terrain and simulation configuration: the one home of every default.
+
+The paper's Table 1 is written once, as the defaults of `BodyConfig`. The named
+variants of the paper (condition A, condition B, the ground/ceiling body) are
+derived from it with `dataclasses.replace`, so a change to Table 1 reaches them.
+
+Everything downstream (the MJCF generator, the CPG, the reference model, the
+suite, the trainer) reads its numbers from these objects; none of them repeats a
+default.
+
+Units are SI throughout: m, kg, s, rad.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Literal, Mapping
+
+__all__ = [
+    "BodyConfig",
+    "Terrain",
+    "SimOptions",
+    "CaterpillarConfig",
+    "VARIANTS",
+    "variant",
+    "condition_a",
+    "condition_b",
+    "ground_ceiling",
+    "THETA_MIN_FIG8_CAPTION",
+]
+
+# Fig. 8's caption says condition B could bend "from -1.407 to 1.570"; the text
+# only raises the bending angle. The default keeps Table 1's warping angle and
+# this value is offered as an option (see docs/DECISIONS.md).
+THETA_MIN_FIG8_CAPTION = -1.407
+
+
+def _check_finite(obj: Any) -> None:
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, bool) or v is None:
+            continue
+        if isinstance(v, (int, float)) and not math.isfinite(v):
+            raise ValueError(f"{type(obj).__name__}.{f.name} must be a finite number, got {v!r}")
+
+
+def _check_range(obj: Any, name: str, lo: float | None = None, hi: float | None = None,
+                 *, lo_open: bool = False, hi_open: bool = False) -> None:
+    v = getattr(obj, name)
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        raise ValueError(f"{type(obj).__name__}.{name} must be a number, got {v!r}")
+    bad = (lo is not None and (v <= lo if lo_open else v < lo)) or (
+        hi is not None and (v >= hi if hi_open else v > hi))
+    if bad:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        lo_s = "-inf" if lo is None else repr(lo)
+        hi_s = "inf" if hi is None else repr(hi)
+        raise ValueError(
+            f"{type(obj).__name__}.{name} = {v!r} is out of range; allowed: {left}{lo_s}, {hi_s}{right}")
+
+
+@dataclasses.dataclass(frozen=True)
+class BodyConfig:
+    """The caterpillar body and its CPG: Table 1 of the paper, plus N.
+
+    Attribute names follow the paper's symbols (k_RTTS -> `k_rtts`, Theta_max ->
+    `theta_max`, ...). Segment 0 is the tail and segment N-1 the head.
+    """
+
+    n_segments: int = 5
+    """N, the number of segments (point masses). The paper uses 5, 40 and 80."""
+
+    # --- Table 1 -----------------------------------------------------------
+    omega: float = 3.14
+    """Nominal angular velocity of every oscillator, rad/s (Eq. 1)."""
+    theta_grip: float = 0.0
+    """Gripping threshold: a gripper holds when sin(phi_grip) <= theta_grip."""
+    theta_max: float = 1.047
+    """Maximum bending angle of an RTTS, rad (Eq. 11); positive = bending."""
+    theta_min: float = -1.047
+    """Maximum warping angle of an RTTS, rad (Eq. 11); negative = warping."""
+    k_ts: float = 0.007
+    """Spring constant of the passive torsion spring TS, kg m^2 s^-2 rad^-1."""
+    c_ts: float = 0.007
+    """Damping coefficient of the TS, kg m^2 s^-1 rad^-1."""
+    k_rtts: float = 0.07
+    """Spring constant of the real-time tunable torsion spring, kg m^2 s^-2 rad^-1."""
+    k_grip: float = 1000.0
+    """Spring constant of a gripper, kg s^-2."""
+    c_grip: float = 10.0
+    """Damping coefficient of a gripper, kg s^-1."""
+    k_seg: float = 300.0
+    """Spring constant of the intersegment Kelvin-Voigt element, kg s^-2."""
+    c_seg: float = 10.0
+    """Damping coefficient of the intersegment Kelvin-Voigt element, kg s^-1."""
+    eta_viscosity: float = 1.0
+    """Viscous friction coefficient on a touching, non-gripping segment, kg s^-1.
+
+    Table 1 prints the unit as kg s^-2; a force eta * xdot needs kg s^-1.
+    """
+    eta_static: float = 0.1
+    """Static Coulomb friction coefficient."""
+    eta_dynamic: float = 0.1
+    """Dynamic Coulomb friction coefficient."""
+    r_seg: float = 0.035
+    """Virtual radius of a segment, m; the rest length of a link is 2 r_seg."""
+    m_seg: float = 0.003
+    """Mass of a segment, kg. (The text's "150 g" body would be 0.03 kg a segment.)"""
+    g: float = 9.8
+    """Gravitational acceleration, m s^-2."""
+
+    # --- from the text -------------------------------------------------------
+    f_max: float = 1.0
+    """Clip of the feedback terms f_cos and f_sin, Eqs. (2)-(3)."""
+    rtts_phase0: float = 0.0
+    """Initial phase of every RTTS oscillator ("all the oscillators were in phase")."""
+    gripper_phase0: float = 0.0
+    """Initial phase of every gripper oscillator (3 pi / 2 on the ground/ceiling)."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_segments, bool) or not isinstance(self.n_segments, int):
+            raise ValueError(f"BodyConfig.n_segments must be an integer >= 3, got {self.n_segments!r}")
+        _check_finite(self)
+        _check_range(self, "n_segments", 3)
+        for name in ("k_ts", "c_ts", "k_rtts", "k_grip", "c_grip", "k_seg", "c_seg",
+                     "eta_viscosity", "eta_static", "eta_dynamic", "g", "f_max"):
+            _check_range(self, name, 0.0)
+        for name in ("r_seg", "m_seg", "omega"):
+            _check_range(self, name, 0.0, lo_open=True)
+        _check_range(self, "theta_grip", -1.0, 1.0)
+        _check_range(self, "theta_max", -math.pi, math.pi)
+        _check_range(self, "theta_min", -math.pi, self.theta_max)
+
+    # Derived counts, in the order the suite uses (Eq. 12 and the action vector).
+    @property
+    def n_rtts(self) -> int:
+        """Number of RTTS oscillators: one per interior segment, 1..N-2."""
+        return self.n_segments - 2
+
+    @property
+    def n_oscillators(self) -> int:
+        """RTTS oscillators 1..N-2, then gripper oscillators 0..N-1."""
+        return self.n_rtts + self.n_segments
+
+    @property
+    def n_mechanosensors(self) -> int:
+        """Eq. (12): N-2 RTTS torques, N gripper x tensions, N gripper z tensions."""
+        return self.n_rtts + 2 * self.n_segments
+
+    @property
+    def middle(self) -> int:
+        """Index of the middle segment, whose x displacement is the reward."""
+        return self.n_segments // 2
+
+    @property
+    def body_length(self) -> float:
+        """N * 2 r_seg, the length the paper divides by (5 x 0.07 m = 0.35 m)."""
+        return self.n_segments * 2.0 * self.r_seg
+
+    def replace(self, **changes: Any) -> "BodyConfig":
+        return dataclasses.replace(self, **changes)
+
+
+def condition_a(n_segments: int = 5) -> BodyConfig:
+    """Body condition A (Fig. 8a): weak RTTS and weak links."""
+    return BodyConfig(n_segments=n_segments, k_rtts=0.7, k_seg=20.0)
+
+
+def condition_b(n_segments: int = 5, theta_min: float | None = None) -> BodyConfig:
+    """Body condition B (Fig. 8b): strong RTTS and links, bending up to 1.570 rad.
+
+    `theta_min` defaults to Table 1's -1.047; pass `THETA_MIN_FIG8_CAPTION` for the
+    caption's reading.
+    """
+    base = BodyConfig(n_segments=n_segments)
+    return base.replace(k_rtts=3.0, k_seg=300.0, theta_max=1.570,
+                        theta_min=base.theta_min if theta_min is None else theta_min)
+
+
+def ground_ceiling(n_segments: int = 5) -> BodyConfig:
+    """The body of the ground and ceiling experiments (Fig. 9)."""
+    return BodyConfig(n_segments=n_segments, k_seg=300.0, c_seg=10.0, k_rtts=5.0,
+                      theta_grip=math.sin(math.pi / 4), gripper_phase0=1.5 * math.pi)
+
+
+def table1(n_segments: int = 5) -> BodyConfig:
+    """Table 1 as printed."""
+    return BodyConfig(n_segments=n_segments)
+
+
+VARIANTS = {
+    "table1": table1,
+    "condition_a": condition_a,
+    "condition_b": condition_b,
+    "ground_ceiling": ground_ceiling,
+}
+
+
+def variant(name: str, n_segments: int = 5) -> BodyConfig:
+    """A named body variant of the paper; raises ValueError listing the names."""
+    try:
+        return VARIANTS[name](n_segments)
+    except KeyError:
+        raise ValueError(f"unknown body variant {name!r}; choose one of {sorted(VARIANTS)}") from None
+
+
+TerrainKind = Literal["flat", "step", "ceiling"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Terrain:
+    """The substrate: flat ground, a step, or a ceiling."""
+
+    kind: TerrainKind = "flat"
+    step_height: float = 0.08
+    """Height of the step, m (Nonsteady motion: 8.0 cm)."""
+    step_x: float = 0.35
+    """x position of the step's face, m (35 cm). A segment's centre is blocked
+    there while it is lower than the step top plus r_seg, as in the paper."""
+    eps_hampered: float = 1.0e-3
+    """epsilon_hampered of Eq. (14), m."""
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("flat", "step", "ceiling"):
+            raise ValueError(f"Terrain.kind must be one of 'flat', 'step', 'ceiling', got {self.kind!r}")
+        _check_finite(self)
+        _check_range(self, "step_height", 0.0)
+        _check_range(self, "eps_hampered", 0.0)
+
+    def height(self, x):
+        """h(x), the height of the substrate under x (0 off the step)."""
+        import numpy as np
+        if self.kind != "step":
+            return np.zeros_like(np.asarray(x, dtype=float))
+        return np.where(np.asarray(x) >= self.step_x, self.step_height, 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class SimOptions:
+    """Numerics of the MuJoCo model: the choices the paper does not make.
+
+    Each default was chosen by measurement; docs/DECISIONS.md has the commands.
+    """
+
+    timestep: float | None = None
+    """Physics timestep, s. None picks `default_timestep(N)`."""
+    control_dt: float = 0.01
+    """Control (state) update period of the paper, s: Eq. (1) is integrated once
+    per control step."""
+    contact_radius: float = 1.0e-4
+    """Radius of the collision sphere at each segment centre, m. The substrate's
+    collision surface is offset by r_seg - contact_radius, so contacts act at the
+    centre and a turning segment cannot roll (the paper's point masses slide)."""
+    grip_impedance: float = 0.05
+    """MuJoCo impedance d of a gripper weld. With solref = (-k_grip (1 - d) / m_seg, 0)
+    the weld is a spring of stiffness k_grip; the segment's inertia along the held
+    directions grows by 1 / (1 - d). See docs/DECISIONS.md."""
+    touch_tolerance: float = 1.0e-3
+    """A segment counts as on the substrate when its centre is within this distance
+    of its resting height; covers MuJoCo's soft-contact penetration, m."""
+    contact_timeconst: float = 0.005
+    """solref[0] of the segment-substrate contacts, s."""
+    contact_dampratio: float = 1.0
+    """solref[1] of the segment-substrate contacts."""
+    contact_impedance: float = 0.99
+    """solimp dmin = dmax of the contacts: how hard they are."""
+    impratio: float = 1.0
+    """MuJoCo's frictional-to-normal impedance ratio (elliptic cones)."""
+    solver: Literal["Newton", "CG", "PGS"] = "Newton"
+    iterations: int = 50
+    ls_iterations: int = 20
+    tolerance: float = 1.0e-8
+
+    def __post_init__(self) -> None:
+        _check_finite(self)
+        if self.timestep is not None:
+            _check_range(self, "timestep", 0.0, self.control_dt, lo_open=True)
+            n = self.control_dt / self.timestep
+            if abs(n - round(n)) > 1e-6:
+                raise ValueError(
+                    f"SimOptions.timestep = {self.timestep!r} must divide control_dt = "
+                    f"{self.control_dt!r} into a whole number of substeps")
+        _check_range(self, "control_dt", 0.0, lo_open=True)
+        _check_range(self, "contact_radius", 0.0, lo_open=True)
+        _check_range(self, "grip_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
+        _check_range(self, "touch_tolerance", 0.0)
+        _check_range(self, "contact_timeconst", 0.0, lo_open=True)
+        _check_range(self, "contact_dampratio", 0.0, lo_open=True)
+        _check_range(self, "contact_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
+        _check_range(self, "impratio", 0.0, lo_open=True)
+        if self.solver not in ("Newton", "CG", "PGS"):
+            raise ValueError(f"SimOptions.solver must be 'Newton', 'CG' or 'PGS', got {self.solver!r}")
+        _check_range(self, "iterations", 1)
+        _check_range(self, "ls_iterations", 1)
+        _check_range(self, "tolerance", 0.0)
+
+
+def default_timestep(n_segments: int) -> float:
+    """The physics timestep used when SimOptions.timestep is None.
+
+    Chosen by `python -m sensecpg_mj.stability`, which runs the Table 1, A, B and
+    ground bodies for 100 s under a travelling wave with grips (docs/DECISIONS.md).
+    """
+    return 0.002 if n_segments <= 20 else 0.001
+
+
+@dataclasses.dataclass(frozen=True)
+class CaterpillarConfig:
+    """Everything the MJCF generator needs: the body, the terrain, the numerics."""
+
+    body: BodyConfig = dataclasses.field(default_factory=BodyConfig)
+    terrain: Terrain = dataclasses.field(default_factory=Terrain)
+    sim: SimOptions = dataclasses.field(default_factory=SimOptions)
+
+    def __post_init__(self) -> None:
+        for name, cls in (("body", BodyConfig), ("terrain", Terrain), ("sim", SimOptions)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"CaterpillarConfig.{name} must be a {cls.__name__}, "
+                                 f"got {type(getattr(self, name)).__name__}")
+
+    @property
+    def timestep(self) -> float:
+        return self.sim.timestep if self.sim.timestep is not None else default_timestep(
+            self.body.n_segments)
+
+    @property
+    def n_substeps(self) -> int:
+        """Physics steps per control step."""
+        return int(round(self.sim.control_dt / self.timestep))
+
+    def replace(self, **changes: Any) -> "CaterpillarConfig":
+        return dataclasses.replace(self, **changes)
+
+    def with_overrides(self, body: Mapping[str, Any] | None = None,
+                       terrain: Mapping[str, Any] | None = None,
+                       sim: Mapping[str, Any] | None = None) -> "CaterpillarConfig":
+        """A copy with some fields of body, terrain and sim replaced.
+
+        Unknown field names get a ValueError that lists the valid ones.
+        """
+        parts = {}
+        for name, changes in (("body", body), ("terrain", terrain), ("sim", sim)):
+            current = getattr(self, name)
+            if changes:
+                valid = {f.name for f in dataclasses.fields(current)}
+                unknown = sorted(set(changes) - valid)
+                if unknown:
+                    raise ValueError(f"unknown {name} field(s) {unknown}; valid: {sorted(valid)}")
+                current = dataclasses.replace(current, **dict(changes))
+            parts[name] = current
+        return CaterpillarConfig(**parts)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "CaterpillarConfig":
+        return cls(body=BodyConfig(**d.get("body", {})), terrain=Terrain(**d.get("terrain", {})),
+                   sim=SimOptions(**d.get("sim", {})))

@@ -1,0 +1,248 @@
+"""The CPG, the grippers and the mechanosensors, vectorized over P copies.
+
+This is the one implementation of the paper's controller-side rules. The single
+dm_control environment uses it with P = 1 and the population engine with P
+copies, so the two run exactly the same arithmetic.
+
+* Eq. (1): active rotators, phi_dot = omega + f_cos cos(phi) + f_sin sin(phi),
+  integrated by forward Euler once per control step (0.01 s).
+* Eq. (11): the RTTS target angle of an interior segment follows its phase.
+* The gripper rule: a gripper holds while sin(phi_grip) <= theta_grip, and it can
+  only begin to hold while its segment is on the substrate.
+* Eq. (12): the mechanosensors, RTTS torques then gripper x then z tensions.
+* Eq. (14): the head's "hampered" flag on the step.
+
+Oscillators are ordered RTTS 1..N-2, then grippers 0..N-1; an action is
+[f_cos of every oscillator, then f_sin of every oscillator].
+
+Timing within a control step k (t_k = k * 0.01 s):
+1. `observe` reads the sensors. MuJoCo computes forces, contacts and body
+   positions at the start of a physics substep, so they describe t_k - dt, the
+   start of the last substep (dt = 1 or 2 ms): a sensor latency of one substep.
+2. the policy maps the observation to an action;
+3. `apply` integrates Eq. (1) to phi_{k+1}, sets the RTTS targets from phi_{k+1},
+   decides the grips from phi_{k+1} and the contacts of step 1, and moves the
+   anchor of every new grip to its segment's current position (exact forward
+   kinematics of qpos, so a new grip starts with no spring force);
+4. physics advances to t_{k+1}.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Protocol
+
+import numpy as np
+
+from sensecpg_mj.config import CaterpillarConfig
+from sensecpg_mj.layout import Layout
+from sensecpg_mj.model import CEILING_HEIGHT
+
+__all__ = ["rtts_target", "phase_velocity", "gripper_wants", "IO", "CPG", "Observation",
+           "action_size", "sensor_names"]
+
+
+def rtts_target(phi: np.ndarray, theta_min: float, theta_max: float) -> np.ndarray:
+    """Eq. (11): theta_tar = (Theta_max - Theta_min) / 2 * (1 - cos phi) + Theta_min."""
+    return 0.5 * (theta_max - theta_min) * (1.0 - np.cos(phi)) + theta_min
+
+
+def phase_velocity(phi: np.ndarray, f_cos: np.ndarray, f_sin: np.ndarray, omega: float) -> np.ndarray:
+    """Eq. (1): phi_dot = omega + f_cos cos(phi) + f_sin sin(phi)."""
+    return omega + f_cos * np.cos(phi) + f_sin * np.sin(phi)
+
+
+def gripper_wants(phi_grip: np.ndarray, theta_grip: float) -> np.ndarray:
+    """The phase half of the gripper rule: sin(phi_grip) <= theta_grip."""
+    return np.sin(phi_grip) <= theta_grip
+
+
+def action_size(cfg: CaterpillarConfig) -> int:
+    """2 (N-2 + N): f_cos then f_sin for every oscillator; 16 for 5 segments."""
+    return 2 * cfg.body.n_oscillators
+
+
+def sensor_names(cfg: CaterpillarConfig, hamper: bool = False) -> list[str]:
+    """Labels of the mechanosensors in Eq. (12) order, as the paper writes them."""
+    n = cfg.body.n_segments
+    labels = [f"T_s{i}" for i in range(1, n - 1)]
+    labels += [f"F_gx{j}" for j in range(n)] + [f"F_gz{j}" for j in range(n)]
+    return labels + (["H"] if hamper else [])
+
+
+class IO(Protocol):
+    """The MuJoCo arrays the CPG reads and writes, each with a leading batch axis P.
+
+    A `mujoco.batch.Batch` provides them through `bind`; a single MjData through
+    `data.field[None]` views (see `sensecpg_mj.suite.caterpillar.DataIO`).
+    """
+
+    qpos: np.ndarray            # (P, nq), read
+    ctrl: np.ndarray            # (P, nu), written
+    eq_active: np.ndarray       # (P, neq), written
+    mocap_pos: np.ndarray       # (P, nmocap, 3), written
+    xpos: np.ndarray            # (P, nbody, 3), read (derived)
+    actuator_force: np.ndarray  # (P, nu), read (derived)
+
+
+@dataclasses.dataclass
+class Observation:
+    """What the CPG measures at a control step, each with a leading batch axis."""
+
+    mechanosensors: np.ndarray  # (P, M) Eq. (12), plus the hamper flag if the task has one
+    phases: np.ndarray          # (P, n_osc) oscillator phases, unwrapped
+    positions: np.ndarray       # (P, N, 2) segment centres (x, z), world frame
+    gripping: np.ndarray        # (P, N) bool
+    touching: np.ndarray        # (P, N) bool: on the substrate
+    hampered: np.ndarray        # (P,) bool: Eq. (14) for the head (False off the step)
+
+
+class CPG:
+    """Oscillators, grippers and sensors of P caterpillars sharing one model."""
+
+    def __init__(self, cfg: CaterpillarConfig, layout: Layout, batch_size: int = 1,
+                 hamper_sensor: bool = False):
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        self.cfg = cfg
+        self.layout = layout
+        self.p = batch_size
+        self.hamper_sensor = hamper_sensor
+        b, t = cfg.body, cfg.terrain
+        self.n = b.n_segments
+        self.n_rtts = b.n_rtts
+        self.n_osc = b.n_oscillators
+        self.dt = cfg.sim.control_dt
+        self._sign = layout.sign
+        self._tol = cfg.sim.touch_tolerance
+        self._r = b.r_seg
+        self._step = t.kind == "step"
+        self._z_rest = CEILING_HEIGHT - b.r_seg if t.kind == "ceiling" else b.r_seg
+        self.phases = np.zeros((self.p, self.n_osc))
+        self.gripping = np.zeros((self.p, self.n), dtype=bool)
+        self.anchors = np.zeros((self.p, self.n, 2))
+        self.touching = np.zeros((self.p, self.n), dtype=bool)
+        self._cos = np.ones((self.p, self.n_osc))
+        self._sin = np.zeros((self.p, self.n_osc))
+        self._seg_bodies = layout.segment_body
+        self._head_body = layout.segment_body[-1]
+        self._rtts_act = layout.rtts_actuator
+        self._dx = layout.damper_x
+        self._dz = layout.damper_z
+        self._eq = layout.grip_eq
+        self._mocap = layout.anchor_mocap
+
+    # -- action -----------------------------------------------------------------
+    def check_action(self, action: np.ndarray) -> np.ndarray:
+        """Validated, clipped (P, 2 n_osc) float array. Out-of-bounds values are clipped
+        to [-f_max, f_max], as Eqs. (2)-(3) clip the feedback; a wrong shape or a
+        non-finite value raises ValueError."""
+        a = np.asarray(action, dtype=float)
+        want = (self.p, 2 * self.n_osc)
+        if a.shape != want:
+            if self.p == 1 and a.shape == want[1:]:
+                a = a[None]
+            else:
+                raise ValueError(
+                    f"action has shape {a.shape}, expected {want[1:] if self.p == 1 else want}: "
+                    f"[f_cos, f_sin] of the {self.n_osc} oscillators (RTTS 1..{self.n - 2}, "
+                    f"then grippers 0..{self.n - 1})")
+        if not np.all(np.isfinite(a)):
+            raise ValueError("action contains NaN or infinite values")
+        f = self.cfg.body.f_max
+        return np.clip(a, -f, f)
+
+    # -- episode ----------------------------------------------------------------
+    def reset(self, io: IO, phases: np.ndarray | None = None) -> None:
+        """Start an episode: initial phases, then targets and grips as `apply` sets them.
+
+        `io` must hold the initial state with its derived fields computed (mj_forward).
+        """
+        b = self.cfg.body
+        if phases is None:
+            phases = np.concatenate([np.full(self.n_rtts, b.rtts_phase0),
+                                     np.full(self.n, b.gripper_phase0)])
+        phases = np.broadcast_to(np.asarray(phases, dtype=float), (self.p, self.n_osc))
+        if not np.all(np.isfinite(phases)):
+            raise ValueError("initial phases must be finite")
+        self.phases = phases.copy()
+        self.gripping[:] = False
+        self.anchors[:] = 0.0
+        self._update_touching(io)
+        self._drive(io)
+
+    def observe(self, io: IO) -> Observation:
+        """Read the sensors (see the module docstring for their timing)."""
+        pos = io.xpos[:, self._seg_bodies][..., [0, 2]]
+        touching = self._update_touching(io, pos)
+        torque = io.actuator_force[:, self._rtts_act]
+        # Gripper tension: the force of the gripper's spring and damper on the segment,
+        # -k_grip (p - p_grip) - c_grip v (the damper part is MuJoCo's own force); z is
+        # measured along the substrate normal, pointing from the substrate to the body.
+        fgx = (-self.cfg.body.k_grip * (pos[..., 0] - self.anchors[..., 0])
+               + io.actuator_force[:, self._dx]) * self.gripping
+        fgz = (-self.cfg.body.k_grip * (pos[..., 1] - self.anchors[..., 1])
+               + io.actuator_force[:, self._dz]) * (self.gripping * self._sign)
+        hampered = self._hampered(pos)
+        parts = [torque, fgx, fgz]  # Eq. (12)
+        if self.hamper_sensor:
+            parts.append(hampered[:, None].astype(float))
+        return Observation(mechanosensors=np.concatenate(parts, axis=1), phases=self.phases.copy(),
+                           positions=pos, gripping=self.gripping.copy(), touching=touching,
+                           hampered=hampered)
+
+    def apply(self, io: IO, action: np.ndarray) -> None:
+        """Advance the oscillators with `action` and write the actuator targets and grips."""
+        a = self.check_action(action)
+        f_cos, f_sin = a[:, :self.n_osc], a[:, self.n_osc:]
+        # Eq. (1), forward Euler over one control step; cos/sin of phi_k are cached.
+        self.phases += self.dt * (self.cfg.body.omega + f_cos * self._cos + f_sin * self._sin)
+        self._drive(io)
+
+    # -- internals --------------------------------------------------------------
+    def _drive(self, io: IO) -> None:
+        b = self.cfg.body
+        np.cos(self.phases, out=self._cos)
+        np.sin(self.phases, out=self._sin)
+        # Eq. (11) on the RTTS phases.
+        io.ctrl[:, self._rtts_act] = (0.5 * (b.theta_max - b.theta_min) * (1.0 - self._cos[:, :self.n_rtts])
+                                      + b.theta_min)
+        # The gripper rule. A grip can begin only on the substrate; once held, the
+        # paper freezes the segment's z, so it stays on the substrate until release.
+        wants = self._sin[:, self.n_rtts:] <= b.theta_grip
+        grip = wants & (self.gripping | self.touching)
+        onset = grip & ~self.gripping
+        if onset.any():
+            rows = np.flatnonzero(onset.any(axis=1))
+            now = self.layout.segment_positions(io.qpos[rows])
+            sel = onset[rows]
+            self.anchors[rows] = np.where(sel[..., None], now, self.anchors[rows])
+            anchor_xyz = io.mocap_pos[rows][:, self._mocap]
+            anchor_xyz[..., 0] = np.where(sel, now[..., 0], anchor_xyz[..., 0])
+            anchor_xyz[..., 2] = np.where(sel, now[..., 1], anchor_xyz[..., 2])
+            mp = io.mocap_pos[rows]
+            mp[:, self._mocap] = anchor_xyz
+            io.mocap_pos[rows] = mp
+        self.gripping = grip
+        io.eq_active[:, self._eq] = grip
+        # Dampers: viscous friction on touching, free segments; c_grip while gripping.
+        io.ctrl[:, self._dx] = np.where(grip, b.c_grip, np.where(self.touching, b.eta_viscosity, 0.0))
+        io.ctrl[:, self._dz] = grip * b.c_grip
+
+    def _update_touching(self, io: IO, pos: np.ndarray | None = None) -> np.ndarray:
+        if pos is None:
+            pos = io.xpos[:, self._seg_bodies][..., [0, 2]]
+        z_rest = self._z_rest
+        if self._step:
+            z_rest = z_rest + self.cfg.terrain.height(pos[..., 0])
+        self.touching = self._sign * (pos[..., 1] - z_rest) <= self._tol
+        return self.touching
+
+    def _hampered(self, pos: np.ndarray) -> np.ndarray:
+        if not self._step:
+            return np.zeros(self.p, dtype=bool)
+        t = self.cfg.terrain
+        x, z = pos[:, -1, 0], pos[:, -1, 1]
+        # Eq. (14) for the head. MuJoCo's contact keeps a blocked centre just short of
+        # step_x, so h is looked up touch_tolerance ahead.
+        return z <= t.height(x + self._tol) + self._r - t.eps_hampered

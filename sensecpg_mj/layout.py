@@ -1,0 +1,113 @@
+"""Where each quantity of the caterpillar lives in a compiled MuJoCo model.
+
+`Layout` resolves the generated names (see `sensecpg_mj.model`) to indices once,
+so that the batched CPG code can read and write MuJoCo arrays with plain NumPy
+indexing, and `segment_positions` is the planar forward kinematics of the chain,
+vectorized over a leading batch axis.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from sensecpg_mj.config import CaterpillarConfig
+from sensecpg_mj.model import Names, substrate_sign
+
+__all__ = ["Layout"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    n: int
+    middle: int
+    sign: float
+    """+1 when the substrate is below, -1 on the ceiling (see model.substrate_sign)."""
+    link_rest: float
+    """2 r_seg."""
+    segment_body: np.ndarray
+    """(N,) body id of segment i."""
+    rtts_actuator: np.ndarray
+    """(N-2,) actuator id of the RTTS of interior segment 1..N-2."""
+    damper_x: np.ndarray
+    damper_z: np.ndarray
+    grip_eq: np.ndarray
+    """(N,) equality id of the gripper weld of segment i."""
+    anchor_mocap: np.ndarray
+    """(N,) mocap index of the gripper anchor of segment i."""
+    bend_qpos: np.ndarray
+    """(N-2,) qpos address of the bending hinge of interior segment 1..N-2."""
+    link_qpos: np.ndarray
+    """(N-1,) qpos address of the slide of link (i, i+1)."""
+    root_x: int
+    root_z: int
+    root_pitch: int
+    root_x0: float
+    """World x of the root segment at qpos = 0."""
+    root_z0: float
+    """World z of the root segment at qpos = 0."""
+    visual_geom: np.ndarray
+    """(N,) geom id of the visual sphere of segment i."""
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, cfg: CaterpillarConfig) -> "Layout":
+        n = cfg.body.n_segments
+        nm = Names(n)
+
+        def ids(kind, names_):
+            return np.array([getattr(model, kind)(x).id for x in names_], dtype=np.intp)
+
+        def qadr(names_):
+            return np.array([model.jnt_qposadr[model.joint(x).id] for x in names_], dtype=np.intp)
+
+        anchor_bodies = ids("body", [nm.anchor(i) for i in range(n)])
+        return cls(
+            n=n, middle=cfg.body.middle, sign=substrate_sign(cfg), link_rest=2 * cfg.body.r_seg,
+            segment_body=ids("body", [nm.segment(i) for i in range(n)]),
+            rtts_actuator=ids("actuator", [nm.rtts(i) for i in range(1, n - 1)]),
+            damper_x=ids("actuator", [nm.damper_x(i) for i in range(n)]),
+            damper_z=ids("actuator", [nm.damper_z(i) for i in range(n)]),
+            grip_eq=ids("equality", [nm.grip(i) for i in range(n)]),
+            anchor_mocap=np.array([model.body_mocapid[b] for b in anchor_bodies], dtype=np.intp),
+            bend_qpos=qadr([nm.bend(i) for i in range(1, n - 1)]),
+            link_qpos=qadr([nm.link(i) for i in range(n - 1)]),
+            root_x=int(model.jnt_qposadr[model.joint("root_x").id]),
+            root_z=int(model.jnt_qposadr[model.joint("root_z").id]),
+            root_pitch=int(model.jnt_qposadr[model.joint("root_pitch").id]),
+            root_x0=float(model.body_pos[model.body(nm.segment(cfg.body.middle)).id][0]),
+            root_z0=float(model.body_pos[model.body(nm.segment(cfg.body.middle)).id][2]),
+            visual_geom=ids("geom", [nm.segment(i) for i in range(n)]),
+        )
+
+    def segment_positions(self, qpos: np.ndarray) -> np.ndarray:
+        """(P, N, 2) world (x, z) of every segment centre, from qpos of shape (P, nq).
+
+        Planar forward kinematics of the chain in `model.py`: a body's x axis makes
+        the world angle psi with +x; a hinge about (0, s, 0) turns it by -s * q. The
+        front chain hangs on the root with hinges about (0, sign, 0) and the back
+        chain with hinges about (0, -sign, 0).
+        """
+        qpos = np.asarray(qpos)
+        p = qpos.shape[0]
+        n, m, s = self.n, self.middle, self.sign
+        out = np.empty((p, n, 2))
+        out[:, m, 0] = qpos[:, self.root_x] + self.root_x0
+        out[:, m, 1] = qpos[:, self.root_z] + self.root_z0
+        psi_root = -s * qpos[:, self.root_pitch]
+        if n - 1 > m:
+            # front body j (j = m+1..N-1): hinge = bend(j-1), slide = link(j-1)
+            a = qpos[:, self.bend_qpos[m - 1:n - 2]]  # bend(m) .. bend(N-2)
+            psi = psi_root[:, None] - s * np.cumsum(a, axis=1)
+            length = self.link_rest + qpos[:, self.link_qpos[m:n - 1]]
+            out[:, m + 1:, 0] = out[:, m, None, 0] + np.cumsum(length * np.cos(psi), axis=1)
+            out[:, m + 1:, 1] = out[:, m, None, 1] + np.cumsum(length * np.sin(psi), axis=1)
+        if m > 0:
+            # back body j (j = m-1..0): hinge = bend(j+1) for j <= m-2, slide = link(j)
+            a = qpos[:, self.bend_qpos[m - 2::-1]] if m >= 2 else np.zeros((p, 0))  # bend(m-1)..bend(1)
+            psi = psi_root[:, None] + s * np.concatenate([np.zeros((p, 1)), np.cumsum(a, axis=1)], axis=1)
+            length = self.link_rest + qpos[:, self.link_qpos[m - 1::-1]]  # link(m-1) .. link(0)
+            out[:, m - 1::-1, 0] = out[:, m, None, 0] - np.cumsum(length * np.cos(psi), axis=1)
+            out[:, m - 1::-1, 1] = out[:, m, None, 1] - np.cumsum(length * np.sin(psi), axis=1)
+        return out

@@ -1,0 +1,388 @@
+"""Configuration -> MJCF: the caterpillar as a planar MuJoCo model.
+
+The body is a hinge chain rooted at the middle segment m = N // 2, which carries
+slide x, slide z and a hinge (pitch). Every other segment is a body whose parent
+is its neighbour towards the middle, attached by
+
+* a hinge at the parent's centre: the bending angle of the parent segment, which
+  carries the passive torsion spring (stiffness k_TS, damping c_TS, target 0) and
+  the RTTS (a position actuator, kp = k_RTTS);
+* a slide along the link: the intersegment Kelvin-Voigt element (stiffness k_seg,
+  damping c_seg, rest length 2 r_seg), so the damping acts along the link.
+
+Segment m-1 has only the slide: the root's pitch is the direction of the link
+(m-1, m), so every interior segment's bending angle is one hinge, and the chain
+has exactly the 2N degrees of freedom of N planar point masses. Rooting at the
+middle halves the depth of the tree, which is what the cost of a contact grows
+with (see the shared notes and docs/DECISIONS.md).
+
+Sign: a positive bending angle arches the body away from the substrate ("up" on
+the ground, "down" on the ceiling), as the paper's bending; negative warps it.
+
+Each segment has
+
+* a visual sphere of radius r_seg and a tiny collision sphere at its centre; the
+  substrate's collision surface is offset by r_seg, so the contact acts at the
+  centre and a turning segment cannot roll (the paper's point masses slide);
+* a weld to its own mocap anchor, inactive at the start, holding position only
+  (torquescale 0): the gripper. The suite moves the anchor to the segment and
+  activates the weld when the grip begins;
+* two damper actuators along world x and z: the x one carries the viscous
+  friction eta_viscosity while touching and not gripping, both carry c_grip while
+  gripping. Dampers are integrated implicitly by `implicitfast`, which the stiff
+  rates c/m (3333 1/s) need.
+
+`python -m sensecpg_mj.model --write models/` writes the standard models.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import pathlib
+import sys
+import xml.etree.ElementTree as ET
+
+from sensecpg_mj import config as config_lib
+from sensecpg_mj.config import CaterpillarConfig
+
+__all__ = ["to_xml", "names", "STANDARD_MODELS", "write_standard_models", "Names",
+           "substrate_sign", "CEILING_HEIGHT"]
+
+# Height of the ceiling's underside, m; the body hangs below it.
+CEILING_HEIGHT = 0.5
+# Segment inertia about its own centre, kg m^2. The paper's segments are point
+# masses; this is 1e-4 of m_seg (2 r_seg)^2 and only keeps the mass matrix regular.
+_POINT_INERTIA = 1.0e-9
+
+SUBSTRATE_RGBA = "0.55 0.35 0.18 1"  # brown, as in the paper's figures
+SEGMENT_RGBA = (0.62, 0.85, 0.45, 1.0)
+GRIPPING_RGBA = (0.05, 0.35, 0.08, 1.0)  # dark green: a gripping segment
+
+
+@dataclasses.dataclass(frozen=True)
+class Names:
+    """Element names of a generated model, indexed by segment."""
+
+    n: int
+
+    @staticmethod
+    def segment(i: int) -> str:
+        return f"seg{i}"
+
+    @staticmethod
+    def bend(i: int) -> str:
+        """Hinge carrying the bending angle of interior segment i."""
+        return f"bend{i}"
+
+    @staticmethod
+    def link(i: int) -> str:
+        """Slide carrying the link between segments i and i + 1."""
+        return f"link{i}"
+
+    @staticmethod
+    def rtts(i: int) -> str:
+        return f"rtts{i}"
+
+    @staticmethod
+    def damper_x(i: int) -> str:
+        return f"damper_x{i}"
+
+    @staticmethod
+    def damper_z(i: int) -> str:
+        return f"damper_z{i}"
+
+    @staticmethod
+    def grip(i: int) -> str:
+        return f"grip{i}"
+
+    @staticmethod
+    def anchor(i: int) -> str:
+        return f"anchor{i}"
+
+    @staticmethod
+    def contact_geom(i: int) -> str:
+        return f"seg{i}_contact"
+
+    @property
+    def segments(self) -> list[str]:
+        return [self.segment(i) for i in range(self.n)]
+
+    @property
+    def bends(self) -> list[str]:
+        return [self.bend(i) for i in range(1, self.n - 1)]
+
+    @property
+    def rtts_actuators(self) -> list[str]:
+        return [self.rtts(i) for i in range(1, self.n - 1)]
+
+
+def names(cfg: CaterpillarConfig) -> Names:
+    return Names(cfg.body.n_segments)
+
+
+def substrate_sign(cfg: CaterpillarConfig) -> float:
+    """+1 when the substrate is below the body, -1 for the ceiling."""
+    return -1.0 if cfg.terrain.kind == "ceiling" else 1.0
+
+
+def _f(x: float) -> str:
+    return format(float(x), ".12g")
+
+
+def _v(*xs: float) -> str:
+    return " ".join(_f(x) for x in xs)
+
+
+def initial_positions(cfg: CaterpillarConfig) -> list[tuple[float, float]]:
+    """(x, z) of every segment centre at the start: a straight line, touching.
+
+    The paper starts segment i at x = 2 r_seg i, z = r_seg (on the ground).
+    """
+    b = cfg.body
+    z = CEILING_HEIGHT - b.r_seg if cfg.terrain.kind == "ceiling" else b.r_seg
+    return [(2.0 * b.r_seg * i, z) for i in range(b.n_segments)]
+
+
+def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = None) -> str:
+    """The MJCF of a configuration, as a string."""
+    cfg = cfg or CaterpillarConfig()
+    b, t, s = cfg.body, cfg.terrain, cfg.sim
+    if not math.isclose(b.eta_static, b.eta_dynamic):
+        raise ValueError(
+            f"BodyConfig.eta_static ({b.eta_static}) and eta_dynamic ({b.eta_dynamic}) differ, but "
+            "MuJoCo's Coulomb friction has one coefficient; set them equal for the MuJoCo model "
+            "(the reference model supports both)")
+    if s.contact_radius >= b.r_seg:
+        raise ValueError(f"SimOptions.contact_radius ({s.contact_radius}) must be smaller than "
+                         f"BodyConfig.r_seg ({b.r_seg})")
+    n, m, r = b.n_segments, b.middle, b.r_seg
+    nm = Names(n)
+    sign = substrate_sign(cfg)
+    rho = s.contact_radius
+    mu = b.eta_dynamic
+
+    root = ET.Element("mujoco", model=model_name or f"caterpillar{n}_{t.kind}")
+    ET.SubElement(root, "compiler", angle="radian", autolimits="true")
+    ET.SubElement(root, "option", timestep=_f(cfg.timestep), integrator="implicitfast",
+                  cone="elliptic", solver=s.solver, iterations=str(s.iterations),
+                  ls_iterations=str(s.ls_iterations), tolerance=_f(s.tolerance),
+                  impratio=_f(s.impratio), gravity=_v(0, 0, -b.g))
+    size_scale = max(1.0, b.body_length / 0.35)
+    visual = ET.SubElement(root, "visual")
+    ET.SubElement(visual, "global", offwidth="1280", offheight="720", azimuth="90", elevation="-10")
+    ET.SubElement(visual, "map", znear="0.01", zfar=_f(100 * size_scale))
+    ET.SubElement(visual, "quality", shadowsize="2048")
+
+    solref = _v(s.contact_timeconst, s.contact_dampratio)
+    solimp = _v(s.contact_impedance, s.contact_impedance, 0.001, 0.5, 2)
+    default = ET.SubElement(root, "default")
+    d_vis = ET.SubElement(default, "default", {"class": "visual"})
+    ET.SubElement(d_vis, "geom", contype="0", conaffinity="0", group="0", mass="0")
+    d_col = ET.SubElement(default, "default", {"class": "segment_contact"})
+    ET.SubElement(d_col, "geom", type="sphere", size=_f(rho), contype="1", conaffinity="0",
+                  condim="3", friction=_v(mu, 0, 0), solref=solref, solimp=solimp, group="3",
+                  rgba="1 0 0 1", mass="0")
+    d_sub = ET.SubElement(default, "default", {"class": "substrate_contact"})
+    ET.SubElement(d_sub, "geom", contype="0", conaffinity="1", condim="3", friction=_v(mu, 0, 0),
+                  solref=solref, solimp=solimp, group="3", rgba="0.9 0.6 0.3 0.3")
+    d_bend = ET.SubElement(default, "default", {"class": "bend"})
+    ET.SubElement(d_bend, "joint", type="hinge", stiffness=_f(b.k_ts), damping=_f(b.c_ts),
+                  springref="0")
+    d_link = ET.SubElement(default, "default", {"class": "link"})
+    ET.SubElement(d_link, "joint", type="slide", axis="1 0 0", stiffness=_f(b.k_seg),
+                  damping=_f(b.c_seg), springref="0")
+    damper_max = max(b.c_grip, b.eta_viscosity, 1e-9)
+    d_damp = ET.SubElement(default, "default", {"class": "damper"})
+    ET.SubElement(d_damp, "damper", kv="1", ctrlrange=_v(0, damper_max))
+    # Gripper weld: a spring of stiffness k_grip (see docs/DECISIONS.md): with
+    # impedance d, MuJoCo's weld acts as m_seg / (1 - d) * a = F - m_seg * K / (1 - d) * r,
+    # so K = k_grip (1 - d) / m_seg; the damping c_grip comes from the implicit dampers.
+    d = s.grip_impedance
+    grip_k = b.k_grip * (1.0 - d) / b.m_seg
+    d_grip = ET.SubElement(default, "default", {"class": "grip"})
+    ET.SubElement(d_grip, "equality", active="false", solref=_v(-grip_k, 0),
+                  solimp=_v(d, d, 0.001, 0.5, 2))
+
+    asset = ET.SubElement(root, "asset")
+    ET.SubElement(asset, "texture", name="sky", type="skybox", builtin="gradient",
+                  rgb1="0.85 0.9 0.95", rgb2="0.55 0.6 0.7", width="256", height="256")
+    ET.SubElement(asset, "material", name="substrate", rgba=SUBSTRATE_RGBA)
+    ET.SubElement(asset, "material", name="segment", rgba=_v(*SEGMENT_RGBA))
+    ET.SubElement(asset, "material", name="link", rgba="0.35 0.5 0.3 1")
+
+    world = ET.SubElement(root, "worldbody")
+    ET.SubElement(world, "light", name="sun", pos=_v(0, -1, 3), dir=_v(0, 0.3, -1),
+                  directional="true", diffuse="0.8 0.8 0.8")
+    ET.SubElement(world, "site", name="origin", pos="0 0 0", size="0.001", group="4")
+    _add_substrate(world, cfg, rho)
+
+    pos0 = initial_positions(cfg)
+    for i, (x, z) in enumerate(pos0):
+        anc = ET.SubElement(world, "body", name=nm.anchor(i), mocap="true", pos=_v(x, 0, z))
+        ET.SubElement(anc, "site", name=nm.anchor(i), size="0.002", group="4")
+
+    # The chain. Hinge axes: rotation about +y tilts a body's x axis down (-z);
+    # front links point +x and back links -x, so the axes differ in sign to make a
+    # positive angle arch the body away from the substrate.
+    front_axis = _v(0, sign, 0)
+    back_axis = _v(0, -sign, 0)
+    xm, zm = pos0[m]
+    root_body = ET.SubElement(world, "body", name=nm.segment(m), pos=_v(xm, 0, zm))
+    ET.SubElement(root_body, "joint", name="root_x", type="slide", axis="1 0 0")
+    ET.SubElement(root_body, "joint", name="root_z", type="slide", axis="0 0 1")
+    ET.SubElement(root_body, "joint", name="root_pitch", type="hinge", axis=front_axis)
+    _segment_contents(root_body, cfg, m)
+    cam_dist = 0.6 * size_scale
+    ET.SubElement(root_body, "camera", name="side", mode="trackcom",
+                  pos=_v(0, -cam_dist, 0.08 * size_scale * (1 if sign > 0 else -1)),
+                  xyaxes="1 0 0 0 0 1")
+    ET.SubElement(root_body, "camera", name="overview", mode="trackcom",
+                  pos=_v(0, -2.2 * cam_dist, 0.3 * cam_dist * sign), xyaxes=_v(1, 0, 0, 0, 0.15 * sign, 1))
+
+    parent = root_body
+    for i in range(m + 1, n):  # towards the head
+        body = ET.SubElement(parent, "body", name=nm.segment(i), pos=_v(2 * r, 0, 0))
+        ET.SubElement(body, "joint", {"name": nm.bend(i - 1), "class": "bend", "pos": _v(-2 * r, 0, 0),
+                                      "axis": front_axis})
+        ET.SubElement(body, "joint", {"name": nm.link(i - 1), "class": "link"})
+        ET.SubElement(body, "geom", {"class": "visual", "type": "capsule", "fromto": _v(-2 * r, 0, 0, 0, 0, 0),
+                                     "size": _f(0.12 * r), "material": "link"})
+        _segment_contents(body, cfg, i)
+        parent = body
+    parent = root_body
+    for i in range(m - 1, -1, -1):  # towards the tail
+        body = ET.SubElement(parent, "body", name=nm.segment(i), pos=_v(-2 * r, 0, 0))
+        if i < m - 1:
+            ET.SubElement(body, "joint", {"name": nm.bend(i + 1), "class": "bend",
+                                          "pos": _v(2 * r, 0, 0), "axis": back_axis})
+        ET.SubElement(body, "joint", {"name": nm.link(i), "class": "link", "axis": "-1 0 0"})
+        ET.SubElement(body, "geom", {"class": "visual", "type": "capsule", "fromto": _v(0, 0, 0, 2 * r, 0, 0),
+                                     "size": _f(0.12 * r), "material": "link"})
+        _segment_contents(body, cfg, i)
+        parent = body
+
+    actuator = ET.SubElement(root, "actuator")
+    for i in range(1, n - 1):
+        ET.SubElement(actuator, "position", name=nm.rtts(i), joint=nm.bend(i), kp=_f(b.k_rtts),
+                      ctrlrange=_v(b.theta_min, b.theta_max))
+    for i in range(n):
+        ET.SubElement(actuator, "damper", {"name": nm.damper_x(i), "class": "damper", "site": nm.segment(i),
+                                           "refsite": "origin", "gear": "1 0 0 0 0 0"})
+    for i in range(n):
+        ET.SubElement(actuator, "damper", {"name": nm.damper_z(i), "class": "damper", "site": nm.segment(i),
+                                           "refsite": "origin", "gear": "0 0 1 0 0 0"})
+
+    equality = ET.SubElement(root, "equality")
+    for i in range(n):
+        ET.SubElement(equality, "weld", {"name": nm.grip(i), "class": "grip", "site1": nm.segment(i),
+                                         "site2": nm.anchor(i), "torquescale": "0"})
+
+    ET.indent(root, space="  ")
+    header = (f"<!-- Generated by sensecpg_mj.model from CaterpillarConfig: N={n}, terrain={t.kind}.\n"
+              f"     Do not edit: run `python -m sensecpg_mj.model --write models/`. -->\n")
+    return header + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _segment_contents(body: ET.Element, cfg: CaterpillarConfig, i: int) -> None:
+    b = cfg.body
+    ET.SubElement(body, "inertial", pos="0 0 0", mass=_f(b.m_seg),
+                  diaginertia=_v(_POINT_INERTIA, _POINT_INERTIA, _POINT_INERTIA))
+    ET.SubElement(body, "geom", {"name": f"seg{i}", "class": "visual", "type": "sphere", "size": _f(b.r_seg),
+                                 "material": "segment"})
+    ET.SubElement(body, "geom", {"name": f"seg{i}_contact", "class": "segment_contact"})
+    ET.SubElement(body, "site", name=f"seg{i}", size="0.002", group="4")
+
+
+def _add_substrate(world: ET.Element, cfg: CaterpillarConfig, rho: float) -> None:
+    """The visible substrate and its collision surface, offset by r_seg - rho."""
+    b, t = cfg.body, cfg.terrain
+    r = b.r_seg
+    extent = max(20.0, 4 * b.body_length)
+    off = r - rho
+    if t.kind == "ceiling":
+        zc = CEILING_HEIGHT
+        ET.SubElement(world, "geom", {"name": "ceiling", "class": "visual", "type": "box",
+                                      "pos": _v(0, 0, zc + 0.01), "size": _v(extent, 0.5, 0.01),
+                                      "material": "substrate"})
+        ET.SubElement(world, "geom", {"name": "ceiling_contact", "class": "substrate_contact",
+                                      "type": "plane", "pos": _v(0, 0, zc - off), "quat": "0 1 0 0",
+                                      "size": _v(extent, 1, 0.1)})
+        return
+    ET.SubElement(world, "geom", {"name": "ground", "class": "visual", "type": "plane",
+                                  "pos": "0 0 0", "size": _v(extent, 0.5, 0.1), "material": "substrate"})
+    ET.SubElement(world, "geom", {"name": "ground_contact", "class": "substrate_contact", "type": "plane",
+                                  "pos": _v(0, 0, off), "size": _v(extent, 1, 0.1)})
+    if t.kind == "step":
+        h, xs = t.step_height, t.step_x
+        half = extent / 2
+        # Drawn where the paper puts it: face at step_x, top at step_height.
+        ET.SubElement(world, "geom", {"name": "step", "class": "visual", "type": "box",
+                                      "pos": _v(xs + half, 0, h / 2), "size": _v(half, 0.5, h / 2),
+                                      "material": "substrate"})
+        # In centre space: a centre is blocked at x = step_x below h + r_seg, as the
+        # paper's height-map rule h(x) does; the collision sphere's radius is added.
+        top = h + off
+        ET.SubElement(world, "geom", {"name": "step_contact", "class": "substrate_contact", "type": "box",
+                                      "pos": _v(xs + rho + half, 0, top / 2),
+                                      "size": _v(half, 1, top / 2)})
+
+
+# ---------------------------------------------------------------------------
+# Standard models
+# ---------------------------------------------------------------------------
+
+def _std(n: int, kind: str) -> CaterpillarConfig:
+    body = config_lib.BodyConfig(n_segments=n)
+    return CaterpillarConfig(body=body, terrain=config_lib.Terrain(kind=kind))
+
+
+STANDARD_MODELS = {
+    "caterpillar5_flat.xml": lambda: _std(5, "flat"),
+    "caterpillar5_step.xml": lambda: _std(5, "step"),
+    "caterpillar5_ceiling.xml": lambda: CaterpillarConfig(
+        body=config_lib.ground_ceiling(5), terrain=config_lib.Terrain(kind="ceiling")),
+    "caterpillar40_flat.xml": lambda: _std(40, "flat"),
+    "caterpillar80_flat.xml": lambda: _std(80, "flat"),
+}
+
+
+def write_standard_models(out_dir: str | pathlib.Path) -> list[pathlib.Path]:
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for fname, make in STANDARD_MODELS.items():
+        path = out / fname
+        path.write_text(to_xml(make(), model_name=fname[:-4]))
+        written.append(path)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m sensecpg_mj.model",
+        description="Generate the caterpillar MJCF models. With --write DIR, writes the standard "
+                    "models (5 segments flat/step/ceiling, 40 and 80 segments flat); otherwise prints "
+                    "one model to stdout.")
+    parser.add_argument("--write", metavar="DIR", help="write the standard models into DIR")
+    parser.add_argument("--segments", type=int, default=5, help="N for the printed model (default 5)")
+    parser.add_argument("--terrain", choices=["flat", "step", "ceiling"], default="flat")
+    parser.add_argument("--body", choices=sorted(config_lib.VARIANTS), default="table1",
+                        help="named body variant of the paper (default table1)")
+    args = parser.parse_args(argv)
+    if args.write:
+        for p in write_standard_models(args.write):
+            print(p)
+        return 0
+    try:
+        cfg = CaterpillarConfig(body=config_lib.variant(args.body, args.segments),
+                                terrain=config_lib.Terrain(kind=args.terrain))
+    except ValueError as e:
+        parser.error(str(e))
+    sys.stdout.write(to_xml(cfg))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
