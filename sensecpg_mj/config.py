@@ -257,6 +257,11 @@ class SimOptions:
     """MuJoCo impedance d of a gripper weld. With solref = (-k_grip (1 - d) / m_seg, 0)
     the weld is a spring of stiffness k_grip; the segment's inertia along the held
     directions grows by 1 / (1 - d). See docs/DECISIONS.md."""
+    grip_constraint: Literal["connect", "weld"] = "connect"
+    """The equality that holds a gripping segment: a position-only weld
+    (torquescale 0) or a connect. They are the same constraint (tests check the
+    trajectories agree), but MuJoCo keeps three zero rotational rows for the weld,
+    so connect solves faster (about 10 % at N = 80)."""
     touch_tolerance: float = 1.0e-3
     """A segment counts as on the substrate when its centre is within this distance
     of its resting height; covers MuJoCo's soft-contact penetration, m."""
@@ -290,6 +295,8 @@ class SimOptions:
         _check_range(self, "contact_dampratio", 0.0, lo_open=True)
         _check_range(self, "contact_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
         _check_range(self, "impratio", 0.0, lo_open=True)
+        if self.grip_constraint not in ("connect", "weld"):
+            raise ValueError(f"SimOptions.grip_constraint must be 'connect' or 'weld', got {self.grip_constraint!r}")
         if self.solver not in ("Newton", "CG", "PGS"):
             raise ValueError(f"SimOptions.solver must be 'Newton', 'CG' or 'PGS', got {self.solver!r}")
         _check_range(self, "iterations", 1)

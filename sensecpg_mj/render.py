@@ -1,0 +1,116 @@
+"""Offscreen videos of caterpillar episodes.
+
+A recorded rollout (`Engine.run(..., record=True)`) is replayed kinematically:
+each frame sets qpos, runs MuJoCo's kinematics and renders from the `side`
+camera, which follows the body. Gripping segments are drawn dark green and the
+substrate brown, as in the paper's figures. Rendering uses EGL unless MUJOCO_GL
+says otherwise, so it works on machines with no display.
+
+    python -m sensecpg_mj.render crawl --seconds 10 --out videos/crawl.mp4
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sensecpg_mj import gaits  # noqa: E402
+from sensecpg_mj.layout import Layout  # noqa: E402
+from sensecpg_mj.model import GRIPPING_RGBA, SEGMENT_RGBA  # noqa: E402
+from sensecpg_mj.suite.caterpillar import TaskSpec, task_spec, TASK_NAMES  # noqa: E402
+
+__all__ = ["render_frames", "write_video", "render_rollout", "main"]
+
+
+def _ffmpeg() -> None:
+    import imageio_ffmpeg
+    import mediapy
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+
+
+def render_frames(spec: TaskSpec, qpos: np.ndarray, gripping: np.ndarray, *, width: int = 640,
+                  height: int = 360, camera: str = "side") -> np.ndarray:
+    """(F, H, W, 3) uint8 frames for a sequence of states qpos (F, nq) and grips (F, N)."""
+    qpos = np.asarray(qpos, dtype=float)
+    gripping = np.asarray(gripping, dtype=bool)
+    if qpos.ndim != 2 or gripping.ndim != 2 or len(qpos) != len(gripping):
+        raise ValueError(f"qpos (F, nq) and gripping (F, N) must have matching frames, got "
+                         f"{qpos.shape} and {gripping.shape}")
+    model = mujoco.MjModel.from_xml_string(spec.xml())
+    if qpos.shape[1] != model.nq:
+        raise ValueError(f"qpos has {qpos.shape[1]} columns but the {spec.name} model has nq = {model.nq}")
+    layout = Layout.from_model(model, spec.config)
+    data = mujoco.MjData(model)
+    frames = np.zeros((len(qpos), height, width, 3), dtype=np.uint8)
+    with mujoco.Renderer(model, height=height, width=width) as renderer:
+        for f in range(len(qpos)):
+            data.qpos[:] = qpos[f]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)  # subtree centre of mass, which `trackcom` follows
+            mujoco.mj_camlight(model, data)
+            model.geom_rgba[layout.visual_geom] = np.where(gripping[f][:, None], GRIPPING_RGBA, SEGMENT_RGBA)
+            renderer.update_scene(data, camera=camera)
+            frames[f] = renderer.render()
+    return frames
+
+
+def write_video(path: str | pathlib.Path, frames: np.ndarray, fps: float) -> pathlib.Path:
+    """Write frames as an H.264 MP4 with the ffmpeg binary of imageio-ffmpeg."""
+    import mediapy
+    _ffmpeg()
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mediapy.write_video(str(path), frames, fps=fps)
+    return path
+
+
+def render_rollout(spec: TaskSpec, record: dict, path: str | pathlib.Path, *, copy: int = 0,
+                   fps: float = 30.0, speed: float = 1.0, width: int = 640, height: int = 360,
+                   camera: str = "side") -> pathlib.Path:
+    """Render copy `copy` of a recorded rollout as an MP4 at `speed` x real time."""
+    t = np.asarray(record["time"])
+    want = np.arange(0.0, t[-1] + 1e-9, speed / fps)
+    idx = np.clip(np.searchsorted(t, want), 0, len(t) - 1)
+    frames = render_frames(spec, record["qpos"][idx, copy], record["gripping"][idx, copy],
+                           width=width, height=height, camera=camera)
+    return write_video(path, frames, fps)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from sensecpg_mj.engine import Engine
+
+    parser = argparse.ArgumentParser(
+        prog="python -m sensecpg_mj.render",
+        description="Simulate a caterpillar task under the open-loop travelling-wave CPG "
+                    "(sensecpg_mj.gaits) and write an offscreen MP4.")
+    parser.add_argument("task", nargs="?", default="crawl", choices=TASK_NAMES)
+    parser.add_argument("--seconds", type=float, default=10.0, help="episode length (default 10)")
+    parser.add_argument("--lag", type=float, default=gaits.DEFAULT_LAG,
+                        help=f"phase lag between neighbouring oscillators, rad (default {gaits.DEFAULT_LAG})")
+    parser.add_argument("--out", default=None, help="output MP4 (default videos/<task>_wave.mp4)")
+    parser.add_argument("--fps", type=float, default=30.0)
+    parser.add_argument("--width", type=int, default=640)
+    parser.add_argument("--height", type=int, default=360)
+    args = parser.parse_args(argv)
+    if not args.seconds > 0:
+        parser.error("--seconds must be positive")
+    if args.width < 16 or args.height < 16:
+        parser.error("--width and --height must be at least 16 pixels")
+    spec = task_spec(args.task, time_limit=args.seconds)
+    engine = Engine(spec, population=1, threads=1)
+    rollout = engine.run(np.zeros(spec.action_size), phases=gaits.travelling_wave(spec.config.body, args.lag),
+                         record=True)
+    out = args.out or f"videos/{args.task}_wave.mp4"
+    path = render_rollout(spec, rollout.record, out, fps=args.fps, width=args.width, height=args.height)
+    print(f"{path}: {args.seconds:g} s of {args.task}, middle segment moved {rollout.returns[0]:+.3f} m")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

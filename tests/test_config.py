@@ -1,0 +1,115 @@
+"""The configuration: Table 1 defaults, the paper's variants, and bad input."""
+
+import dataclasses
+import math
+
+import pytest
+from hypothesis import given, strategies as st
+
+from sensecpg_mj import config
+from sensecpg_mj.config import BodyConfig, CaterpillarConfig, SimOptions, Terrain
+
+TABLE_1 = {
+    "omega": 3.14, "theta_grip": 0.0, "theta_max": 1.047, "theta_min": -1.047, "k_ts": 0.007,
+    "c_ts": 0.007, "k_rtts": 0.07, "k_grip": 1000.0, "c_grip": 10.0, "k_seg": 300.0, "c_seg": 10.0,
+    "eta_viscosity": 1.0, "eta_static": 0.1, "eta_dynamic": 0.1, "r_seg": 0.035, "m_seg": 0.003, "g": 9.8,
+}
+
+
+def test_defaults_are_table_1():
+    body = BodyConfig()
+    for name, value in TABLE_1.items():
+        assert getattr(body, name) == value, name
+    assert body.n_segments == 5 and body.f_max == 1.0
+    assert body.rtts_phase0 == 0.0 and body.gripper_phase0 == 0.0
+
+
+def test_counts_follow_eq_12():
+    body = BodyConfig()
+    assert body.n_oscillators == 8 and body.n_mechanosensors == 13 and body.middle == 2
+    big = BodyConfig(n_segments=40)
+    # "118 sensor inputs ... 38 RTTSs": the paper's 40-segment numbers
+    assert big.n_mechanosensors == 118 and big.n_rtts == 38 and big.n_oscillators == 78
+    assert BodyConfig(n_segments=80).n_mechanosensors == 238
+    assert math.isclose(body.body_length, 0.35)
+
+
+def test_named_variants():
+    a = config.condition_a()
+    assert (a.k_rtts, a.k_seg) == (0.7, 20.0) and a.theta_max == 1.047
+    b = config.condition_b()
+    assert (b.k_rtts, b.k_seg, b.theta_max, b.theta_min) == (3.0, 300.0, 1.570, -1.047)
+    assert config.condition_b(theta_min=config.THETA_MIN_FIG8_CAPTION).theta_min == -1.407
+    gc = config.ground_ceiling()
+    assert (gc.k_seg, gc.c_seg, gc.k_rtts) == (300.0, 10.0, 5.0)
+    assert math.isclose(gc.theta_grip, math.sin(math.pi / 4))
+    assert math.isclose(gc.gripper_phase0, 1.5 * math.pi)
+    # everything not named stays Table 1
+    for v in (a, b, gc):
+        assert v.k_ts == 0.007 and v.m_seg == 0.003
+    assert config.variant("condition_a", 40).n_segments == 40
+    with pytest.raises(ValueError, match="condition_a"):
+        config.variant("condition_c")
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("n_segments", 2, r"n_segments = 2 is out of range; allowed: \[3, inf\]"),
+    ("n_segments", 5.0, "n_segments must be an integer"),
+    ("k_seg", -1.0, r"k_seg = -1.0 is out of range; allowed: \[0.0, inf\]"),
+    ("c_grip", -0.1, "c_grip"),
+    ("m_seg", 0.0, r"m_seg = 0.0 is out of range; allowed: \(0.0, inf\]"),
+    ("theta_min", 1.2, r"theta_min = 1.2 is out of range; allowed: \[-3.14159\d*, 1.047\]"),
+    ("k_rtts", math.nan, "k_rtts must be a finite number"),
+    ("omega", math.inf, "omega must be a finite number"),
+    ("theta_grip", 1.5, "theta_grip"),
+])
+def test_bad_body_values_name_the_field(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        BodyConfig(**{field: value})
+
+
+@given(st.sampled_from(["k_ts", "c_ts", "k_rtts", "k_grip", "c_grip", "k_seg", "c_seg", "eta_viscosity",
+                        "eta_static", "eta_dynamic", "g", "f_max"]),
+       st.floats(max_value=-1e-12, allow_nan=False, allow_infinity=False))
+def test_any_negative_coefficient_is_rejected(field, value):
+    with pytest.raises(ValueError, match=field):
+        BodyConfig(**{field: value})
+
+
+@given(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
+def test_theta_order(lo, hi):
+    if lo <= hi:
+        BodyConfig(theta_min=lo, theta_max=hi)
+    else:
+        with pytest.raises(ValueError, match="theta_min"):
+            BodyConfig(theta_min=lo, theta_max=hi)
+
+
+def test_terrain_and_sim_validation():
+    assert Terrain().kind == "flat"
+    step = Terrain(kind="step")
+    assert (step.step_height, step.step_x, step.eps_hampered) == (0.08, 0.35, 1e-3)
+    assert list(step.height([0.0, 0.349, 0.35, 1.0])) == [0.0, 0.0, 0.08, 0.08]
+    with pytest.raises(ValueError, match="kind"):
+        Terrain(kind="stairs")
+    with pytest.raises(ValueError, match="step_height"):
+        Terrain(kind="step", step_height=-0.01)
+    with pytest.raises(ValueError, match="whole number of substeps"):
+        SimOptions(timestep=0.003)
+    with pytest.raises(ValueError, match="timestep"):
+        SimOptions(timestep=0.02)
+    with pytest.raises(ValueError, match="grip_impedance"):
+        SimOptions(grip_impedance=1.0)
+    with pytest.raises(ValueError, match="solver"):
+        SimOptions(solver="Euler")
+
+
+def test_overrides_and_round_trip():
+    cfg = CaterpillarConfig().with_overrides(body={"k_rtts": 0.5}, sim={"timestep": 0.001})
+    assert cfg.body.k_rtts == 0.5 and cfg.timestep == 0.001 and cfg.n_substeps == 10
+    assert CaterpillarConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ValueError, match=r"unknown body field\(s\) \['k_rts'\]"):
+        CaterpillarConfig().with_overrides(body={"k_rts": 0.5})
+    with pytest.raises(ValueError, match="k_seg"):
+        CaterpillarConfig().with_overrides(body={"k_seg": -3})
+    assert dataclasses.is_dataclass(cfg) and CaterpillarConfig().n_substeps == 5

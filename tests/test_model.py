@@ -1,0 +1,154 @@
+"""The generated MJCF: structure, kinematics, signs, contacts and the committed files."""
+
+import pathlib
+
+import mujoco
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from sensecpg_mj import config, model
+from sensecpg_mj.config import BodyConfig, CaterpillarConfig, SimOptions, Terrain
+from sensecpg_mj.layout import Layout
+
+MODELS = pathlib.Path(__file__).resolve().parent.parent / "models"
+
+
+def compile_(cfg):
+    m = mujoco.MjModel.from_xml_string(model.to_xml(cfg))
+    return m, mujoco.MjData(m), Layout.from_model(m, cfg)
+
+
+@pytest.mark.parametrize("fname", sorted(model.STANDARD_MODELS))
+def test_committed_models_are_current(fname):
+    cfg = model.STANDARD_MODELS[fname]()
+    fresh = model.to_xml(cfg, model_name=fname[:-4])
+    path = MODELS / fname
+    assert path.exists(), f"{path} is missing: run `python -m sensecpg_mj.model --write models/`"
+    assert path.read_text() == fresh, (
+        f"{path} is stale: regenerate with `python -m sensecpg_mj.model --write models/`")
+
+
+@pytest.mark.parametrize("fname", sorted(model.STANDARD_MODELS))
+def test_committed_models_load_and_have_a_following_camera(fname):
+    m = mujoco.MjModel.from_xml_path(str(MODELS / fname))
+    n = model.STANDARD_MODELS[fname]().body.n_segments
+    assert m.nq == m.nv == 2 * n  # the 2N degrees of freedom of N planar point masses
+    assert m.nu == (n - 2) + 2 * n and m.neq == n and m.nmocap == n
+    cam = m.camera("side")
+    assert cam.mode[0] == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, 10)
+    assert np.all(np.isfinite(d.qpos))
+
+
+def test_chain_is_rooted_at_the_middle():
+    for n in (3, 4, 5, 40):
+        m, _, lay = compile_(CaterpillarConfig(body=BodyConfig(n_segments=n)))
+        root = lay.segment_body[n // 2]
+        assert m.body_parentid[root] == 0
+        depth = max(_depth(m, b) for b in lay.segment_body)
+        assert depth == (n - 1) - n // 2 + 1 or depth == n // 2 + 1
+
+
+def _depth(m, b):
+    d = 0
+    while b:
+        b = m.body_parentid[b]
+        d += 1
+    return d
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(3, 12), kind=st.sampled_from(["flat", "step", "ceiling"]), seed=st.integers(0, 10**6))
+def test_forward_kinematics_matches_mujoco(n, kind, seed):
+    cfg = CaterpillarConfig(body=BodyConfig(n_segments=n), terrain=Terrain(kind=kind))
+    m, d, lay = compile_(cfg)
+    rng = np.random.default_rng(seed)
+    d.qpos[:] = rng.normal(scale=0.5, size=m.nq)
+    mujoco.mj_kinematics(m, d)
+    fk = lay.segment_positions(d.qpos[None])[0]
+    np.testing.assert_allclose(fk, d.xpos[lay.segment_body][:, [0, 2]], atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["flat", "ceiling"])
+@pytest.mark.parametrize("i", [1, 2, 3])
+def test_positive_rtts_target_bends_away_from_the_substrate(kind, i):
+    cfg = CaterpillarConfig(terrain=Terrain(kind=kind))
+    m, d, lay = compile_(cfg)
+    d.eq_active[lay.grip_eq[[0, -1]]] = 1  # hold the ends (the anchors start at the segments)
+    d.ctrl[lay.rtts_actuator[i - 1]] = 0.8
+    mujoco.mj_step(m, d, 1000)  # 2 s
+    z = lay.segment_positions(d.qpos[None])[0][:, 1]
+    away = model.substrate_sign(cfg) * (z[i] - 0.5 * (z[i - 1] + z[i + 1]))
+    assert away > 0.01, "segment i must rise above its neighbours (away from the substrate)"
+    # the joint goes towards the target, short of it (the TS and the other RTTS resist)
+    assert 0.3 < d.qpos[lay.bend_qpos[i - 1]] < 0.8
+
+
+def test_body_rests_on_the_substrate():
+    for kind in ("flat", "ceiling"):
+        cfg = CaterpillarConfig(body=config.ground_ceiling() if kind == "ceiling" else BodyConfig(k_rtts=0.0),
+                                terrain=Terrain(kind=kind))
+        m, d, lay = compile_(cfg)
+        if kind == "ceiling":  # hold on with every gripper, as the ceiling task starts
+            d.eq_active[lay.grip_eq] = 1
+            d.ctrl[lay.rtts_actuator] = 0.0
+        mujoco.mj_step(m, d, 2500)  # 5 s
+        pos = lay.segment_positions(d.qpos[None])[0]
+        start = np.array(model.initial_positions(cfg))
+        np.testing.assert_allclose(pos, start, atol=1e-3)
+
+
+def test_a_turned_segment_slides_instead_of_rolling():
+    """The paper's segments are point masses. A turned MuJoCo sphere of radius r_seg would
+    roll r_seg * angle; with the contact at the centre the segment stays put."""
+
+    def turn(contact_radius):
+        cfg = CaterpillarConfig(sim=SimOptions(contact_radius=contact_radius))
+        m = mujoco.MjModel.from_xml_string(model.segment_probe_xml(cfg))
+        d = mujoco.MjData(m)
+        mujoco.mj_step(m, d, 200)
+        x0 = d.qpos[0]
+        for _ in range(500):  # turn at 2 rad/s for 1 s
+            d.qvel[2] = 2.0
+            mujoco.mj_step(m, d)
+        assert d.ncon == 1, "the segment must stay in contact"
+        return abs(d.qpos[0] - x0), abs(d.qpos[2])
+
+    rho = SimOptions().contact_radius
+    moved, angle = turn(rho)
+    assert angle > 1.9
+    assert moved <= 1.05 * rho * angle  # at most the collision sphere's own roll, 0.2 mm
+    rolled, _ = turn(0.0349)  # a sphere of (almost) the segment radius
+    assert rolled > 10 * moved
+
+
+def test_weld_and_connect_grippers_are_the_same_constraint(wave):
+    from sensecpg_mj.engine import Engine
+    from sensecpg_mj.suite import task_spec
+    out = []
+    for kind in ("connect", "weld"):
+        spec = task_spec("crawl", time_limit=3.0, sim={"grip_constraint": kind})
+        assert f"<{kind} " in spec.xml()
+        r = Engine(spec, 1, 1).run(np.zeros(spec.action_size), phases=wave(spec.config.body), record=True)
+        assert r.record["gripping"].any()
+        out.append(r.record["qpos"])
+    np.testing.assert_allclose(out[0], out[1], atol=1e-12)
+
+
+def test_mujoco_needs_one_friction_coefficient():
+    with pytest.raises(ValueError, match="eta_static"):
+        model.to_xml(CaterpillarConfig(body=BodyConfig(eta_static=0.2)))
+    with pytest.raises(ValueError, match="contact_radius"):
+        model.to_xml(CaterpillarConfig(sim=SimOptions(contact_radius=0.05)))
+
+
+def test_write_command(tmp_path, capsys):
+    assert model.main(["--write", str(tmp_path)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(model.STANDARD_MODELS)
+    assert model.main(["--segments", "7", "--terrain", "step"]) == 0
+    assert 'model="caterpillar7_step"' in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        model.main(["--segments", "2"])
