@@ -2,7 +2,7 @@
      Do not edit; regenerate the standard models as the README says. -->
 <mujoco model="caterpillar40_flat">
   <compiler angle="radian" autolimits="true" />
-  <option timestep="0.001" integrator="implicitfast" cone="elliptic" solver="Newton" iterations="50" ls_iterations="20" tolerance="1e-08" impratio="1" gravity="0 0 -9.8" />
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" solver="Newton" iterations="50" ls_iterations="20" tolerance="1e-08" impratio="1" gravity="0 0 -9.8" />
   <visual>
     <global offwidth="1280" offheight="720" azimuth="90" elevation="-10" />
     <map znear="0.01" zfar="800" />
@@ -29,7 +29,7 @@
       <damper kv="1" ctrlrange="0 10" />
     </default>
     <default class="grip">
-      <equality active="false" solref="-316666.666667 0" solimp="0.05 0.05 0.001 0.5 2" />
+      <equality active="false" solimp="0.05 0.05 0.001 0.5 2" />
     </default>
   </default>
   <asset>
@@ -645,45 +645,45 @@
     <damper name="damper_z39" class="damper" site="seg39" refsite="origin" gear="0 0 1 0 0 0" />
   </actuator>
   <equality>
-    <connect name="grip0" class="grip" site1="seg0" site2="anchor0" />
-    <connect name="grip1" class="grip" site1="seg1" site2="anchor1" />
-    <connect name="grip2" class="grip" site1="seg2" site2="anchor2" />
-    <connect name="grip3" class="grip" site1="seg3" site2="anchor3" />
-    <connect name="grip4" class="grip" site1="seg4" site2="anchor4" />
-    <connect name="grip5" class="grip" site1="seg5" site2="anchor5" />
-    <connect name="grip6" class="grip" site1="seg6" site2="anchor6" />
-    <connect name="grip7" class="grip" site1="seg7" site2="anchor7" />
-    <connect name="grip8" class="grip" site1="seg8" site2="anchor8" />
-    <connect name="grip9" class="grip" site1="seg9" site2="anchor9" />
-    <connect name="grip10" class="grip" site1="seg10" site2="anchor10" />
-    <connect name="grip11" class="grip" site1="seg11" site2="anchor11" />
-    <connect name="grip12" class="grip" site1="seg12" site2="anchor12" />
-    <connect name="grip13" class="grip" site1="seg13" site2="anchor13" />
-    <connect name="grip14" class="grip" site1="seg14" site2="anchor14" />
-    <connect name="grip15" class="grip" site1="seg15" site2="anchor15" />
-    <connect name="grip16" class="grip" site1="seg16" site2="anchor16" />
-    <connect name="grip17" class="grip" site1="seg17" site2="anchor17" />
-    <connect name="grip18" class="grip" site1="seg18" site2="anchor18" />
-    <connect name="grip19" class="grip" site1="seg19" site2="anchor19" />
-    <connect name="grip20" class="grip" site1="seg20" site2="anchor20" />
-    <connect name="grip21" class="grip" site1="seg21" site2="anchor21" />
-    <connect name="grip22" class="grip" site1="seg22" site2="anchor22" />
-    <connect name="grip23" class="grip" site1="seg23" site2="anchor23" />
-    <connect name="grip24" class="grip" site1="seg24" site2="anchor24" />
-    <connect name="grip25" class="grip" site1="seg25" site2="anchor25" />
-    <connect name="grip26" class="grip" site1="seg26" site2="anchor26" />
-    <connect name="grip27" class="grip" site1="seg27" site2="anchor27" />
-    <connect name="grip28" class="grip" site1="seg28" site2="anchor28" />
-    <connect name="grip29" class="grip" site1="seg29" site2="anchor29" />
-    <connect name="grip30" class="grip" site1="seg30" site2="anchor30" />
-    <connect name="grip31" class="grip" site1="seg31" site2="anchor31" />
-    <connect name="grip32" class="grip" site1="seg32" site2="anchor32" />
-    <connect name="grip33" class="grip" site1="seg33" site2="anchor33" />
-    <connect name="grip34" class="grip" site1="seg34" site2="anchor34" />
-    <connect name="grip35" class="grip" site1="seg35" site2="anchor35" />
-    <connect name="grip36" class="grip" site1="seg36" site2="anchor36" />
-    <connect name="grip37" class="grip" site1="seg37" site2="anchor37" />
-    <connect name="grip38" class="grip" site1="seg38" site2="anchor38" />
-    <connect name="grip39" class="grip" site1="seg39" site2="anchor39" />
+    <connect name="grip0" class="grip" site1="seg0" site2="anchor0" solref="-211103.931438 0" />
+    <connect name="grip1" class="grip" site1="seg1" site2="anchor1" solref="-211096.752741 0" />
+    <connect name="grip2" class="grip" site1="seg2" site2="anchor2" solref="-211096.752741 0" />
+    <connect name="grip3" class="grip" site1="seg3" site2="anchor3" solref="-211096.752741 0" />
+    <connect name="grip4" class="grip" site1="seg4" site2="anchor4" solref="-211096.752741 0" />
+    <connect name="grip5" class="grip" site1="seg5" site2="anchor5" solref="-211096.752741 0" />
+    <connect name="grip6" class="grip" site1="seg6" site2="anchor6" solref="-211096.752741 0" />
+    <connect name="grip7" class="grip" site1="seg7" site2="anchor7" solref="-211096.752741 0" />
+    <connect name="grip8" class="grip" site1="seg8" site2="anchor8" solref="-211096.752741 0" />
+    <connect name="grip9" class="grip" site1="seg9" site2="anchor9" solref="-211096.752741 0" />
+    <connect name="grip10" class="grip" site1="seg10" site2="anchor10" solref="-211096.752741 0" />
+    <connect name="grip11" class="grip" site1="seg11" site2="anchor11" solref="-211096.752741 0" />
+    <connect name="grip12" class="grip" site1="seg12" site2="anchor12" solref="-211096.752741 0" />
+    <connect name="grip13" class="grip" site1="seg13" site2="anchor13" solref="-211096.752741 0" />
+    <connect name="grip14" class="grip" site1="seg14" site2="anchor14" solref="-211096.752741 0" />
+    <connect name="grip15" class="grip" site1="seg15" site2="anchor15" solref="-211096.752741 0" />
+    <connect name="grip16" class="grip" site1="seg16" site2="anchor16" solref="-211096.752741 0" />
+    <connect name="grip17" class="grip" site1="seg17" site2="anchor17" solref="-211096.752741 0" />
+    <connect name="grip18" class="grip" site1="seg18" site2="anchor18" solref="-211096.752741 0" />
+    <connect name="grip19" class="grip" site1="seg19" site2="anchor19" solref="-211089.575997 0" />
+    <connect name="grip20" class="grip" site1="seg20" site2="anchor20" solref="-211089.575997 0" />
+    <connect name="grip21" class="grip" site1="seg21" site2="anchor21" solref="-211096.752741 0" />
+    <connect name="grip22" class="grip" site1="seg22" site2="anchor22" solref="-211096.752741 0" />
+    <connect name="grip23" class="grip" site1="seg23" site2="anchor23" solref="-211096.752741 0" />
+    <connect name="grip24" class="grip" site1="seg24" site2="anchor24" solref="-211096.752741 0" />
+    <connect name="grip25" class="grip" site1="seg25" site2="anchor25" solref="-211096.752741 0" />
+    <connect name="grip26" class="grip" site1="seg26" site2="anchor26" solref="-211096.752741 0" />
+    <connect name="grip27" class="grip" site1="seg27" site2="anchor27" solref="-211096.752741 0" />
+    <connect name="grip28" class="grip" site1="seg28" site2="anchor28" solref="-211096.752741 0" />
+    <connect name="grip29" class="grip" site1="seg29" site2="anchor29" solref="-211096.752741 0" />
+    <connect name="grip30" class="grip" site1="seg30" site2="anchor30" solref="-211096.752741 0" />
+    <connect name="grip31" class="grip" site1="seg31" site2="anchor31" solref="-211096.752741 0" />
+    <connect name="grip32" class="grip" site1="seg32" site2="anchor32" solref="-211096.752741 0" />
+    <connect name="grip33" class="grip" site1="seg33" site2="anchor33" solref="-211096.752741 0" />
+    <connect name="grip34" class="grip" site1="seg34" site2="anchor34" solref="-211096.752741 0" />
+    <connect name="grip35" class="grip" site1="seg35" site2="anchor35" solref="-211096.752741 0" />
+    <connect name="grip36" class="grip" site1="seg36" site2="anchor36" solref="-211096.752741 0" />
+    <connect name="grip37" class="grip" site1="seg37" site2="anchor37" solref="-211096.752741 0" />
+    <connect name="grip38" class="grip" site1="seg38" site2="anchor38" solref="-211096.752741 0" />
+    <connect name="grip39" class="grip" site1="seg39" site2="anchor39" solref="-211103.931438 0" />
   </equality>
 </mujoco>

@@ -29,7 +29,7 @@
       <damper kv="1" ctrlrange="0 10" />
     </default>
     <default class="grip">
-      <equality active="false" solref="-316666.666667 0" solimp="0.05 0.05 0.001 0.5 2" />
+      <equality active="false" solimp="0.05 0.05 0.001 0.5 2" />
     </default>
   </default>
   <asset>
@@ -120,10 +120,10 @@
     <damper name="damper_z4" class="damper" site="seg4" refsite="origin" gear="0 0 1 0 0 0" />
   </actuator>
   <equality>
-    <connect name="grip0" class="grip" site1="seg0" site2="anchor0" />
-    <connect name="grip1" class="grip" site1="seg1" site2="anchor1" />
-    <connect name="grip2" class="grip" site1="seg2" site2="anchor2" />
-    <connect name="grip3" class="grip" site1="seg3" site2="anchor3" />
-    <connect name="grip4" class="grip" site1="seg4" site2="anchor4" />
+    <connect name="grip0" class="grip" site1="seg0" site2="anchor0" solref="-211103.931438 0" />
+    <connect name="grip1" class="grip" site1="seg1" site2="anchor1" solref="-211089.575997 0" />
+    <connect name="grip2" class="grip" site1="seg2" site2="anchor2" solref="-211089.575997 0" />
+    <connect name="grip3" class="grip" site1="seg3" site2="anchor3" solref="-211096.752741 0" />
+    <connect name="grip4" class="grip" site1="seg4" site2="anchor4" solref="-211103.931438 0" />
   </equality>
 </mujoco>

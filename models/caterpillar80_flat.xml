@@ -2,7 +2,7 @@
      Do not edit; regenerate the standard models as the README says. -->
 <mujoco model="caterpillar80_flat">
   <compiler angle="radian" autolimits="true" />
-  <option timestep="0.001" integrator="implicitfast" cone="elliptic" solver="Newton" iterations="50" ls_iterations="20" tolerance="1e-08" impratio="1" gravity="0 0 -9.8" />
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" solver="Newton" iterations="50" ls_iterations="20" tolerance="1e-08" impratio="1" gravity="0 0 -9.8" />
   <visual>
     <global offwidth="1280" offheight="720" azimuth="90" elevation="-10" />
     <map znear="0.01" zfar="1600" />
@@ -29,7 +29,7 @@
       <damper kv="1" ctrlrange="0 10" />
     </default>
     <default class="grip">
-      <equality active="false" solref="-316666.666667 0" solimp="0.05 0.05 0.001 0.5 2" />
+      <equality active="false" solimp="0.05 0.05 0.001 0.5 2" />
     </default>
   </default>
   <asset>
@@ -1245,85 +1245,85 @@
     <damper name="damper_z79" class="damper" site="seg79" refsite="origin" gear="0 0 1 0 0 0" />
   </actuator>
   <equality>
-    <connect name="grip0" class="grip" site1="seg0" site2="anchor0" />
-    <connect name="grip1" class="grip" site1="seg1" site2="anchor1" />
-    <connect name="grip2" class="grip" site1="seg2" site2="anchor2" />
-    <connect name="grip3" class="grip" site1="seg3" site2="anchor3" />
-    <connect name="grip4" class="grip" site1="seg4" site2="anchor4" />
-    <connect name="grip5" class="grip" site1="seg5" site2="anchor5" />
-    <connect name="grip6" class="grip" site1="seg6" site2="anchor6" />
-    <connect name="grip7" class="grip" site1="seg7" site2="anchor7" />
-    <connect name="grip8" class="grip" site1="seg8" site2="anchor8" />
-    <connect name="grip9" class="grip" site1="seg9" site2="anchor9" />
-    <connect name="grip10" class="grip" site1="seg10" site2="anchor10" />
-    <connect name="grip11" class="grip" site1="seg11" site2="anchor11" />
-    <connect name="grip12" class="grip" site1="seg12" site2="anchor12" />
-    <connect name="grip13" class="grip" site1="seg13" site2="anchor13" />
-    <connect name="grip14" class="grip" site1="seg14" site2="anchor14" />
-    <connect name="grip15" class="grip" site1="seg15" site2="anchor15" />
-    <connect name="grip16" class="grip" site1="seg16" site2="anchor16" />
-    <connect name="grip17" class="grip" site1="seg17" site2="anchor17" />
-    <connect name="grip18" class="grip" site1="seg18" site2="anchor18" />
-    <connect name="grip19" class="grip" site1="seg19" site2="anchor19" />
-    <connect name="grip20" class="grip" site1="seg20" site2="anchor20" />
-    <connect name="grip21" class="grip" site1="seg21" site2="anchor21" />
-    <connect name="grip22" class="grip" site1="seg22" site2="anchor22" />
-    <connect name="grip23" class="grip" site1="seg23" site2="anchor23" />
-    <connect name="grip24" class="grip" site1="seg24" site2="anchor24" />
-    <connect name="grip25" class="grip" site1="seg25" site2="anchor25" />
-    <connect name="grip26" class="grip" site1="seg26" site2="anchor26" />
-    <connect name="grip27" class="grip" site1="seg27" site2="anchor27" />
-    <connect name="grip28" class="grip" site1="seg28" site2="anchor28" />
-    <connect name="grip29" class="grip" site1="seg29" site2="anchor29" />
-    <connect name="grip30" class="grip" site1="seg30" site2="anchor30" />
-    <connect name="grip31" class="grip" site1="seg31" site2="anchor31" />
-    <connect name="grip32" class="grip" site1="seg32" site2="anchor32" />
-    <connect name="grip33" class="grip" site1="seg33" site2="anchor33" />
-    <connect name="grip34" class="grip" site1="seg34" site2="anchor34" />
-    <connect name="grip35" class="grip" site1="seg35" site2="anchor35" />
-    <connect name="grip36" class="grip" site1="seg36" site2="anchor36" />
-    <connect name="grip37" class="grip" site1="seg37" site2="anchor37" />
-    <connect name="grip38" class="grip" site1="seg38" site2="anchor38" />
-    <connect name="grip39" class="grip" site1="seg39" site2="anchor39" />
-    <connect name="grip40" class="grip" site1="seg40" site2="anchor40" />
-    <connect name="grip41" class="grip" site1="seg41" site2="anchor41" />
-    <connect name="grip42" class="grip" site1="seg42" site2="anchor42" />
-    <connect name="grip43" class="grip" site1="seg43" site2="anchor43" />
-    <connect name="grip44" class="grip" site1="seg44" site2="anchor44" />
-    <connect name="grip45" class="grip" site1="seg45" site2="anchor45" />
-    <connect name="grip46" class="grip" site1="seg46" site2="anchor46" />
-    <connect name="grip47" class="grip" site1="seg47" site2="anchor47" />
-    <connect name="grip48" class="grip" site1="seg48" site2="anchor48" />
-    <connect name="grip49" class="grip" site1="seg49" site2="anchor49" />
-    <connect name="grip50" class="grip" site1="seg50" site2="anchor50" />
-    <connect name="grip51" class="grip" site1="seg51" site2="anchor51" />
-    <connect name="grip52" class="grip" site1="seg52" site2="anchor52" />
-    <connect name="grip53" class="grip" site1="seg53" site2="anchor53" />
-    <connect name="grip54" class="grip" site1="seg54" site2="anchor54" />
-    <connect name="grip55" class="grip" site1="seg55" site2="anchor55" />
-    <connect name="grip56" class="grip" site1="seg56" site2="anchor56" />
-    <connect name="grip57" class="grip" site1="seg57" site2="anchor57" />
-    <connect name="grip58" class="grip" site1="seg58" site2="anchor58" />
-    <connect name="grip59" class="grip" site1="seg59" site2="anchor59" />
-    <connect name="grip60" class="grip" site1="seg60" site2="anchor60" />
-    <connect name="grip61" class="grip" site1="seg61" site2="anchor61" />
-    <connect name="grip62" class="grip" site1="seg62" site2="anchor62" />
-    <connect name="grip63" class="grip" site1="seg63" site2="anchor63" />
-    <connect name="grip64" class="grip" site1="seg64" site2="anchor64" />
-    <connect name="grip65" class="grip" site1="seg65" site2="anchor65" />
-    <connect name="grip66" class="grip" site1="seg66" site2="anchor66" />
-    <connect name="grip67" class="grip" site1="seg67" site2="anchor67" />
-    <connect name="grip68" class="grip" site1="seg68" site2="anchor68" />
-    <connect name="grip69" class="grip" site1="seg69" site2="anchor69" />
-    <connect name="grip70" class="grip" site1="seg70" site2="anchor70" />
-    <connect name="grip71" class="grip" site1="seg71" site2="anchor71" />
-    <connect name="grip72" class="grip" site1="seg72" site2="anchor72" />
-    <connect name="grip73" class="grip" site1="seg73" site2="anchor73" />
-    <connect name="grip74" class="grip" site1="seg74" site2="anchor74" />
-    <connect name="grip75" class="grip" site1="seg75" site2="anchor75" />
-    <connect name="grip76" class="grip" site1="seg76" site2="anchor76" />
-    <connect name="grip77" class="grip" site1="seg77" site2="anchor77" />
-    <connect name="grip78" class="grip" site1="seg78" site2="anchor78" />
-    <connect name="grip79" class="grip" site1="seg79" site2="anchor79" />
+    <connect name="grip0" class="grip" site1="seg0" site2="anchor0" solref="-211103.931438 0" />
+    <connect name="grip1" class="grip" site1="seg1" site2="anchor1" solref="-211096.752741 0" />
+    <connect name="grip2" class="grip" site1="seg2" site2="anchor2" solref="-211096.752741 0" />
+    <connect name="grip3" class="grip" site1="seg3" site2="anchor3" solref="-211096.752741 0" />
+    <connect name="grip4" class="grip" site1="seg4" site2="anchor4" solref="-211096.752741 0" />
+    <connect name="grip5" class="grip" site1="seg5" site2="anchor5" solref="-211096.752741 0" />
+    <connect name="grip6" class="grip" site1="seg6" site2="anchor6" solref="-211096.752741 0" />
+    <connect name="grip7" class="grip" site1="seg7" site2="anchor7" solref="-211096.752741 0" />
+    <connect name="grip8" class="grip" site1="seg8" site2="anchor8" solref="-211096.752741 0" />
+    <connect name="grip9" class="grip" site1="seg9" site2="anchor9" solref="-211096.752741 0" />
+    <connect name="grip10" class="grip" site1="seg10" site2="anchor10" solref="-211096.752741 0" />
+    <connect name="grip11" class="grip" site1="seg11" site2="anchor11" solref="-211096.752741 0" />
+    <connect name="grip12" class="grip" site1="seg12" site2="anchor12" solref="-211096.752741 0" />
+    <connect name="grip13" class="grip" site1="seg13" site2="anchor13" solref="-211096.752741 0" />
+    <connect name="grip14" class="grip" site1="seg14" site2="anchor14" solref="-211096.752742 0" />
+    <connect name="grip15" class="grip" site1="seg15" site2="anchor15" solref="-211096.752741 0" />
+    <connect name="grip16" class="grip" site1="seg16" site2="anchor16" solref="-211096.752741 0" />
+    <connect name="grip17" class="grip" site1="seg17" site2="anchor17" solref="-211096.752741 0" />
+    <connect name="grip18" class="grip" site1="seg18" site2="anchor18" solref="-211096.752742 0" />
+    <connect name="grip19" class="grip" site1="seg19" site2="anchor19" solref="-211096.752742 0" />
+    <connect name="grip20" class="grip" site1="seg20" site2="anchor20" solref="-211096.752742 0" />
+    <connect name="grip21" class="grip" site1="seg21" site2="anchor21" solref="-211096.752742 0" />
+    <connect name="grip22" class="grip" site1="seg22" site2="anchor22" solref="-211096.752742 0" />
+    <connect name="grip23" class="grip" site1="seg23" site2="anchor23" solref="-211096.752741 0" />
+    <connect name="grip24" class="grip" site1="seg24" site2="anchor24" solref="-211096.752741 0" />
+    <connect name="grip25" class="grip" site1="seg25" site2="anchor25" solref="-211096.752741 0" />
+    <connect name="grip26" class="grip" site1="seg26" site2="anchor26" solref="-211096.752741 0" />
+    <connect name="grip27" class="grip" site1="seg27" site2="anchor27" solref="-211096.752741 0" />
+    <connect name="grip28" class="grip" site1="seg28" site2="anchor28" solref="-211096.752741 0" />
+    <connect name="grip29" class="grip" site1="seg29" site2="anchor29" solref="-211096.752741 0" />
+    <connect name="grip30" class="grip" site1="seg30" site2="anchor30" solref="-211096.752742 0" />
+    <connect name="grip31" class="grip" site1="seg31" site2="anchor31" solref="-211096.752742 0" />
+    <connect name="grip32" class="grip" site1="seg32" site2="anchor32" solref="-211096.752742 0" />
+    <connect name="grip33" class="grip" site1="seg33" site2="anchor33" solref="-211096.752742 0" />
+    <connect name="grip34" class="grip" site1="seg34" site2="anchor34" solref="-211096.75274 0" />
+    <connect name="grip35" class="grip" site1="seg35" site2="anchor35" solref="-211096.75274 0" />
+    <connect name="grip36" class="grip" site1="seg36" site2="anchor36" solref="-211096.752743 0" />
+    <connect name="grip37" class="grip" site1="seg37" site2="anchor37" solref="-211096.75274 0" />
+    <connect name="grip38" class="grip" site1="seg38" site2="anchor38" solref="-211096.75274 0" />
+    <connect name="grip39" class="grip" site1="seg39" site2="anchor39" solref="-211089.575998 0" />
+    <connect name="grip40" class="grip" site1="seg40" site2="anchor40" solref="-211089.575997 0" />
+    <connect name="grip41" class="grip" site1="seg41" site2="anchor41" solref="-211096.752743 0" />
+    <connect name="grip42" class="grip" site1="seg42" site2="anchor42" solref="-211096.752741 0" />
+    <connect name="grip43" class="grip" site1="seg43" site2="anchor43" solref="-211096.752742 0" />
+    <connect name="grip44" class="grip" site1="seg44" site2="anchor44" solref="-211096.75274 0" />
+    <connect name="grip45" class="grip" site1="seg45" site2="anchor45" solref="-211096.75274 0" />
+    <connect name="grip46" class="grip" site1="seg46" site2="anchor46" solref="-211096.75274 0" />
+    <connect name="grip47" class="grip" site1="seg47" site2="anchor47" solref="-211096.752742 0" />
+    <connect name="grip48" class="grip" site1="seg48" site2="anchor48" solref="-211096.752742 0" />
+    <connect name="grip49" class="grip" site1="seg49" site2="anchor49" solref="-211096.752741 0" />
+    <connect name="grip50" class="grip" site1="seg50" site2="anchor50" solref="-211096.75274 0" />
+    <connect name="grip51" class="grip" site1="seg51" site2="anchor51" solref="-211096.752741 0" />
+    <connect name="grip52" class="grip" site1="seg52" site2="anchor52" solref="-211096.752742 0" />
+    <connect name="grip53" class="grip" site1="seg53" site2="anchor53" solref="-211096.752741 0" />
+    <connect name="grip54" class="grip" site1="seg54" site2="anchor54" solref="-211096.752741 0" />
+    <connect name="grip55" class="grip" site1="seg55" site2="anchor55" solref="-211096.752741 0" />
+    <connect name="grip56" class="grip" site1="seg56" site2="anchor56" solref="-211096.75274 0" />
+    <connect name="grip57" class="grip" site1="seg57" site2="anchor57" solref="-211096.752741 0" />
+    <connect name="grip58" class="grip" site1="seg58" site2="anchor58" solref="-211096.752741 0" />
+    <connect name="grip59" class="grip" site1="seg59" site2="anchor59" solref="-211096.752741 0" />
+    <connect name="grip60" class="grip" site1="seg60" site2="anchor60" solref="-211096.752742 0" />
+    <connect name="grip61" class="grip" site1="seg61" site2="anchor61" solref="-211096.752741 0" />
+    <connect name="grip62" class="grip" site1="seg62" site2="anchor62" solref="-211096.752741 0" />
+    <connect name="grip63" class="grip" site1="seg63" site2="anchor63" solref="-211096.752741 0" />
+    <connect name="grip64" class="grip" site1="seg64" site2="anchor64" solref="-211096.752741 0" />
+    <connect name="grip65" class="grip" site1="seg65" site2="anchor65" solref="-211096.752741 0" />
+    <connect name="grip66" class="grip" site1="seg66" site2="anchor66" solref="-211096.752741 0" />
+    <connect name="grip67" class="grip" site1="seg67" site2="anchor67" solref="-211096.752741 0" />
+    <connect name="grip68" class="grip" site1="seg68" site2="anchor68" solref="-211096.752741 0" />
+    <connect name="grip69" class="grip" site1="seg69" site2="anchor69" solref="-211096.752741 0" />
+    <connect name="grip70" class="grip" site1="seg70" site2="anchor70" solref="-211096.752741 0" />
+    <connect name="grip71" class="grip" site1="seg71" site2="anchor71" solref="-211096.752742 0" />
+    <connect name="grip72" class="grip" site1="seg72" site2="anchor72" solref="-211096.752742 0" />
+    <connect name="grip73" class="grip" site1="seg73" site2="anchor73" solref="-211096.752741 0" />
+    <connect name="grip74" class="grip" site1="seg74" site2="anchor74" solref="-211096.752741 0" />
+    <connect name="grip75" class="grip" site1="seg75" site2="anchor75" solref="-211096.752741 0" />
+    <connect name="grip76" class="grip" site1="seg76" site2="anchor76" solref="-211096.752741 0" />
+    <connect name="grip77" class="grip" site1="seg77" site2="anchor77" solref="-211096.752741 0" />
+    <connect name="grip78" class="grip" site1="seg78" site2="anchor78" solref="-211096.752741 0" />
+    <connect name="grip79" class="grip" site1="seg79" site2="anchor79" solref="-211103.931438 0" />
   </equality>
 </mujoco>

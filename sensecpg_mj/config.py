@@ -310,7 +310,7 @@ def default_timestep(n_segments: int) -> float:
     Chosen by `python -m sensecpg_mj.stability`, which runs the Table 1, A, B and
     ground bodies for 100 s under a travelling wave with grips (docs/DECISIONS.md).
     """
-    return 0.002 if n_segments <= 20 else 0.001
+    return 0.002
 
 
 @dataclasses.dataclass(frozen=True)

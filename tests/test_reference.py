@@ -78,6 +78,8 @@ def _free_body(n: int = 3, damping: str = "axial", **body) -> PointMassModel:
     m = PointMassModel(make_cfg(**params), damping=damping)
     m.gravity_scale = 0.0
     m.contact = False
+    m.reset()  # no substrate: no grips
+    assert not m.gripping.any()
     return m
 
 
@@ -215,21 +217,21 @@ def _bend(target_phase: float, free: bool, seconds: float = 0.4):
 
 
 def test_positive_target_arches_the_body_away_from_the_substrate_in_the_air():
-    m = _bend(math.pi, free=True)   # Eq. (11): target Theta_max
+    m = _bend(math.pi, free=True, seconds=0.7)   # Eq. (11): target Theta_max
     b = m.cfg.body
     assert m.targets[0, 0] == pytest.approx(b.theta_max)
     assert m.z[0, 1] > 0.5 * (m.z[0, 0] + m.z[0, 2]) + 0.01
     # Equilibrium of TS and RTTS: k_TS theta = k_RTTS (Theta_max - theta).
     expected = b.k_rtts * b.theta_max / (b.k_rtts + b.k_ts)
-    assert m.bending_angles()[0, 0] == pytest.approx(expected, abs=0.01)
+    assert m.bending_angles()[0, 0] == pytest.approx(expected, abs=2e-3)
 
 
 def test_negative_target_warps_the_body_in_the_air():
-    m = _bend(0.0, free=True)       # target Theta_min < 0
+    m = _bend(0.0, free=True, seconds=0.7)       # target Theta_min < 0
     b = m.cfg.body
     assert m.z[0, 1] < 0.5 * (m.z[0, 0] + m.z[0, 2]) - 0.01
     expected = b.k_rtts * b.theta_min / (b.k_rtts + b.k_ts)
-    assert m.bending_angles()[0, 0] == pytest.approx(expected, abs=0.01)
+    assert m.bending_angles()[0, 0] == pytest.approx(expected, abs=2e-3)
 
 
 def test_bending_on_the_ground_lifts_the_middle_and_warping_the_ends():

@@ -178,9 +178,11 @@ class PointMassModel:
         self.on_step = t.kind == "step"
 
         # Hooks for validation tests.
-        self.external_force = np.zeros((self.p, self.n, 2))
+        self._external_force = np.zeros((self.p, self.n, 2))
         self.gravity_scale = 1.0
+        """Multiplies gravity; 0 disables it."""
         self.contact = True
+        """False removes the substrate: no contact, friction, step or grips."""
 
         shape = (self.p, self.n)
         self._x, self._z = np.zeros(shape), np.zeros(shape)
@@ -212,6 +214,23 @@ class PointMassModel:
     vx = _setter("_vx")
     vz = _setter("_vz")
     del _setter
+
+    @property
+    def external_force(self) -> np.ndarray:
+        """(P, N, 2) extra force (x, z in the substrate frame) on every mass; zeros by default.
+
+        Assigning broadcasts into the array; in-place edits work too.
+        """
+        return self._external_force
+
+    @external_force.setter
+    def external_force(self, value) -> None:
+        value = np.asarray(value, dtype=float)
+        try:
+            self._external_force[...] = np.broadcast_to(value, self._external_force.shape)
+        except ValueError:
+            raise ValueError(f"external_force must broadcast to {self._external_force.shape}, "
+                             f"got {value.shape}") from None
 
     @property
     def time(self) -> float:
@@ -270,8 +289,9 @@ class PointMassModel:
         # Eq. (1), forward Euler once per control step.
         ph = self.phases
         self.phases = ph + self.control_dt * (b.omega + f_cos * np.cos(ph) + f_sin * np.sin(ph))
-        self._set_targets_and_grips()
-        self._integrate()
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            self._set_targets_and_grips()
+            self._integrate()
         self.step_count += 1
         bad = ~(np.isfinite(self._x) & np.isfinite(self._z) & np.isfinite(self._vx)
                 & np.isfinite(self._vz)).all(axis=1)
@@ -358,11 +378,12 @@ class PointMassModel:
             raise ValueError("action contains non-finite values")
         return a
 
-    def _floor(self, x: np.ndarray) -> np.ndarray:
+    def _floor(self, x: np.ndarray):
+        """r_seg + h(x): the lowest z of a mass centre (a scalar off the step)."""
         r = self.cfg.body.r_seg
         if self.on_step:
             return r + self.cfg.terrain.height(x)
-        return np.full_like(x, r)
+        return r
 
     def _on_substrate(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         if not self.contact:
@@ -392,15 +413,20 @@ class PointMassModel:
 
     def _angles(self, x, z, vx, vz):
         """theta_i and dtheta_i/dt of the interior segments."""
-        dx, dz = np.diff(x, axis=1), np.diff(z, axis=1)
-        dvx, dvz = np.diff(vx, axis=1), np.diff(vz, axis=1)
+        return self._link_angles(x[:, 1:] - x[:, :-1], z[:, 1:] - z[:, :-1],
+                                 vx[:, 1:] - vx[:, :-1], vz[:, 1:] - vz[:, :-1])
+
+    @staticmethod
+    def _link_angles(dx, dz, dvx, dvz):
+        """theta and dtheta/dt from the link vectors (i -> i+1) and their rates."""
         ax, az, bx, bz = dx[:, :-1], dz[:, :-1], dx[:, 1:], dz[:, 1:]
         # theta = alpha_a - alpha_b, alpha the direction of a link: positive when the
-        # chain turns clockwise (x right, z away from the substrate) at i.
+        # chain turns clockwise (x right, z away from the substrate) at i, i.e. when
+        # segment i lies above the line through its neighbours.
         theta = np.arctan2(az * bx - ax * bz, ax * bx + az * bz)
-        dalpha_a = (ax * dvz[:, :-1] - az * dvx[:, :-1]) / (ax * ax + az * az)
-        dalpha_b = (bx * dvz[:, 1:] - bz * dvx[:, 1:]) / (bx * bx + bz * bz)
-        return theta, dalpha_a - dalpha_b
+        len2 = dx * dx + dz * dz
+        dalpha = (dx * dvz - dz * dvx) / len2  # d(alpha)/dt of every link
+        return theta, dalpha[:, :-1] - dalpha[:, 1:]
 
     def _forces(self, x, z, vx, vz, on):
         """Total force on every mass, constraints included.
@@ -413,8 +439,8 @@ class PointMassModel:
         fx = self.external_force[..., 0].copy()
         fz = self.external_force[..., 1].copy()
         # Links: Kelvin-Voigt elements, rest length 2 r_seg.
-        dx, dz = np.diff(x, axis=1), np.diff(z, axis=1)
-        dvx, dvz = np.diff(vx, axis=1), np.diff(vz, axis=1)
+        dx, dz = x[:, 1:] - x[:, :-1], z[:, 1:] - z[:, :-1]
+        dvx, dvz = vx[:, 1:] - vx[:, :-1], vz[:, 1:] - vz[:, :-1]
         length = np.hypot(dx, dz)
         ux, uz = dx / length, dz / length
         spring = b.k_seg * (length - 2.0 * r)
@@ -428,7 +454,7 @@ class PointMassModel:
         fx[:, 1:] -= lx
         fz[:, 1:] -= lz
         # Bending: TS (target 0) and RTTS torques at the interior segments.
-        theta, dtheta = self._angles(x, z, vx, vz)
+        theta, dtheta = self._link_angles(dx, dz, dvx, dvz)
         torque = -b.k_ts * theta - b.c_ts * dtheta + b.k_rtts * (self.targets - theta)
         f = torque / (2.0 * r)  # F_TS = T / (2 r_seg): the lever arm is fixed to 2 r_seg
         uax, uaz, ubx, ubz = ux[:, :-1], uz[:, :-1], ux[:, 1:], uz[:, 1:]
@@ -455,7 +481,7 @@ class PointMassModel:
         if self.viscous:
             dynamic = dynamic - b.eta_viscosity * vx
         static_lim = b.eta_static * normal
-        static = -np.clip(fx, -static_lim, static_lim)
+        static = np.minimum(np.maximum(-fx, -static_lim), static_lim)
         friction = np.where(on, np.where(moving, dynamic, static), 0.0)
         held = on & ~moving & (np.abs(fx) <= static_lim)
         fx = fx + friction + fgx
@@ -473,7 +499,8 @@ class PointMassModel:
         contact = self.contact
         step = self.on_step and contact
         face_block_z = b.r_seg + t.step_height - t.eps_hampered
-        with np.errstate(over="ignore", invalid="ignore"):
+        # Overflow is silenced: divergence is detected (and named) once per control step.
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             for _ in range(self.n_substeps):
                 xn = x + vx * dt + ax * half_dt2
                 zn = np.where(grip, z, z + vz * dt + az * half_dt2)  # a held z is frozen

@@ -186,20 +186,20 @@ class Physics(mujoco.Physics):
         return self.data.eq_active[self.layout.grip_eq].astype(bool)
 
     def step(self, nstep: int = 1) -> None:
+        t0 = float(self.data.time)  # MuJoCo resets a diverged simulation, time included
         try:
             super().step(nstep)
         except control.PhysicsError as e:
-            raise self._diverged(str(e)) from e
+            raise self._diverged(t0, str(e)) from e
         if not np.all(np.isfinite(self.data.qpos)):
-            raise self._diverged("the state is not finite")
+            raise self._diverged(t0, "the state is not finite")
 
-    def _diverged(self, why: str) -> SimulationDiverged:
+    def _diverged(self, t0: float, why: str) -> SimulationDiverged:
         name = self._spec.name if self._spec else "caterpillar"
         dt = self._spec.config.sim.control_dt if self._spec else 0.01
-        t = float(self.data.time)
         return SimulationDiverged(
-            f"caterpillar/{name}: the physics diverged at t = {t:.3f} s (control step "
-            f"{int(round(t / dt))}): {why}. The timestep ({self.model.opt.timestep} s) may be too "
+            f"caterpillar/{name}: the physics diverged in control step {int(round(t0 / dt))} "
+            f"(t = {t0:.2f} s): {why}. The timestep ({self.model.opt.timestep} s) may be too "
             f"large for this body; pass task_kwargs={{'sim': {{'timestep': ...}}}} with a smaller one.")
 
 
@@ -213,12 +213,21 @@ class Caterpillar(base.Task):
     last reward brings the return to -10 (1 - T_on / T_episode).
     """
 
-    def __init__(self, spec: TaskSpec, random=None, initial_phase_noise: float = 0.0):
+    def __init__(self, spec: TaskSpec, random=None, initial_phase_noise: float = 0.0,
+                 initial_phases: np.ndarray | None = None):
         super().__init__(random=random)
         if not (initial_phase_noise >= 0 and math.isfinite(initial_phase_noise)):
             raise ValueError(f"initial_phase_noise must be >= 0, got {initial_phase_noise!r}")
+        b = spec.config.body
+        if initial_phases is None:
+            initial_phases = np.concatenate([np.full(b.n_rtts, b.rtts_phase0), np.full(b.n_segments, b.gripper_phase0)])
+        initial_phases = np.asarray(initial_phases, dtype=float)
+        if initial_phases.shape != (b.n_oscillators,) or not np.all(np.isfinite(initial_phases)):
+            raise ValueError(f"initial_phases must be {b.n_oscillators} finite phases (RTTS 1..{b.n_segments - 2}, "
+                             f"then grippers 0..{b.n_segments - 1}), got shape {initial_phases.shape}")
         self.spec = spec
         self._noise = initial_phase_noise
+        self._phases0 = initial_phases
         self._cpg: cpg_lib.CPG | None = None
         self._obs: cpg_lib.Observation | None = None
         self._x0 = self._x_prev = 0.0
@@ -237,10 +246,8 @@ class Caterpillar(base.Task):
         if self._cpg is None or self._cpg.layout is not physics.layout:
             self._cpg = cpg_lib.CPG(self.spec.config, physics.layout, 1, self.spec.hamper_sensor)
         physics.forward()
-        phases = None
+        phases = self._phases0
         if self._noise:
-            b = self.spec.config.body
-            phases = np.concatenate([np.full(b.n_rtts, b.rtts_phase0), np.full(b.n_segments, b.gripper_phase0)])
             phases = phases + self.random.uniform(-self._noise, self._noise, phases.shape)
         self._cpg.reset(physics.io, phases)
         self._obs = self._cpg.observe(physics.io)
@@ -284,9 +291,10 @@ class Caterpillar(base.Task):
 
 
 def make_environment(spec: TaskSpec, random=None, environment_kwargs: Mapping[str, Any] | None = None,
-                     initial_phase_noise: float = 0.0) -> control.Environment:
+                     initial_phase_noise: float = 0.0, initial_phases=None) -> control.Environment:
     physics = Physics.from_spec(spec)
-    task = Caterpillar(spec, random=random, initial_phase_noise=initial_phase_noise)
+    task = Caterpillar(spec, random=random, initial_phase_noise=initial_phase_noise,
+                       initial_phases=initial_phases)
     kwargs = dict(environment_kwargs or {})
     kwargs.setdefault("legacy_step", False)  # plain mj_step: what mujoco.batch runs too
     return control.Environment(physics, task, time_limit=spec.time_limit,
@@ -296,10 +304,10 @@ def make_environment(spec: TaskSpec, random=None, environment_kwargs: Mapping[st
 def _factory(name: str) -> Callable[..., control.Environment]:
     def make(time_limit: float | None = None, random=None, environment_kwargs=None, *,
              body: Mapping[str, Any] | None = None, terrain: Mapping[str, Any] | None = None,
-             sim: Mapping[str, Any] | None = None, initial_phase_noise: float = 0.0):
+             sim: Mapping[str, Any] | None = None, initial_phase_noise: float = 0.0, initial_phases=None):
         spec = task_spec(name, time_limit=time_limit, body=body, terrain=terrain, sim=sim)
         return make_environment(spec, random=random, environment_kwargs=environment_kwargs,
-                                initial_phase_noise=initial_phase_noise)
+                                initial_phase_noise=initial_phase_noise, initial_phases=initial_phases)
     n, kind, variant, seconds, _, _ = _TASKS[name]
     make.__name__ = name
     make.__doc__ = f"{n} segments, {kind} terrain, {variant} body, {seconds:g} s episodes."

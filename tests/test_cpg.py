@@ -1,0 +1,129 @@
+"""The CPG, the gripper rule and the mechanosensors (sensecpg_mj.cpg)."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from sensecpg_mj import cpg as cpg_lib
+from sensecpg_mj import model
+from sensecpg_mj.config import BodyConfig, CaterpillarConfig
+from sensecpg_mj.layout import Layout
+from sensecpg_mj.suite.caterpillar import DataIO
+
+
+def setup(cfg=None, hamper=False):
+    cfg = cfg or CaterpillarConfig()
+    m = mujoco.MjModel.from_xml_string(model.to_xml(cfg))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    lay = Layout.from_model(m, cfg)
+    return cfg, m, d, lay, cpg_lib.CPG(cfg, lay, 1, hamper)
+
+
+def test_eq_11_endpoints_and_eq_1():
+    assert cpg_lib.rtts_target(np.array(0.0), -1.047, 1.047) == pytest.approx(-1.047)
+    assert cpg_lib.rtts_target(np.array(math.pi), -1.047, 1.047) == pytest.approx(1.047)
+    assert cpg_lib.rtts_target(np.array(math.pi / 2), -1.047, 1.570) == pytest.approx(0.2615)
+    assert cpg_lib.phase_velocity(np.array(0.0), 0.5, 0.3, 3.14) == pytest.approx(3.64)
+    assert cpg_lib.phase_velocity(np.array(math.pi / 2), 0.5, 0.3, 3.14) == pytest.approx(3.44)
+
+
+def test_action_layout_and_sensor_names():
+    cfg = CaterpillarConfig()
+    assert cpg_lib.action_size(cfg) == 16  # as in the paper
+    names = cpg_lib.sensor_names(cfg)
+    assert names[:3] == ["T_s1", "T_s2", "T_s3"] and names[3] == "F_gx0" and names[8] == "F_gz0"
+    assert len(names) == 13 and cpg_lib.sensor_names(cfg, hamper=True)[-1] == "H"
+
+
+def test_phases_follow_eq_1_and_targets_eq_11():
+    cfg, m, d, lay, c = setup()
+    io = DataIO(d)
+    c.reset(io)
+    rng = np.random.default_rng(0)
+    phi = c.phases.copy()
+    a = rng.uniform(-1, 1, (1, 16))
+    c.apply(io, a)
+    expect = phi + 0.01 * cpg_lib.phase_velocity(phi, a[:, :8], a[:, 8:], 3.14)
+    np.testing.assert_allclose(c.phases, expect, rtol=0, atol=1e-15)
+    b = cfg.body
+    np.testing.assert_allclose(d.ctrl[lay.rtts_actuator],
+                               cpg_lib.rtts_target(c.phases[0, :3], b.theta_min, b.theta_max), atol=1e-15)
+
+
+def test_actions_are_clipped_and_checked():
+    _, _, d, _, c = setup()
+    c.reset(DataIO(d))
+    np.testing.assert_array_equal(c.check_action(np.full(16, 5.0)), np.ones((1, 16)))
+    np.testing.assert_array_equal(c.check_action(np.full(16, -5.0)), -np.ones((1, 16)))
+    with pytest.raises(ValueError, match=r"shape \(15,\), expected \(16,\)"):
+        c.check_action(np.zeros(15))
+    with pytest.raises(ValueError, match="NaN"):
+        c.check_action(np.full(16, np.nan))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(0, 2 * math.pi), min_size=5, max_size=5), st.lists(st.booleans(), min_size=5, max_size=5))
+def test_gripper_rule(grip_phases, lifted):
+    """Grip while sin(phi_grip) <= theta_grip, starting only on the substrate."""
+    cfg, m, d, lay, c = setup()
+    io = DataIO(d)
+    lifted = np.array(lifted)
+    # lift chosen segments 5 mm off the ground by raising the whole body and resting the others
+    # is not possible kinematically; instead move the collision state through xpos directly.
+    phases = np.concatenate([np.zeros(3), grip_phases])
+    d.xpos[lay.segment_body[lifted], 2] += 0.005
+    c.reset(io, phases)
+    wants = np.sin(np.array(grip_phases)) <= cfg.body.theta_grip
+    np.testing.assert_array_equal(c.touching[0], ~lifted)
+    np.testing.assert_array_equal(c.gripping[0], wants & ~lifted)
+    np.testing.assert_array_equal(d.eq_active[lay.grip_eq].astype(bool), wants & ~lifted)
+    # viscous friction only on touching free segments, grip damping on gripping ones
+    expect_dx = np.where(wants & ~lifted, cfg.body.c_grip, np.where(~lifted, cfg.body.eta_viscosity, 0.0))
+    np.testing.assert_array_equal(d.ctrl[lay.damper_x], expect_dx)
+    np.testing.assert_array_equal(d.ctrl[lay.damper_z], np.where(wants & ~lifted, cfg.body.c_grip, 0.0))
+    # the anchors of new grips sit at the segments
+    anchors = d.mocap_pos[lay.anchor_mocap][:, [0, 2]]
+    pos = lay.segment_positions(d.qpos[None])[0]
+    np.testing.assert_allclose(anchors[c.gripping[0]], pos[c.gripping[0]], atol=1e-15)
+
+
+def test_a_held_grip_survives_leaving_the_contact_band():
+    cfg, m, d, lay, c = setup()
+    io = DataIO(d)
+    c.reset(io, np.concatenate([np.zeros(3), np.full(5, 1.5 * math.pi)]))  # all grip
+    assert c.gripping.all()
+    d.xpos[lay.segment_body, 2] += 0.01  # out of the touch band
+    c.observe(io)
+    c.apply(io, np.zeros((1, 16)))
+    assert c.gripping.all(), "a held segment keeps its grip while its phase says grip"
+    c.apply(io, np.tile(np.r_[np.zeros(8), np.zeros(3), -np.ones(5)], (1, 1)) * 0)  # phases move on
+    c.phases[0, 3:] = 0.5 * math.pi  # sin = 1 > 0: release
+    c.apply(io, np.zeros((1, 16)))
+    assert not c.gripping.any()
+
+
+def test_gripper_tension_balances_a_pull():
+    """With no weight (so no friction), a pull of 0.05 N on a body held by one gripper reads
+    F_gx = -0.05 N on that gripper, the deflection is F / k_grip and F_gz is zero."""
+    cfg, m, d, lay, c = setup(CaterpillarConfig(body=BodyConfig(k_rtts=0.0, g=0.0)))
+    io = DataIO(d)
+    hold = np.r_[0.5, 0.5, 1.5, 0.5, 0.5] * math.pi  # only segment 2 grips
+    c.reset(io, np.concatenate([np.zeros(3), hold]))
+    np.testing.assert_array_equal(c.gripping[0], [False, False, True, False, False])
+    x_grip = c.anchors[0, 2, 0]
+    d.xfrc_applied[lay.segment_body[4], 0] = 0.05  # pull the head
+    for _ in range(100):  # 1 s, with the gripper phases held
+        c.phases[0, 3:] = hold
+        c.apply(io, np.zeros((1, 16)))
+        mujoco.mj_step(m, d, cfg.n_substeps)
+    f = c.observe(io).mechanosensors[0]
+    fgx, fgz = f[3:8], f[8:13]
+    assert fgx[2] == pytest.approx(-0.05, rel=0.02)
+    assert np.all(np.delete(fgx, 2) == 0) and np.all(np.delete(fgz, 2) == 0)
+    assert abs(fgz[2]) < 1e-3
+    moved = lay.segment_positions(d.qpos[None])[0, 2, 0] - x_grip
+    assert moved == pytest.approx(0.05 / cfg.body.k_grip, rel=0.05)

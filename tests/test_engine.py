@@ -1,0 +1,91 @@
+"""The population engine equals P separate suite environments."""
+
+import numpy as np
+import pytest
+
+from sensecpg_mj import engine, suite
+
+
+def linear_policies(spec, p, seed, scale=1.0):
+    rng = np.random.default_rng(seed)
+    w = rng.normal(scale=scale, size=(p, spec.action_size, spec.n_mechanosensors))
+    b = rng.normal(scale=scale, size=(p, spec.action_size))
+    return [(lambda o, wi=w[i], bi=b[i]: wi @ o["mechanosensors"] + bi) for i in range(p)]
+
+
+def single_env_trajectory(task, time_limit, f, sim=None):
+    env = suite.load("caterpillar", task, task_kwargs={"time_limit": time_limit, "sim": sim or {}})
+    ts = env.reset()
+    qpos, sensors, ret = [env.physics.data.qpos.copy()], [ts.observation["mechanosensors"]], 0.0
+    while not ts.last():
+        ts = env.step(f(ts.observation))
+        ret += ts.reward
+        qpos.append(env.physics.data.qpos.copy())
+        sensors.append(ts.observation["mechanosensors"])
+    return np.array(qpos), np.array(sensors), ret
+
+
+@pytest.mark.parametrize("task", ["crawl", "climb_step", "ceiling"])
+def test_engine_equals_separate_environments(task):
+    spec = suite.task_spec(task, time_limit=3.0)
+    fs = linear_policies(spec, 3, seed=1)
+    r = engine.Engine(spec, 3, threads=2).run(engine.per_copy(fs), record=True)
+    for i, f in enumerate(fs):
+        qpos, sensors, ret = single_env_trajectory(task, 3.0, f)
+        n = len(qpos)  # a copy that fell stops early, in both
+        np.testing.assert_allclose(r.record["qpos"][:n, i], qpos, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(r.record["mechanosensors"][:n, i], sensors, rtol=0, atol=1e-9)
+        assert r.returns[i] == pytest.approx(ret, abs=1e-9)
+
+
+def test_thread_count_does_not_change_results():
+    spec = suite.task_spec("crawl", time_limit=2.0)
+    pol = engine.per_copy(linear_policies(spec, 4, seed=2))
+    a = engine.Engine(spec, 4, threads=1).run(pol, record=True)
+    b = engine.Engine(spec, 4, threads=2).run(pol, record=True)
+    np.testing.assert_array_equal(a.record["qpos"], b.record["qpos"])
+
+
+def test_batched_policy_and_records(wave):
+    spec = suite.task_spec("crawl", time_limit=2.0)
+    e = engine.Engine(spec, 2, threads=1)
+    r = e.run(np.zeros(16), phases=np.stack([wave(spec.config.body), wave(spec.config.body, lag=1.0)]),
+              record=True, record_inputs=True)
+    assert r.record["phases"].shape == (201, 2, 8) and r.record["actions"].shape == (200, 2, 16)
+    assert r.inputs["ctrl"].shape == (200, 2, 13)
+    np.testing.assert_allclose(r.returns, r.record["middle_x"][-1] - r.record["middle_x"][0], atol=1e-12)
+    assert r.returns[0] != r.returns[1]
+    # the replay of the recorded inputs reaches the same state with no controller
+    np.testing.assert_array_equal(e.replay(r.inputs), r.record["qpos"][-1])
+
+
+def test_diverged_copies_are_marked_not_raised():
+    spec = suite.task_spec("ground", time_limit=3.0, sim={"timestep": 0.005})
+    fs = linear_policies(spec, 6, seed=0, scale=2.0)
+    r = engine.Engine(spec, 6, threads=2).run(engine.per_copy(fs))
+    assert r.diverged.any()
+    assert np.all(np.isnan(r.returns[r.diverged])) and np.all(np.isfinite(r.returns[~r.diverged]))
+    i = int(np.flatnonzero(r.diverged)[0])
+    with pytest.raises(suite.SimulationDiverged, match=rf"control step {r.diverged_at[i]} "):
+        single_env_trajectory("ground", 3.0, fs[i], sim={"timestep": 0.005})
+
+
+def test_fall_matches_the_environment():
+    spec = suite.task_spec("ceiling", time_limit=5.0)
+    r = engine.Engine(spec, 1, threads=1).run(np.zeros(16))
+    assert r.fell[0]
+    _, _, ret = single_env_trajectory("ceiling", 5.0, lambda o: np.zeros(16))
+    assert r.returns[0] == pytest.approx(ret, abs=1e-12)
+    assert r.returns[0] == pytest.approx(-10 * (1 - (r.fell_at[0] + 1) * 0.01 / 5.0), abs=1e-12)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="population"):
+        engine.Engine("crawl", 0)
+    with pytest.raises(ValueError, match="threads"):
+        engine.Engine("crawl", 2, threads=0)
+    e = engine.Engine("crawl", 2, threads=1)
+    with pytest.raises(ValueError, match=r"action has shape \(2, 15\)"):
+        e.run(lambda obs: np.zeros((2, 15)), n_steps=3)
+    with pytest.raises(ValueError, match="per_copy got 3 policies for 2 copies"):
+        e.run(engine.per_copy([lambda o: np.zeros(16)] * 3), n_steps=3)

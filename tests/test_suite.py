@@ -1,0 +1,153 @@
+"""The dm_control task suite: loading, specs, rewards, termination and bad input."""
+
+import math
+
+import numpy as np
+import pytest
+from dm_control.rl import control
+
+from sensecpg_mj import suite
+from sensecpg_mj.suite import caterpillar
+
+
+def test_all_tasks_are_listed():
+    names = [t for _, t in suite.ALL_TASKS]
+    assert names == ["crawl", "climb_step", "condition_a", "condition_b", "ground", "ceiling", "crawl_40",
+                     "crawl_80"]
+    assert suite.TASKS_BY_DOMAIN["caterpillar"] == tuple(names)
+
+
+def test_unknown_names_list_the_tasks():
+    with pytest.raises(ValueError, match="the tasks are: crawl, climb_step"):
+        suite.load("caterpillar", "swim")
+    with pytest.raises(ValueError, match="domains are: caterpillar"):
+        suite.load("inchworm", "crawl")
+
+
+@pytest.mark.parametrize("task, n, episode, sensors", [
+    ("crawl", 5, 50.0, 13), ("climb_step", 5, 100.0, 14), ("condition_a", 5, 100.0, 13),
+    ("condition_b", 5, 100.0, 13), ("ground", 5, 100.0, 13), ("ceiling", 5, 100.0, 13),
+    ("crawl_40", 40, 100.0, 118), ("crawl_80", 80, 100.0, 238)])
+def test_every_task_loads_and_steps(task, n, episode, sensors):
+    spec = suite.task_spec(task)
+    assert spec.config.body.n_segments == n and spec.time_limit == episode
+    env = suite.load("caterpillar", task, task_kwargs={"time_limit": 0.05})
+    a = env.action_spec()
+    assert a.shape == (2 * (2 * n - 2),) and np.all(a.minimum == -1) and np.all(a.maximum == 1)
+    ts = env.reset()
+    obs = ts.observation
+    assert list(obs) == ["mechanosensors", "phases", "segment_positions", "gripping", "touching",
+                         "bending_angles"]
+    assert obs["mechanosensors"].shape == (sensors,) and obs["phases"].shape == (2 * n - 2,)
+    assert obs["segment_positions"].shape == (n, 2)
+    for k, s in env.observation_spec().items():
+        assert obs[k].shape == s.shape, k
+    steps = 0
+    while not ts.last():
+        ts = env.step(np.zeros(a.shape))
+        steps += 1
+        assert np.all(np.isfinite(ts.observation["mechanosensors"]))
+    assert steps == 5
+
+
+def test_variants_reach_the_physics():
+    env = suite.load("caterpillar", "condition_b")
+    m = env.physics.model
+    assert m.actuator("rtts1").gainprm[0] == pytest.approx(3.0)
+    assert m.actuator("rtts1").ctrlrange[1] == pytest.approx(1.570)
+    assert m.joint("link0").stiffness[0] == pytest.approx(300.0)
+    env = suite.load("caterpillar", "crawl", task_kwargs={"body": {"k_seg": 42.0}, "sim": {"timestep": 0.001}})
+    assert env.physics.model.joint("link0").stiffness[0] == pytest.approx(42.0)
+    assert env.physics.timestep() == 0.001 and env.control_timestep() == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="k_sg"):
+        suite.load("caterpillar", "crawl", task_kwargs={"body": {"k_sg": 1}})
+
+
+def test_return_is_the_middle_segments_displacement(wave):
+    spec = suite.task_spec("crawl")
+    env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 3.0,
+                                                          "initial_phases": wave(spec.config.body)})
+    ts = env.reset()
+    x0 = env.physics.middle_x()
+    assert x0 == pytest.approx(2 * 2 * 0.035)
+    ret = 0.0
+    while not ts.last():
+        ts = env.step(np.zeros(16))
+        ret += ts.reward
+    assert ret == pytest.approx(env.physics.middle_x() - x0, abs=1e-12)
+    assert ret > 0.05  # the travelling wave moves the body forward
+
+
+def test_actions_outside_the_bounds_are_clipped():
+    def run(a):
+        env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 0.5})
+        ts = env.reset()
+        while not ts.last():
+            ts = env.step(a)
+        return ts.observation["phases"]
+    np.testing.assert_array_equal(run(np.full(16, 7.0)), run(np.full(16, 1.0)))
+    env = suite.load("caterpillar", "crawl")
+    env.reset()
+    with pytest.raises(ValueError, match="expected \\(16,\\)"):
+        env.step(np.zeros(13))
+
+
+def test_bad_initial_phases():
+    with pytest.raises(ValueError, match="initial_phases must be 8 finite phases"):
+        suite.load("caterpillar", "crawl", task_kwargs={"initial_phases": np.zeros(5)})
+
+
+def test_initial_phase_noise_is_seeded():
+    def phases(seed):
+        env = suite.load("caterpillar", "crawl", task_kwargs={"random": seed, "initial_phase_noise": 0.3})
+        return env.reset().observation["phases"]
+    np.testing.assert_array_equal(phases(3), phases(3))
+    assert not np.array_equal(phases(3), phases(4))
+    assert np.all(np.abs(phases(3)) <= 0.3)
+
+
+def test_environment_kwargs_are_passed():
+    env = suite.load("caterpillar", "crawl", environment_kwargs={"flat_observation": True})
+    assert env.reset().observation["observations"].ndim == 1
+
+
+def test_climb_step_has_the_hamper_sensor():
+    env = suite.load("caterpillar", "climb_step")
+    assert env.task.spec.sensor_names[-1] == "H"
+    assert env.reset().observation["mechanosensors"][-1] == 0.0
+
+
+def test_falling_off_the_ceiling_ends_with_the_papers_penalty():
+    # With no feedback and all grippers in phase, every gripper lets go once
+    # sin(phi) > sin(pi/4), i.e. after (9 pi / 4 - 3 pi / 2) / omega = 0.75 s.
+    env = suite.load("caterpillar", "ceiling")
+    ts = env.reset()
+    assert ts.observation["gripping"].all(), "the ceiling body starts gripping"
+    ret, steps = 0.0, 0
+    while not ts.last():
+        ts = env.step(np.zeros(16))
+        ret += ts.reward
+        steps += 1
+    assert ts.discount == 0.0 and env.task.fell
+    t_on = steps * 0.01
+    assert 0.75 < t_on < 1.5
+    assert ret == pytest.approx(-10 * (1 - t_on / 100.0), abs=1e-9)
+
+
+def test_divergence_is_an_error_naming_the_task_and_step():
+    env = suite.load("caterpillar", "ground", task_kwargs={"sim": {"timestep": 0.01}})
+    env.reset()
+    rng = np.random.default_rng(0)
+    with pytest.raises(suite.SimulationDiverged, match=r"caterpillar/ground: the physics diverged in control step \d+ \(t = "):
+        for _ in range(2000):
+            env.step(rng.uniform(-1, 1, 16))
+    assert issubclass(suite.SimulationDiverged, control.PhysicsError)
+
+
+def test_task_spec_round_trip_and_bad_time_limit():
+    spec = suite.task_spec("climb_step", body={"k_rtts": 0.1}, terrain={"step_height": 0.07})
+    assert caterpillar.TaskSpec.from_dict(spec.to_dict()) == spec
+    with pytest.raises(ValueError, match="time_limit"):
+        suite.task_spec("crawl", time_limit=-1.0)
+    with pytest.raises(ValueError, match="terrain kind cannot be overridden"):
+        suite.task_spec("crawl", terrain={"kind": "step"})
