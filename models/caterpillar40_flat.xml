@@ -9,6 +9,7 @@
     <quality shadowsize="2048" />
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" />
   </visual>
+  <statistic extent="2.8" center="1.4 0 0.035" />
   <default>
     <default class="visual">
       <geom contype="0" conaffinity="0" group="0" mass="0" />
@@ -31,6 +32,9 @@
     <default class="grip">
       <equality active="false" solimp="0.05 0.05 0.001 0.5 2" />
     </default>
+    <default class="hold">
+      <equality active="false" solref="0.004 1" solimp="0.99 0.99 0.001 0.5 2" />
+    </default>
   </default>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.85 0.9 0.95" rgb2="0.55 0.6 0.7" width="256" height="256" />
@@ -45,122 +49,242 @@
     <body name="anchor0" mocap="true" pos="0 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>
+    <body name="hold0" mocap="true" pos="0 0 -99.965">
+      <site name="hold0" size="0.002" group="4" />
+    </body>
     <body name="anchor1" mocap="true" pos="0.07 0 0.035">
       <site name="anchor1" size="0.002" group="4" />
+    </body>
+    <body name="hold1" mocap="true" pos="0.07 0 -99.965">
+      <site name="hold1" size="0.002" group="4" />
     </body>
     <body name="anchor2" mocap="true" pos="0.14 0 0.035">
       <site name="anchor2" size="0.002" group="4" />
     </body>
+    <body name="hold2" mocap="true" pos="0.14 0 -99.965">
+      <site name="hold2" size="0.002" group="4" />
+    </body>
     <body name="anchor3" mocap="true" pos="0.21 0 0.035">
       <site name="anchor3" size="0.002" group="4" />
+    </body>
+    <body name="hold3" mocap="true" pos="0.21 0 -99.965">
+      <site name="hold3" size="0.002" group="4" />
     </body>
     <body name="anchor4" mocap="true" pos="0.28 0 0.035">
       <site name="anchor4" size="0.002" group="4" />
     </body>
+    <body name="hold4" mocap="true" pos="0.28 0 -99.965">
+      <site name="hold4" size="0.002" group="4" />
+    </body>
     <body name="anchor5" mocap="true" pos="0.35 0 0.035">
       <site name="anchor5" size="0.002" group="4" />
+    </body>
+    <body name="hold5" mocap="true" pos="0.35 0 -99.965">
+      <site name="hold5" size="0.002" group="4" />
     </body>
     <body name="anchor6" mocap="true" pos="0.42 0 0.035">
       <site name="anchor6" size="0.002" group="4" />
     </body>
+    <body name="hold6" mocap="true" pos="0.42 0 -99.965">
+      <site name="hold6" size="0.002" group="4" />
+    </body>
     <body name="anchor7" mocap="true" pos="0.49 0 0.035">
       <site name="anchor7" size="0.002" group="4" />
+    </body>
+    <body name="hold7" mocap="true" pos="0.49 0 -99.965">
+      <site name="hold7" size="0.002" group="4" />
     </body>
     <body name="anchor8" mocap="true" pos="0.56 0 0.035">
       <site name="anchor8" size="0.002" group="4" />
     </body>
+    <body name="hold8" mocap="true" pos="0.56 0 -99.965">
+      <site name="hold8" size="0.002" group="4" />
+    </body>
     <body name="anchor9" mocap="true" pos="0.63 0 0.035">
       <site name="anchor9" size="0.002" group="4" />
+    </body>
+    <body name="hold9" mocap="true" pos="0.63 0 -99.965">
+      <site name="hold9" size="0.002" group="4" />
     </body>
     <body name="anchor10" mocap="true" pos="0.7 0 0.035">
       <site name="anchor10" size="0.002" group="4" />
     </body>
+    <body name="hold10" mocap="true" pos="0.7 0 -99.965">
+      <site name="hold10" size="0.002" group="4" />
+    </body>
     <body name="anchor11" mocap="true" pos="0.77 0 0.035">
       <site name="anchor11" size="0.002" group="4" />
+    </body>
+    <body name="hold11" mocap="true" pos="0.77 0 -99.965">
+      <site name="hold11" size="0.002" group="4" />
     </body>
     <body name="anchor12" mocap="true" pos="0.84 0 0.035">
       <site name="anchor12" size="0.002" group="4" />
     </body>
+    <body name="hold12" mocap="true" pos="0.84 0 -99.965">
+      <site name="hold12" size="0.002" group="4" />
+    </body>
     <body name="anchor13" mocap="true" pos="0.91 0 0.035">
       <site name="anchor13" size="0.002" group="4" />
+    </body>
+    <body name="hold13" mocap="true" pos="0.91 0 -99.965">
+      <site name="hold13" size="0.002" group="4" />
     </body>
     <body name="anchor14" mocap="true" pos="0.98 0 0.035">
       <site name="anchor14" size="0.002" group="4" />
     </body>
+    <body name="hold14" mocap="true" pos="0.98 0 -99.965">
+      <site name="hold14" size="0.002" group="4" />
+    </body>
     <body name="anchor15" mocap="true" pos="1.05 0 0.035">
       <site name="anchor15" size="0.002" group="4" />
+    </body>
+    <body name="hold15" mocap="true" pos="1.05 0 -99.965">
+      <site name="hold15" size="0.002" group="4" />
     </body>
     <body name="anchor16" mocap="true" pos="1.12 0 0.035">
       <site name="anchor16" size="0.002" group="4" />
     </body>
+    <body name="hold16" mocap="true" pos="1.12 0 -99.965">
+      <site name="hold16" size="0.002" group="4" />
+    </body>
     <body name="anchor17" mocap="true" pos="1.19 0 0.035">
       <site name="anchor17" size="0.002" group="4" />
+    </body>
+    <body name="hold17" mocap="true" pos="1.19 0 -99.965">
+      <site name="hold17" size="0.002" group="4" />
     </body>
     <body name="anchor18" mocap="true" pos="1.26 0 0.035">
       <site name="anchor18" size="0.002" group="4" />
     </body>
+    <body name="hold18" mocap="true" pos="1.26 0 -99.965">
+      <site name="hold18" size="0.002" group="4" />
+    </body>
     <body name="anchor19" mocap="true" pos="1.33 0 0.035">
       <site name="anchor19" size="0.002" group="4" />
+    </body>
+    <body name="hold19" mocap="true" pos="1.33 0 -99.965">
+      <site name="hold19" size="0.002" group="4" />
     </body>
     <body name="anchor20" mocap="true" pos="1.4 0 0.035">
       <site name="anchor20" size="0.002" group="4" />
     </body>
+    <body name="hold20" mocap="true" pos="1.4 0 -99.965">
+      <site name="hold20" size="0.002" group="4" />
+    </body>
     <body name="anchor21" mocap="true" pos="1.47 0 0.035">
       <site name="anchor21" size="0.002" group="4" />
+    </body>
+    <body name="hold21" mocap="true" pos="1.47 0 -99.965">
+      <site name="hold21" size="0.002" group="4" />
     </body>
     <body name="anchor22" mocap="true" pos="1.54 0 0.035">
       <site name="anchor22" size="0.002" group="4" />
     </body>
+    <body name="hold22" mocap="true" pos="1.54 0 -99.965">
+      <site name="hold22" size="0.002" group="4" />
+    </body>
     <body name="anchor23" mocap="true" pos="1.61 0 0.035">
       <site name="anchor23" size="0.002" group="4" />
+    </body>
+    <body name="hold23" mocap="true" pos="1.61 0 -99.965">
+      <site name="hold23" size="0.002" group="4" />
     </body>
     <body name="anchor24" mocap="true" pos="1.68 0 0.035">
       <site name="anchor24" size="0.002" group="4" />
     </body>
+    <body name="hold24" mocap="true" pos="1.68 0 -99.965">
+      <site name="hold24" size="0.002" group="4" />
+    </body>
     <body name="anchor25" mocap="true" pos="1.75 0 0.035">
       <site name="anchor25" size="0.002" group="4" />
+    </body>
+    <body name="hold25" mocap="true" pos="1.75 0 -99.965">
+      <site name="hold25" size="0.002" group="4" />
     </body>
     <body name="anchor26" mocap="true" pos="1.82 0 0.035">
       <site name="anchor26" size="0.002" group="4" />
     </body>
+    <body name="hold26" mocap="true" pos="1.82 0 -99.965">
+      <site name="hold26" size="0.002" group="4" />
+    </body>
     <body name="anchor27" mocap="true" pos="1.89 0 0.035">
       <site name="anchor27" size="0.002" group="4" />
+    </body>
+    <body name="hold27" mocap="true" pos="1.89 0 -99.965">
+      <site name="hold27" size="0.002" group="4" />
     </body>
     <body name="anchor28" mocap="true" pos="1.96 0 0.035">
       <site name="anchor28" size="0.002" group="4" />
     </body>
+    <body name="hold28" mocap="true" pos="1.96 0 -99.965">
+      <site name="hold28" size="0.002" group="4" />
+    </body>
     <body name="anchor29" mocap="true" pos="2.03 0 0.035">
       <site name="anchor29" size="0.002" group="4" />
+    </body>
+    <body name="hold29" mocap="true" pos="2.03 0 -99.965">
+      <site name="hold29" size="0.002" group="4" />
     </body>
     <body name="anchor30" mocap="true" pos="2.1 0 0.035">
       <site name="anchor30" size="0.002" group="4" />
     </body>
+    <body name="hold30" mocap="true" pos="2.1 0 -99.965">
+      <site name="hold30" size="0.002" group="4" />
+    </body>
     <body name="anchor31" mocap="true" pos="2.17 0 0.035">
       <site name="anchor31" size="0.002" group="4" />
+    </body>
+    <body name="hold31" mocap="true" pos="2.17 0 -99.965">
+      <site name="hold31" size="0.002" group="4" />
     </body>
     <body name="anchor32" mocap="true" pos="2.24 0 0.035">
       <site name="anchor32" size="0.002" group="4" />
     </body>
+    <body name="hold32" mocap="true" pos="2.24 0 -99.965">
+      <site name="hold32" size="0.002" group="4" />
+    </body>
     <body name="anchor33" mocap="true" pos="2.31 0 0.035">
       <site name="anchor33" size="0.002" group="4" />
+    </body>
+    <body name="hold33" mocap="true" pos="2.31 0 -99.965">
+      <site name="hold33" size="0.002" group="4" />
     </body>
     <body name="anchor34" mocap="true" pos="2.38 0 0.035">
       <site name="anchor34" size="0.002" group="4" />
     </body>
+    <body name="hold34" mocap="true" pos="2.38 0 -99.965">
+      <site name="hold34" size="0.002" group="4" />
+    </body>
     <body name="anchor35" mocap="true" pos="2.45 0 0.035">
       <site name="anchor35" size="0.002" group="4" />
+    </body>
+    <body name="hold35" mocap="true" pos="2.45 0 -99.965">
+      <site name="hold35" size="0.002" group="4" />
     </body>
     <body name="anchor36" mocap="true" pos="2.52 0 0.035">
       <site name="anchor36" size="0.002" group="4" />
     </body>
+    <body name="hold36" mocap="true" pos="2.52 0 -99.965">
+      <site name="hold36" size="0.002" group="4" />
+    </body>
     <body name="anchor37" mocap="true" pos="2.59 0 0.035">
       <site name="anchor37" size="0.002" group="4" />
+    </body>
+    <body name="hold37" mocap="true" pos="2.59 0 -99.965">
+      <site name="hold37" size="0.002" group="4" />
     </body>
     <body name="anchor38" mocap="true" pos="2.66 0 0.035">
       <site name="anchor38" size="0.002" group="4" />
     </body>
+    <body name="hold38" mocap="true" pos="2.66 0 -99.965">
+      <site name="hold38" size="0.002" group="4" />
+    </body>
     <body name="anchor39" mocap="true" pos="2.73 0 0.035">
       <site name="anchor39" size="0.002" group="4" />
+    </body>
+    <body name="hold39" mocap="true" pos="2.73 0 -99.965">
+      <site name="hold39" size="0.002" group="4" />
     </body>
     <body name="seg20" pos="1.4 0 0.035">
       <joint name="root_x" type="slide" axis="1 0 0" />
@@ -524,6 +648,168 @@
       </body>
     </body>
   </worldbody>
+  <tendon>
+    <spatial name="hold0" group="4" width="0.0005">
+      <site site="seg0" />
+      <site site="hold0" />
+    </spatial>
+    <spatial name="hold1" group="4" width="0.0005">
+      <site site="seg1" />
+      <site site="hold1" />
+    </spatial>
+    <spatial name="hold2" group="4" width="0.0005">
+      <site site="seg2" />
+      <site site="hold2" />
+    </spatial>
+    <spatial name="hold3" group="4" width="0.0005">
+      <site site="seg3" />
+      <site site="hold3" />
+    </spatial>
+    <spatial name="hold4" group="4" width="0.0005">
+      <site site="seg4" />
+      <site site="hold4" />
+    </spatial>
+    <spatial name="hold5" group="4" width="0.0005">
+      <site site="seg5" />
+      <site site="hold5" />
+    </spatial>
+    <spatial name="hold6" group="4" width="0.0005">
+      <site site="seg6" />
+      <site site="hold6" />
+    </spatial>
+    <spatial name="hold7" group="4" width="0.0005">
+      <site site="seg7" />
+      <site site="hold7" />
+    </spatial>
+    <spatial name="hold8" group="4" width="0.0005">
+      <site site="seg8" />
+      <site site="hold8" />
+    </spatial>
+    <spatial name="hold9" group="4" width="0.0005">
+      <site site="seg9" />
+      <site site="hold9" />
+    </spatial>
+    <spatial name="hold10" group="4" width="0.0005">
+      <site site="seg10" />
+      <site site="hold10" />
+    </spatial>
+    <spatial name="hold11" group="4" width="0.0005">
+      <site site="seg11" />
+      <site site="hold11" />
+    </spatial>
+    <spatial name="hold12" group="4" width="0.0005">
+      <site site="seg12" />
+      <site site="hold12" />
+    </spatial>
+    <spatial name="hold13" group="4" width="0.0005">
+      <site site="seg13" />
+      <site site="hold13" />
+    </spatial>
+    <spatial name="hold14" group="4" width="0.0005">
+      <site site="seg14" />
+      <site site="hold14" />
+    </spatial>
+    <spatial name="hold15" group="4" width="0.0005">
+      <site site="seg15" />
+      <site site="hold15" />
+    </spatial>
+    <spatial name="hold16" group="4" width="0.0005">
+      <site site="seg16" />
+      <site site="hold16" />
+    </spatial>
+    <spatial name="hold17" group="4" width="0.0005">
+      <site site="seg17" />
+      <site site="hold17" />
+    </spatial>
+    <spatial name="hold18" group="4" width="0.0005">
+      <site site="seg18" />
+      <site site="hold18" />
+    </spatial>
+    <spatial name="hold19" group="4" width="0.0005">
+      <site site="seg19" />
+      <site site="hold19" />
+    </spatial>
+    <spatial name="hold20" group="4" width="0.0005">
+      <site site="seg20" />
+      <site site="hold20" />
+    </spatial>
+    <spatial name="hold21" group="4" width="0.0005">
+      <site site="seg21" />
+      <site site="hold21" />
+    </spatial>
+    <spatial name="hold22" group="4" width="0.0005">
+      <site site="seg22" />
+      <site site="hold22" />
+    </spatial>
+    <spatial name="hold23" group="4" width="0.0005">
+      <site site="seg23" />
+      <site site="hold23" />
+    </spatial>
+    <spatial name="hold24" group="4" width="0.0005">
+      <site site="seg24" />
+      <site site="hold24" />
+    </spatial>
+    <spatial name="hold25" group="4" width="0.0005">
+      <site site="seg25" />
+      <site site="hold25" />
+    </spatial>
+    <spatial name="hold26" group="4" width="0.0005">
+      <site site="seg26" />
+      <site site="hold26" />
+    </spatial>
+    <spatial name="hold27" group="4" width="0.0005">
+      <site site="seg27" />
+      <site site="hold27" />
+    </spatial>
+    <spatial name="hold28" group="4" width="0.0005">
+      <site site="seg28" />
+      <site site="hold28" />
+    </spatial>
+    <spatial name="hold29" group="4" width="0.0005">
+      <site site="seg29" />
+      <site site="hold29" />
+    </spatial>
+    <spatial name="hold30" group="4" width="0.0005">
+      <site site="seg30" />
+      <site site="hold30" />
+    </spatial>
+    <spatial name="hold31" group="4" width="0.0005">
+      <site site="seg31" />
+      <site site="hold31" />
+    </spatial>
+    <spatial name="hold32" group="4" width="0.0005">
+      <site site="seg32" />
+      <site site="hold32" />
+    </spatial>
+    <spatial name="hold33" group="4" width="0.0005">
+      <site site="seg33" />
+      <site site="hold33" />
+    </spatial>
+    <spatial name="hold34" group="4" width="0.0005">
+      <site site="seg34" />
+      <site site="hold34" />
+    </spatial>
+    <spatial name="hold35" group="4" width="0.0005">
+      <site site="seg35" />
+      <site site="hold35" />
+    </spatial>
+    <spatial name="hold36" group="4" width="0.0005">
+      <site site="seg36" />
+      <site site="hold36" />
+    </spatial>
+    <spatial name="hold37" group="4" width="0.0005">
+      <site site="seg37" />
+      <site site="hold37" />
+    </spatial>
+    <spatial name="hold38" group="4" width="0.0005">
+      <site site="seg38" />
+      <site site="hold38" />
+    </spatial>
+    <spatial name="hold39" group="4" width="0.0005">
+      <site site="seg39" />
+      <site site="hold39" />
+    </spatial>
+  </tendon>
   <actuator>
     <position name="rtts1" joint="bend1" kp="0.07" ctrlrange="-1.047 1.047" />
     <position name="rtts2" joint="bend2" kp="0.07" ctrlrange="-1.047 1.047" />
@@ -603,46 +889,6 @@
     <damper name="damper_x37" class="damper" site="seg37" refsite="origin" gear="1 0 0 0 0 0" />
     <damper name="damper_x38" class="damper" site="seg38" refsite="origin" gear="1 0 0 0 0 0" />
     <damper name="damper_x39" class="damper" site="seg39" refsite="origin" gear="1 0 0 0 0 0" />
-    <damper name="damper_z0" class="damper" site="seg0" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z1" class="damper" site="seg1" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z2" class="damper" site="seg2" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z3" class="damper" site="seg3" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z4" class="damper" site="seg4" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z5" class="damper" site="seg5" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z6" class="damper" site="seg6" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z7" class="damper" site="seg7" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z8" class="damper" site="seg8" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z9" class="damper" site="seg9" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z10" class="damper" site="seg10" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z11" class="damper" site="seg11" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z12" class="damper" site="seg12" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z13" class="damper" site="seg13" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z14" class="damper" site="seg14" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z15" class="damper" site="seg15" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z16" class="damper" site="seg16" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z17" class="damper" site="seg17" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z18" class="damper" site="seg18" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z19" class="damper" site="seg19" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z20" class="damper" site="seg20" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z21" class="damper" site="seg21" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z22" class="damper" site="seg22" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z23" class="damper" site="seg23" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z24" class="damper" site="seg24" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z25" class="damper" site="seg25" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z26" class="damper" site="seg26" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z27" class="damper" site="seg27" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z28" class="damper" site="seg28" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z29" class="damper" site="seg29" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z30" class="damper" site="seg30" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z31" class="damper" site="seg31" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z32" class="damper" site="seg32" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z33" class="damper" site="seg33" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z34" class="damper" site="seg34" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z35" class="damper" site="seg35" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z36" class="damper" site="seg36" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z37" class="damper" site="seg37" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z38" class="damper" site="seg38" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z39" class="damper" site="seg39" refsite="origin" gear="0 0 1 0 0 0" />
   </actuator>
   <equality>
     <connect name="grip0" class="grip" site1="seg0" site2="anchor0" solref="-211103.931438 0" />
@@ -685,5 +931,127 @@
     <connect name="grip37" class="grip" site1="seg37" site2="anchor37" solref="-211096.752741 0" />
     <connect name="grip38" class="grip" site1="seg38" site2="anchor38" solref="-211096.752741 0" />
     <connect name="grip39" class="grip" site1="seg39" site2="anchor39" solref="-211103.931438 0" />
+    <tendon name="hold0" class="hold" tendon1="hold0" polycoef="0 0 0 0 0" />
+    <tendon name="hold1" class="hold" tendon1="hold1" polycoef="0 0 0 0 0" />
+    <tendon name="hold2" class="hold" tendon1="hold2" polycoef="0 0 0 0 0" />
+    <tendon name="hold3" class="hold" tendon1="hold3" polycoef="0 0 0 0 0" />
+    <tendon name="hold4" class="hold" tendon1="hold4" polycoef="0 0 0 0 0" />
+    <tendon name="hold5" class="hold" tendon1="hold5" polycoef="0 0 0 0 0" />
+    <tendon name="hold6" class="hold" tendon1="hold6" polycoef="0 0 0 0 0" />
+    <tendon name="hold7" class="hold" tendon1="hold7" polycoef="0 0 0 0 0" />
+    <tendon name="hold8" class="hold" tendon1="hold8" polycoef="0 0 0 0 0" />
+    <tendon name="hold9" class="hold" tendon1="hold9" polycoef="0 0 0 0 0" />
+    <tendon name="hold10" class="hold" tendon1="hold10" polycoef="0 0 0 0 0" />
+    <tendon name="hold11" class="hold" tendon1="hold11" polycoef="0 0 0 0 0" />
+    <tendon name="hold12" class="hold" tendon1="hold12" polycoef="0 0 0 0 0" />
+    <tendon name="hold13" class="hold" tendon1="hold13" polycoef="0 0 0 0 0" />
+    <tendon name="hold14" class="hold" tendon1="hold14" polycoef="0 0 0 0 0" />
+    <tendon name="hold15" class="hold" tendon1="hold15" polycoef="0 0 0 0 0" />
+    <tendon name="hold16" class="hold" tendon1="hold16" polycoef="0 0 0 0 0" />
+    <tendon name="hold17" class="hold" tendon1="hold17" polycoef="0 0 0 0 0" />
+    <tendon name="hold18" class="hold" tendon1="hold18" polycoef="0 0 0 0 0" />
+    <tendon name="hold19" class="hold" tendon1="hold19" polycoef="0 0 0 0 0" />
+    <tendon name="hold20" class="hold" tendon1="hold20" polycoef="0 0 0 0 0" />
+    <tendon name="hold21" class="hold" tendon1="hold21" polycoef="0 0 0 0 0" />
+    <tendon name="hold22" class="hold" tendon1="hold22" polycoef="0 0 0 0 0" />
+    <tendon name="hold23" class="hold" tendon1="hold23" polycoef="0 0 0 0 0" />
+    <tendon name="hold24" class="hold" tendon1="hold24" polycoef="0 0 0 0 0" />
+    <tendon name="hold25" class="hold" tendon1="hold25" polycoef="0 0 0 0 0" />
+    <tendon name="hold26" class="hold" tendon1="hold26" polycoef="0 0 0 0 0" />
+    <tendon name="hold27" class="hold" tendon1="hold27" polycoef="0 0 0 0 0" />
+    <tendon name="hold28" class="hold" tendon1="hold28" polycoef="0 0 0 0 0" />
+    <tendon name="hold29" class="hold" tendon1="hold29" polycoef="0 0 0 0 0" />
+    <tendon name="hold30" class="hold" tendon1="hold30" polycoef="0 0 0 0 0" />
+    <tendon name="hold31" class="hold" tendon1="hold31" polycoef="0 0 0 0 0" />
+    <tendon name="hold32" class="hold" tendon1="hold32" polycoef="0 0 0 0 0" />
+    <tendon name="hold33" class="hold" tendon1="hold33" polycoef="0 0 0 0 0" />
+    <tendon name="hold34" class="hold" tendon1="hold34" polycoef="0 0 0 0 0" />
+    <tendon name="hold35" class="hold" tendon1="hold35" polycoef="0 0 0 0 0" />
+    <tendon name="hold36" class="hold" tendon1="hold36" polycoef="0 0 0 0 0" />
+    <tendon name="hold37" class="hold" tendon1="hold37" polycoef="0 0 0 0 0" />
+    <tendon name="hold38" class="hold" tendon1="hold38" polycoef="0 0 0 0 0" />
+    <tendon name="hold39" class="hold" tendon1="hold39" polycoef="0 0 0 0 0" />
   </equality>
+  <sensor>
+    <force name="grip_force0" site="anchor0" />
+    <force name="hold_force0" site="hold0" />
+    <force name="grip_force1" site="anchor1" />
+    <force name="hold_force1" site="hold1" />
+    <force name="grip_force2" site="anchor2" />
+    <force name="hold_force2" site="hold2" />
+    <force name="grip_force3" site="anchor3" />
+    <force name="hold_force3" site="hold3" />
+    <force name="grip_force4" site="anchor4" />
+    <force name="hold_force4" site="hold4" />
+    <force name="grip_force5" site="anchor5" />
+    <force name="hold_force5" site="hold5" />
+    <force name="grip_force6" site="anchor6" />
+    <force name="hold_force6" site="hold6" />
+    <force name="grip_force7" site="anchor7" />
+    <force name="hold_force7" site="hold7" />
+    <force name="grip_force8" site="anchor8" />
+    <force name="hold_force8" site="hold8" />
+    <force name="grip_force9" site="anchor9" />
+    <force name="hold_force9" site="hold9" />
+    <force name="grip_force10" site="anchor10" />
+    <force name="hold_force10" site="hold10" />
+    <force name="grip_force11" site="anchor11" />
+    <force name="hold_force11" site="hold11" />
+    <force name="grip_force12" site="anchor12" />
+    <force name="hold_force12" site="hold12" />
+    <force name="grip_force13" site="anchor13" />
+    <force name="hold_force13" site="hold13" />
+    <force name="grip_force14" site="anchor14" />
+    <force name="hold_force14" site="hold14" />
+    <force name="grip_force15" site="anchor15" />
+    <force name="hold_force15" site="hold15" />
+    <force name="grip_force16" site="anchor16" />
+    <force name="hold_force16" site="hold16" />
+    <force name="grip_force17" site="anchor17" />
+    <force name="hold_force17" site="hold17" />
+    <force name="grip_force18" site="anchor18" />
+    <force name="hold_force18" site="hold18" />
+    <force name="grip_force19" site="anchor19" />
+    <force name="hold_force19" site="hold19" />
+    <force name="grip_force20" site="anchor20" />
+    <force name="hold_force20" site="hold20" />
+    <force name="grip_force21" site="anchor21" />
+    <force name="hold_force21" site="hold21" />
+    <force name="grip_force22" site="anchor22" />
+    <force name="hold_force22" site="hold22" />
+    <force name="grip_force23" site="anchor23" />
+    <force name="hold_force23" site="hold23" />
+    <force name="grip_force24" site="anchor24" />
+    <force name="hold_force24" site="hold24" />
+    <force name="grip_force25" site="anchor25" />
+    <force name="hold_force25" site="hold25" />
+    <force name="grip_force26" site="anchor26" />
+    <force name="hold_force26" site="hold26" />
+    <force name="grip_force27" site="anchor27" />
+    <force name="hold_force27" site="hold27" />
+    <force name="grip_force28" site="anchor28" />
+    <force name="hold_force28" site="hold28" />
+    <force name="grip_force29" site="anchor29" />
+    <force name="hold_force29" site="hold29" />
+    <force name="grip_force30" site="anchor30" />
+    <force name="hold_force30" site="hold30" />
+    <force name="grip_force31" site="anchor31" />
+    <force name="hold_force31" site="hold31" />
+    <force name="grip_force32" site="anchor32" />
+    <force name="hold_force32" site="hold32" />
+    <force name="grip_force33" site="anchor33" />
+    <force name="hold_force33" site="hold33" />
+    <force name="grip_force34" site="anchor34" />
+    <force name="hold_force34" site="hold34" />
+    <force name="grip_force35" site="anchor35" />
+    <force name="hold_force35" site="hold35" />
+    <force name="grip_force36" site="anchor36" />
+    <force name="hold_force36" site="hold36" />
+    <force name="grip_force37" site="anchor37" />
+    <force name="hold_force37" site="hold37" />
+    <force name="grip_force38" site="anchor38" />
+    <force name="hold_force38" site="hold38" />
+    <force name="grip_force39" site="anchor39" />
+    <force name="hold_force39" site="hold39" />
+  </sensor>
 </mujoco>

@@ -9,6 +9,7 @@
     <quality shadowsize="2048" />
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" />
   </visual>
+  <statistic extent="0.5" center="0.175 0 0.035" />
   <default>
     <default class="visual">
       <geom contype="0" conaffinity="0" group="0" mass="0" />
@@ -31,6 +32,9 @@
     <default class="grip">
       <equality active="false" solimp="0.05 0.05 0.001 0.5 2" />
     </default>
+    <default class="hold">
+      <equality active="false" solref="0.004 1" solimp="0.99 0.99 0.001 0.5 2" />
+    </default>
   </default>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.85 0.9 0.95" rgb2="0.55 0.6 0.7" width="256" height="256" />
@@ -47,17 +51,32 @@
     <body name="anchor0" mocap="true" pos="0 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>
+    <body name="hold0" mocap="true" pos="0 0 -99.965">
+      <site name="hold0" size="0.002" group="4" />
+    </body>
     <body name="anchor1" mocap="true" pos="0.07 0 0.035">
       <site name="anchor1" size="0.002" group="4" />
+    </body>
+    <body name="hold1" mocap="true" pos="0.07 0 -99.965">
+      <site name="hold1" size="0.002" group="4" />
     </body>
     <body name="anchor2" mocap="true" pos="0.14 0 0.035">
       <site name="anchor2" size="0.002" group="4" />
     </body>
+    <body name="hold2" mocap="true" pos="0.14 0 -99.965">
+      <site name="hold2" size="0.002" group="4" />
+    </body>
     <body name="anchor3" mocap="true" pos="0.21 0 0.035">
       <site name="anchor3" size="0.002" group="4" />
     </body>
+    <body name="hold3" mocap="true" pos="0.21 0 -99.965">
+      <site name="hold3" size="0.002" group="4" />
+    </body>
     <body name="anchor4" mocap="true" pos="0.28 0 0.035">
       <site name="anchor4" size="0.002" group="4" />
+    </body>
+    <body name="hold4" mocap="true" pos="0.28 0 -99.965">
+      <site name="hold4" size="0.002" group="4" />
     </body>
     <body name="seg2" pos="0.14 0 0.035">
       <joint name="root_x" type="slide" axis="1 0 0" />
@@ -106,6 +125,28 @@
       </body>
     </body>
   </worldbody>
+  <tendon>
+    <spatial name="hold0" group="4" width="0.0005">
+      <site site="seg0" />
+      <site site="hold0" />
+    </spatial>
+    <spatial name="hold1" group="4" width="0.0005">
+      <site site="seg1" />
+      <site site="hold1" />
+    </spatial>
+    <spatial name="hold2" group="4" width="0.0005">
+      <site site="seg2" />
+      <site site="hold2" />
+    </spatial>
+    <spatial name="hold3" group="4" width="0.0005">
+      <site site="seg3" />
+      <site site="hold3" />
+    </spatial>
+    <spatial name="hold4" group="4" width="0.0005">
+      <site site="seg4" />
+      <site site="hold4" />
+    </spatial>
+  </tendon>
   <actuator>
     <position name="rtts1" joint="bend1" kp="0.07" ctrlrange="-1.047 1.047" />
     <position name="rtts2" joint="bend2" kp="0.07" ctrlrange="-1.047 1.047" />
@@ -115,11 +156,6 @@
     <damper name="damper_x2" class="damper" site="seg2" refsite="origin" gear="1 0 0 0 0 0" />
     <damper name="damper_x3" class="damper" site="seg3" refsite="origin" gear="1 0 0 0 0 0" />
     <damper name="damper_x4" class="damper" site="seg4" refsite="origin" gear="1 0 0 0 0 0" />
-    <damper name="damper_z0" class="damper" site="seg0" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z1" class="damper" site="seg1" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z2" class="damper" site="seg2" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z3" class="damper" site="seg3" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z4" class="damper" site="seg4" refsite="origin" gear="0 0 1 0 0 0" />
   </actuator>
   <equality>
     <connect name="grip0" class="grip" site1="seg0" site2="anchor0" solref="-211103.931438 0" />
@@ -127,5 +163,22 @@
     <connect name="grip2" class="grip" site1="seg2" site2="anchor2" solref="-211089.575997 0" />
     <connect name="grip3" class="grip" site1="seg3" site2="anchor3" solref="-211096.752741 0" />
     <connect name="grip4" class="grip" site1="seg4" site2="anchor4" solref="-211103.931438 0" />
+    <tendon name="hold0" class="hold" tendon1="hold0" polycoef="0 0 0 0 0" />
+    <tendon name="hold1" class="hold" tendon1="hold1" polycoef="0 0 0 0 0" />
+    <tendon name="hold2" class="hold" tendon1="hold2" polycoef="0 0 0 0 0" />
+    <tendon name="hold3" class="hold" tendon1="hold3" polycoef="0 0 0 0 0" />
+    <tendon name="hold4" class="hold" tendon1="hold4" polycoef="0 0 0 0 0" />
   </equality>
+  <sensor>
+    <force name="grip_force0" site="anchor0" />
+    <force name="hold_force0" site="hold0" />
+    <force name="grip_force1" site="anchor1" />
+    <force name="hold_force1" site="hold1" />
+    <force name="grip_force2" site="anchor2" />
+    <force name="hold_force2" site="hold2" />
+    <force name="grip_force3" site="anchor3" />
+    <force name="hold_force3" site="hold3" />
+    <force name="grip_force4" site="anchor4" />
+    <force name="hold_force4" site="hold4" />
+  </sensor>
 </mujoco>

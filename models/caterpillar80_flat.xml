@@ -9,6 +9,7 @@
     <quality shadowsize="2048" />
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" />
   </visual>
+  <statistic extent="5.6" center="2.8 0 0.035" />
   <default>
     <default class="visual">
       <geom contype="0" conaffinity="0" group="0" mass="0" />
@@ -31,6 +32,9 @@
     <default class="grip">
       <equality active="false" solimp="0.05 0.05 0.001 0.5 2" />
     </default>
+    <default class="hold">
+      <equality active="false" solref="0.004 1" solimp="0.99 0.99 0.001 0.5 2" />
+    </default>
   </default>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.85 0.9 0.95" rgb2="0.55 0.6 0.7" width="256" height="256" />
@@ -45,242 +49,482 @@
     <body name="anchor0" mocap="true" pos="0 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>
+    <body name="hold0" mocap="true" pos="0 0 -99.965">
+      <site name="hold0" size="0.002" group="4" />
+    </body>
     <body name="anchor1" mocap="true" pos="0.07 0 0.035">
       <site name="anchor1" size="0.002" group="4" />
+    </body>
+    <body name="hold1" mocap="true" pos="0.07 0 -99.965">
+      <site name="hold1" size="0.002" group="4" />
     </body>
     <body name="anchor2" mocap="true" pos="0.14 0 0.035">
       <site name="anchor2" size="0.002" group="4" />
     </body>
+    <body name="hold2" mocap="true" pos="0.14 0 -99.965">
+      <site name="hold2" size="0.002" group="4" />
+    </body>
     <body name="anchor3" mocap="true" pos="0.21 0 0.035">
       <site name="anchor3" size="0.002" group="4" />
+    </body>
+    <body name="hold3" mocap="true" pos="0.21 0 -99.965">
+      <site name="hold3" size="0.002" group="4" />
     </body>
     <body name="anchor4" mocap="true" pos="0.28 0 0.035">
       <site name="anchor4" size="0.002" group="4" />
     </body>
+    <body name="hold4" mocap="true" pos="0.28 0 -99.965">
+      <site name="hold4" size="0.002" group="4" />
+    </body>
     <body name="anchor5" mocap="true" pos="0.35 0 0.035">
       <site name="anchor5" size="0.002" group="4" />
+    </body>
+    <body name="hold5" mocap="true" pos="0.35 0 -99.965">
+      <site name="hold5" size="0.002" group="4" />
     </body>
     <body name="anchor6" mocap="true" pos="0.42 0 0.035">
       <site name="anchor6" size="0.002" group="4" />
     </body>
+    <body name="hold6" mocap="true" pos="0.42 0 -99.965">
+      <site name="hold6" size="0.002" group="4" />
+    </body>
     <body name="anchor7" mocap="true" pos="0.49 0 0.035">
       <site name="anchor7" size="0.002" group="4" />
+    </body>
+    <body name="hold7" mocap="true" pos="0.49 0 -99.965">
+      <site name="hold7" size="0.002" group="4" />
     </body>
     <body name="anchor8" mocap="true" pos="0.56 0 0.035">
       <site name="anchor8" size="0.002" group="4" />
     </body>
+    <body name="hold8" mocap="true" pos="0.56 0 -99.965">
+      <site name="hold8" size="0.002" group="4" />
+    </body>
     <body name="anchor9" mocap="true" pos="0.63 0 0.035">
       <site name="anchor9" size="0.002" group="4" />
+    </body>
+    <body name="hold9" mocap="true" pos="0.63 0 -99.965">
+      <site name="hold9" size="0.002" group="4" />
     </body>
     <body name="anchor10" mocap="true" pos="0.7 0 0.035">
       <site name="anchor10" size="0.002" group="4" />
     </body>
+    <body name="hold10" mocap="true" pos="0.7 0 -99.965">
+      <site name="hold10" size="0.002" group="4" />
+    </body>
     <body name="anchor11" mocap="true" pos="0.77 0 0.035">
       <site name="anchor11" size="0.002" group="4" />
+    </body>
+    <body name="hold11" mocap="true" pos="0.77 0 -99.965">
+      <site name="hold11" size="0.002" group="4" />
     </body>
     <body name="anchor12" mocap="true" pos="0.84 0 0.035">
       <site name="anchor12" size="0.002" group="4" />
     </body>
+    <body name="hold12" mocap="true" pos="0.84 0 -99.965">
+      <site name="hold12" size="0.002" group="4" />
+    </body>
     <body name="anchor13" mocap="true" pos="0.91 0 0.035">
       <site name="anchor13" size="0.002" group="4" />
+    </body>
+    <body name="hold13" mocap="true" pos="0.91 0 -99.965">
+      <site name="hold13" size="0.002" group="4" />
     </body>
     <body name="anchor14" mocap="true" pos="0.98 0 0.035">
       <site name="anchor14" size="0.002" group="4" />
     </body>
+    <body name="hold14" mocap="true" pos="0.98 0 -99.965">
+      <site name="hold14" size="0.002" group="4" />
+    </body>
     <body name="anchor15" mocap="true" pos="1.05 0 0.035">
       <site name="anchor15" size="0.002" group="4" />
+    </body>
+    <body name="hold15" mocap="true" pos="1.05 0 -99.965">
+      <site name="hold15" size="0.002" group="4" />
     </body>
     <body name="anchor16" mocap="true" pos="1.12 0 0.035">
       <site name="anchor16" size="0.002" group="4" />
     </body>
+    <body name="hold16" mocap="true" pos="1.12 0 -99.965">
+      <site name="hold16" size="0.002" group="4" />
+    </body>
     <body name="anchor17" mocap="true" pos="1.19 0 0.035">
       <site name="anchor17" size="0.002" group="4" />
+    </body>
+    <body name="hold17" mocap="true" pos="1.19 0 -99.965">
+      <site name="hold17" size="0.002" group="4" />
     </body>
     <body name="anchor18" mocap="true" pos="1.26 0 0.035">
       <site name="anchor18" size="0.002" group="4" />
     </body>
+    <body name="hold18" mocap="true" pos="1.26 0 -99.965">
+      <site name="hold18" size="0.002" group="4" />
+    </body>
     <body name="anchor19" mocap="true" pos="1.33 0 0.035">
       <site name="anchor19" size="0.002" group="4" />
+    </body>
+    <body name="hold19" mocap="true" pos="1.33 0 -99.965">
+      <site name="hold19" size="0.002" group="4" />
     </body>
     <body name="anchor20" mocap="true" pos="1.4 0 0.035">
       <site name="anchor20" size="0.002" group="4" />
     </body>
+    <body name="hold20" mocap="true" pos="1.4 0 -99.965">
+      <site name="hold20" size="0.002" group="4" />
+    </body>
     <body name="anchor21" mocap="true" pos="1.47 0 0.035">
       <site name="anchor21" size="0.002" group="4" />
+    </body>
+    <body name="hold21" mocap="true" pos="1.47 0 -99.965">
+      <site name="hold21" size="0.002" group="4" />
     </body>
     <body name="anchor22" mocap="true" pos="1.54 0 0.035">
       <site name="anchor22" size="0.002" group="4" />
     </body>
+    <body name="hold22" mocap="true" pos="1.54 0 -99.965">
+      <site name="hold22" size="0.002" group="4" />
+    </body>
     <body name="anchor23" mocap="true" pos="1.61 0 0.035">
       <site name="anchor23" size="0.002" group="4" />
+    </body>
+    <body name="hold23" mocap="true" pos="1.61 0 -99.965">
+      <site name="hold23" size="0.002" group="4" />
     </body>
     <body name="anchor24" mocap="true" pos="1.68 0 0.035">
       <site name="anchor24" size="0.002" group="4" />
     </body>
+    <body name="hold24" mocap="true" pos="1.68 0 -99.965">
+      <site name="hold24" size="0.002" group="4" />
+    </body>
     <body name="anchor25" mocap="true" pos="1.75 0 0.035">
       <site name="anchor25" size="0.002" group="4" />
+    </body>
+    <body name="hold25" mocap="true" pos="1.75 0 -99.965">
+      <site name="hold25" size="0.002" group="4" />
     </body>
     <body name="anchor26" mocap="true" pos="1.82 0 0.035">
       <site name="anchor26" size="0.002" group="4" />
     </body>
+    <body name="hold26" mocap="true" pos="1.82 0 -99.965">
+      <site name="hold26" size="0.002" group="4" />
+    </body>
     <body name="anchor27" mocap="true" pos="1.89 0 0.035">
       <site name="anchor27" size="0.002" group="4" />
+    </body>
+    <body name="hold27" mocap="true" pos="1.89 0 -99.965">
+      <site name="hold27" size="0.002" group="4" />
     </body>
     <body name="anchor28" mocap="true" pos="1.96 0 0.035">
       <site name="anchor28" size="0.002" group="4" />
     </body>
+    <body name="hold28" mocap="true" pos="1.96 0 -99.965">
+      <site name="hold28" size="0.002" group="4" />
+    </body>
     <body name="anchor29" mocap="true" pos="2.03 0 0.035">
       <site name="anchor29" size="0.002" group="4" />
+    </body>
+    <body name="hold29" mocap="true" pos="2.03 0 -99.965">
+      <site name="hold29" size="0.002" group="4" />
     </body>
     <body name="anchor30" mocap="true" pos="2.1 0 0.035">
       <site name="anchor30" size="0.002" group="4" />
     </body>
+    <body name="hold30" mocap="true" pos="2.1 0 -99.965">
+      <site name="hold30" size="0.002" group="4" />
+    </body>
     <body name="anchor31" mocap="true" pos="2.17 0 0.035">
       <site name="anchor31" size="0.002" group="4" />
+    </body>
+    <body name="hold31" mocap="true" pos="2.17 0 -99.965">
+      <site name="hold31" size="0.002" group="4" />
     </body>
     <body name="anchor32" mocap="true" pos="2.24 0 0.035">
       <site name="anchor32" size="0.002" group="4" />
     </body>
+    <body name="hold32" mocap="true" pos="2.24 0 -99.965">
+      <site name="hold32" size="0.002" group="4" />
+    </body>
     <body name="anchor33" mocap="true" pos="2.31 0 0.035">
       <site name="anchor33" size="0.002" group="4" />
+    </body>
+    <body name="hold33" mocap="true" pos="2.31 0 -99.965">
+      <site name="hold33" size="0.002" group="4" />
     </body>
     <body name="anchor34" mocap="true" pos="2.38 0 0.035">
       <site name="anchor34" size="0.002" group="4" />
     </body>
+    <body name="hold34" mocap="true" pos="2.38 0 -99.965">
+      <site name="hold34" size="0.002" group="4" />
+    </body>
     <body name="anchor35" mocap="true" pos="2.45 0 0.035">
       <site name="anchor35" size="0.002" group="4" />
+    </body>
+    <body name="hold35" mocap="true" pos="2.45 0 -99.965">
+      <site name="hold35" size="0.002" group="4" />
     </body>
     <body name="anchor36" mocap="true" pos="2.52 0 0.035">
       <site name="anchor36" size="0.002" group="4" />
     </body>
+    <body name="hold36" mocap="true" pos="2.52 0 -99.965">
+      <site name="hold36" size="0.002" group="4" />
+    </body>
     <body name="anchor37" mocap="true" pos="2.59 0 0.035">
       <site name="anchor37" size="0.002" group="4" />
+    </body>
+    <body name="hold37" mocap="true" pos="2.59 0 -99.965">
+      <site name="hold37" size="0.002" group="4" />
     </body>
     <body name="anchor38" mocap="true" pos="2.66 0 0.035">
       <site name="anchor38" size="0.002" group="4" />
     </body>
+    <body name="hold38" mocap="true" pos="2.66 0 -99.965">
+      <site name="hold38" size="0.002" group="4" />
+    </body>
     <body name="anchor39" mocap="true" pos="2.73 0 0.035">
       <site name="anchor39" size="0.002" group="4" />
+    </body>
+    <body name="hold39" mocap="true" pos="2.73 0 -99.965">
+      <site name="hold39" size="0.002" group="4" />
     </body>
     <body name="anchor40" mocap="true" pos="2.8 0 0.035">
       <site name="anchor40" size="0.002" group="4" />
     </body>
+    <body name="hold40" mocap="true" pos="2.8 0 -99.965">
+      <site name="hold40" size="0.002" group="4" />
+    </body>
     <body name="anchor41" mocap="true" pos="2.87 0 0.035">
       <site name="anchor41" size="0.002" group="4" />
+    </body>
+    <body name="hold41" mocap="true" pos="2.87 0 -99.965">
+      <site name="hold41" size="0.002" group="4" />
     </body>
     <body name="anchor42" mocap="true" pos="2.94 0 0.035">
       <site name="anchor42" size="0.002" group="4" />
     </body>
+    <body name="hold42" mocap="true" pos="2.94 0 -99.965">
+      <site name="hold42" size="0.002" group="4" />
+    </body>
     <body name="anchor43" mocap="true" pos="3.01 0 0.035">
       <site name="anchor43" size="0.002" group="4" />
+    </body>
+    <body name="hold43" mocap="true" pos="3.01 0 -99.965">
+      <site name="hold43" size="0.002" group="4" />
     </body>
     <body name="anchor44" mocap="true" pos="3.08 0 0.035">
       <site name="anchor44" size="0.002" group="4" />
     </body>
+    <body name="hold44" mocap="true" pos="3.08 0 -99.965">
+      <site name="hold44" size="0.002" group="4" />
+    </body>
     <body name="anchor45" mocap="true" pos="3.15 0 0.035">
       <site name="anchor45" size="0.002" group="4" />
+    </body>
+    <body name="hold45" mocap="true" pos="3.15 0 -99.965">
+      <site name="hold45" size="0.002" group="4" />
     </body>
     <body name="anchor46" mocap="true" pos="3.22 0 0.035">
       <site name="anchor46" size="0.002" group="4" />
     </body>
+    <body name="hold46" mocap="true" pos="3.22 0 -99.965">
+      <site name="hold46" size="0.002" group="4" />
+    </body>
     <body name="anchor47" mocap="true" pos="3.29 0 0.035">
       <site name="anchor47" size="0.002" group="4" />
+    </body>
+    <body name="hold47" mocap="true" pos="3.29 0 -99.965">
+      <site name="hold47" size="0.002" group="4" />
     </body>
     <body name="anchor48" mocap="true" pos="3.36 0 0.035">
       <site name="anchor48" size="0.002" group="4" />
     </body>
+    <body name="hold48" mocap="true" pos="3.36 0 -99.965">
+      <site name="hold48" size="0.002" group="4" />
+    </body>
     <body name="anchor49" mocap="true" pos="3.43 0 0.035">
       <site name="anchor49" size="0.002" group="4" />
+    </body>
+    <body name="hold49" mocap="true" pos="3.43 0 -99.965">
+      <site name="hold49" size="0.002" group="4" />
     </body>
     <body name="anchor50" mocap="true" pos="3.5 0 0.035">
       <site name="anchor50" size="0.002" group="4" />
     </body>
+    <body name="hold50" mocap="true" pos="3.5 0 -99.965">
+      <site name="hold50" size="0.002" group="4" />
+    </body>
     <body name="anchor51" mocap="true" pos="3.57 0 0.035">
       <site name="anchor51" size="0.002" group="4" />
+    </body>
+    <body name="hold51" mocap="true" pos="3.57 0 -99.965">
+      <site name="hold51" size="0.002" group="4" />
     </body>
     <body name="anchor52" mocap="true" pos="3.64 0 0.035">
       <site name="anchor52" size="0.002" group="4" />
     </body>
+    <body name="hold52" mocap="true" pos="3.64 0 -99.965">
+      <site name="hold52" size="0.002" group="4" />
+    </body>
     <body name="anchor53" mocap="true" pos="3.71 0 0.035">
       <site name="anchor53" size="0.002" group="4" />
+    </body>
+    <body name="hold53" mocap="true" pos="3.71 0 -99.965">
+      <site name="hold53" size="0.002" group="4" />
     </body>
     <body name="anchor54" mocap="true" pos="3.78 0 0.035">
       <site name="anchor54" size="0.002" group="4" />
     </body>
+    <body name="hold54" mocap="true" pos="3.78 0 -99.965">
+      <site name="hold54" size="0.002" group="4" />
+    </body>
     <body name="anchor55" mocap="true" pos="3.85 0 0.035">
       <site name="anchor55" size="0.002" group="4" />
+    </body>
+    <body name="hold55" mocap="true" pos="3.85 0 -99.965">
+      <site name="hold55" size="0.002" group="4" />
     </body>
     <body name="anchor56" mocap="true" pos="3.92 0 0.035">
       <site name="anchor56" size="0.002" group="4" />
     </body>
+    <body name="hold56" mocap="true" pos="3.92 0 -99.965">
+      <site name="hold56" size="0.002" group="4" />
+    </body>
     <body name="anchor57" mocap="true" pos="3.99 0 0.035">
       <site name="anchor57" size="0.002" group="4" />
+    </body>
+    <body name="hold57" mocap="true" pos="3.99 0 -99.965">
+      <site name="hold57" size="0.002" group="4" />
     </body>
     <body name="anchor58" mocap="true" pos="4.06 0 0.035">
       <site name="anchor58" size="0.002" group="4" />
     </body>
+    <body name="hold58" mocap="true" pos="4.06 0 -99.965">
+      <site name="hold58" size="0.002" group="4" />
+    </body>
     <body name="anchor59" mocap="true" pos="4.13 0 0.035">
       <site name="anchor59" size="0.002" group="4" />
+    </body>
+    <body name="hold59" mocap="true" pos="4.13 0 -99.965">
+      <site name="hold59" size="0.002" group="4" />
     </body>
     <body name="anchor60" mocap="true" pos="4.2 0 0.035">
       <site name="anchor60" size="0.002" group="4" />
     </body>
+    <body name="hold60" mocap="true" pos="4.2 0 -99.965">
+      <site name="hold60" size="0.002" group="4" />
+    </body>
     <body name="anchor61" mocap="true" pos="4.27 0 0.035">
       <site name="anchor61" size="0.002" group="4" />
+    </body>
+    <body name="hold61" mocap="true" pos="4.27 0 -99.965">
+      <site name="hold61" size="0.002" group="4" />
     </body>
     <body name="anchor62" mocap="true" pos="4.34 0 0.035">
       <site name="anchor62" size="0.002" group="4" />
     </body>
+    <body name="hold62" mocap="true" pos="4.34 0 -99.965">
+      <site name="hold62" size="0.002" group="4" />
+    </body>
     <body name="anchor63" mocap="true" pos="4.41 0 0.035">
       <site name="anchor63" size="0.002" group="4" />
+    </body>
+    <body name="hold63" mocap="true" pos="4.41 0 -99.965">
+      <site name="hold63" size="0.002" group="4" />
     </body>
     <body name="anchor64" mocap="true" pos="4.48 0 0.035">
       <site name="anchor64" size="0.002" group="4" />
     </body>
+    <body name="hold64" mocap="true" pos="4.48 0 -99.965">
+      <site name="hold64" size="0.002" group="4" />
+    </body>
     <body name="anchor65" mocap="true" pos="4.55 0 0.035">
       <site name="anchor65" size="0.002" group="4" />
+    </body>
+    <body name="hold65" mocap="true" pos="4.55 0 -99.965">
+      <site name="hold65" size="0.002" group="4" />
     </body>
     <body name="anchor66" mocap="true" pos="4.62 0 0.035">
       <site name="anchor66" size="0.002" group="4" />
     </body>
+    <body name="hold66" mocap="true" pos="4.62 0 -99.965">
+      <site name="hold66" size="0.002" group="4" />
+    </body>
     <body name="anchor67" mocap="true" pos="4.69 0 0.035">
       <site name="anchor67" size="0.002" group="4" />
+    </body>
+    <body name="hold67" mocap="true" pos="4.69 0 -99.965">
+      <site name="hold67" size="0.002" group="4" />
     </body>
     <body name="anchor68" mocap="true" pos="4.76 0 0.035">
       <site name="anchor68" size="0.002" group="4" />
     </body>
+    <body name="hold68" mocap="true" pos="4.76 0 -99.965">
+      <site name="hold68" size="0.002" group="4" />
+    </body>
     <body name="anchor69" mocap="true" pos="4.83 0 0.035">
       <site name="anchor69" size="0.002" group="4" />
+    </body>
+    <body name="hold69" mocap="true" pos="4.83 0 -99.965">
+      <site name="hold69" size="0.002" group="4" />
     </body>
     <body name="anchor70" mocap="true" pos="4.9 0 0.035">
       <site name="anchor70" size="0.002" group="4" />
     </body>
+    <body name="hold70" mocap="true" pos="4.9 0 -99.965">
+      <site name="hold70" size="0.002" group="4" />
+    </body>
     <body name="anchor71" mocap="true" pos="4.97 0 0.035">
       <site name="anchor71" size="0.002" group="4" />
+    </body>
+    <body name="hold71" mocap="true" pos="4.97 0 -99.965">
+      <site name="hold71" size="0.002" group="4" />
     </body>
     <body name="anchor72" mocap="true" pos="5.04 0 0.035">
       <site name="anchor72" size="0.002" group="4" />
     </body>
+    <body name="hold72" mocap="true" pos="5.04 0 -99.965">
+      <site name="hold72" size="0.002" group="4" />
+    </body>
     <body name="anchor73" mocap="true" pos="5.11 0 0.035">
       <site name="anchor73" size="0.002" group="4" />
+    </body>
+    <body name="hold73" mocap="true" pos="5.11 0 -99.965">
+      <site name="hold73" size="0.002" group="4" />
     </body>
     <body name="anchor74" mocap="true" pos="5.18 0 0.035">
       <site name="anchor74" size="0.002" group="4" />
     </body>
+    <body name="hold74" mocap="true" pos="5.18 0 -99.965">
+      <site name="hold74" size="0.002" group="4" />
+    </body>
     <body name="anchor75" mocap="true" pos="5.25 0 0.035">
       <site name="anchor75" size="0.002" group="4" />
+    </body>
+    <body name="hold75" mocap="true" pos="5.25 0 -99.965">
+      <site name="hold75" size="0.002" group="4" />
     </body>
     <body name="anchor76" mocap="true" pos="5.32 0 0.035">
       <site name="anchor76" size="0.002" group="4" />
     </body>
+    <body name="hold76" mocap="true" pos="5.32 0 -99.965">
+      <site name="hold76" size="0.002" group="4" />
+    </body>
     <body name="anchor77" mocap="true" pos="5.39 0 0.035">
       <site name="anchor77" size="0.002" group="4" />
+    </body>
+    <body name="hold77" mocap="true" pos="5.39 0 -99.965">
+      <site name="hold77" size="0.002" group="4" />
     </body>
     <body name="anchor78" mocap="true" pos="5.46 0 0.035">
       <site name="anchor78" size="0.002" group="4" />
     </body>
+    <body name="hold78" mocap="true" pos="5.46 0 -99.965">
+      <site name="hold78" size="0.002" group="4" />
+    </body>
     <body name="anchor79" mocap="true" pos="5.53 0 0.035">
       <site name="anchor79" size="0.002" group="4" />
+    </body>
+    <body name="hold79" mocap="true" pos="5.53 0 -99.965">
+      <site name="hold79" size="0.002" group="4" />
     </body>
     <body name="seg40" pos="2.8 0 0.035">
       <joint name="root_x" type="slide" axis="1 0 0" />
@@ -1004,6 +1248,328 @@
       </body>
     </body>
   </worldbody>
+  <tendon>
+    <spatial name="hold0" group="4" width="0.0005">
+      <site site="seg0" />
+      <site site="hold0" />
+    </spatial>
+    <spatial name="hold1" group="4" width="0.0005">
+      <site site="seg1" />
+      <site site="hold1" />
+    </spatial>
+    <spatial name="hold2" group="4" width="0.0005">
+      <site site="seg2" />
+      <site site="hold2" />
+    </spatial>
+    <spatial name="hold3" group="4" width="0.0005">
+      <site site="seg3" />
+      <site site="hold3" />
+    </spatial>
+    <spatial name="hold4" group="4" width="0.0005">
+      <site site="seg4" />
+      <site site="hold4" />
+    </spatial>
+    <spatial name="hold5" group="4" width="0.0005">
+      <site site="seg5" />
+      <site site="hold5" />
+    </spatial>
+    <spatial name="hold6" group="4" width="0.0005">
+      <site site="seg6" />
+      <site site="hold6" />
+    </spatial>
+    <spatial name="hold7" group="4" width="0.0005">
+      <site site="seg7" />
+      <site site="hold7" />
+    </spatial>
+    <spatial name="hold8" group="4" width="0.0005">
+      <site site="seg8" />
+      <site site="hold8" />
+    </spatial>
+    <spatial name="hold9" group="4" width="0.0005">
+      <site site="seg9" />
+      <site site="hold9" />
+    </spatial>
+    <spatial name="hold10" group="4" width="0.0005">
+      <site site="seg10" />
+      <site site="hold10" />
+    </spatial>
+    <spatial name="hold11" group="4" width="0.0005">
+      <site site="seg11" />
+      <site site="hold11" />
+    </spatial>
+    <spatial name="hold12" group="4" width="0.0005">
+      <site site="seg12" />
+      <site site="hold12" />
+    </spatial>
+    <spatial name="hold13" group="4" width="0.0005">
+      <site site="seg13" />
+      <site site="hold13" />
+    </spatial>
+    <spatial name="hold14" group="4" width="0.0005">
+      <site site="seg14" />
+      <site site="hold14" />
+    </spatial>
+    <spatial name="hold15" group="4" width="0.0005">
+      <site site="seg15" />
+      <site site="hold15" />
+    </spatial>
+    <spatial name="hold16" group="4" width="0.0005">
+      <site site="seg16" />
+      <site site="hold16" />
+    </spatial>
+    <spatial name="hold17" group="4" width="0.0005">
+      <site site="seg17" />
+      <site site="hold17" />
+    </spatial>
+    <spatial name="hold18" group="4" width="0.0005">
+      <site site="seg18" />
+      <site site="hold18" />
+    </spatial>
+    <spatial name="hold19" group="4" width="0.0005">
+      <site site="seg19" />
+      <site site="hold19" />
+    </spatial>
+    <spatial name="hold20" group="4" width="0.0005">
+      <site site="seg20" />
+      <site site="hold20" />
+    </spatial>
+    <spatial name="hold21" group="4" width="0.0005">
+      <site site="seg21" />
+      <site site="hold21" />
+    </spatial>
+    <spatial name="hold22" group="4" width="0.0005">
+      <site site="seg22" />
+      <site site="hold22" />
+    </spatial>
+    <spatial name="hold23" group="4" width="0.0005">
+      <site site="seg23" />
+      <site site="hold23" />
+    </spatial>
+    <spatial name="hold24" group="4" width="0.0005">
+      <site site="seg24" />
+      <site site="hold24" />
+    </spatial>
+    <spatial name="hold25" group="4" width="0.0005">
+      <site site="seg25" />
+      <site site="hold25" />
+    </spatial>
+    <spatial name="hold26" group="4" width="0.0005">
+      <site site="seg26" />
+      <site site="hold26" />
+    </spatial>
+    <spatial name="hold27" group="4" width="0.0005">
+      <site site="seg27" />
+      <site site="hold27" />
+    </spatial>
+    <spatial name="hold28" group="4" width="0.0005">
+      <site site="seg28" />
+      <site site="hold28" />
+    </spatial>
+    <spatial name="hold29" group="4" width="0.0005">
+      <site site="seg29" />
+      <site site="hold29" />
+    </spatial>
+    <spatial name="hold30" group="4" width="0.0005">
+      <site site="seg30" />
+      <site site="hold30" />
+    </spatial>
+    <spatial name="hold31" group="4" width="0.0005">
+      <site site="seg31" />
+      <site site="hold31" />
+    </spatial>
+    <spatial name="hold32" group="4" width="0.0005">
+      <site site="seg32" />
+      <site site="hold32" />
+    </spatial>
+    <spatial name="hold33" group="4" width="0.0005">
+      <site site="seg33" />
+      <site site="hold33" />
+    </spatial>
+    <spatial name="hold34" group="4" width="0.0005">
+      <site site="seg34" />
+      <site site="hold34" />
+    </spatial>
+    <spatial name="hold35" group="4" width="0.0005">
+      <site site="seg35" />
+      <site site="hold35" />
+    </spatial>
+    <spatial name="hold36" group="4" width="0.0005">
+      <site site="seg36" />
+      <site site="hold36" />
+    </spatial>
+    <spatial name="hold37" group="4" width="0.0005">
+      <site site="seg37" />
+      <site site="hold37" />
+    </spatial>
+    <spatial name="hold38" group="4" width="0.0005">
+      <site site="seg38" />
+      <site site="hold38" />
+    </spatial>
+    <spatial name="hold39" group="4" width="0.0005">
+      <site site="seg39" />
+      <site site="hold39" />
+    </spatial>
+    <spatial name="hold40" group="4" width="0.0005">
+      <site site="seg40" />
+      <site site="hold40" />
+    </spatial>
+    <spatial name="hold41" group="4" width="0.0005">
+      <site site="seg41" />
+      <site site="hold41" />
+    </spatial>
+    <spatial name="hold42" group="4" width="0.0005">
+      <site site="seg42" />
+      <site site="hold42" />
+    </spatial>
+    <spatial name="hold43" group="4" width="0.0005">
+      <site site="seg43" />
+      <site site="hold43" />
+    </spatial>
+    <spatial name="hold44" group="4" width="0.0005">
+      <site site="seg44" />
+      <site site="hold44" />
+    </spatial>
+    <spatial name="hold45" group="4" width="0.0005">
+      <site site="seg45" />
+      <site site="hold45" />
+    </spatial>
+    <spatial name="hold46" group="4" width="0.0005">
+      <site site="seg46" />
+      <site site="hold46" />
+    </spatial>
+    <spatial name="hold47" group="4" width="0.0005">
+      <site site="seg47" />
+      <site site="hold47" />
+    </spatial>
+    <spatial name="hold48" group="4" width="0.0005">
+      <site site="seg48" />
+      <site site="hold48" />
+    </spatial>
+    <spatial name="hold49" group="4" width="0.0005">
+      <site site="seg49" />
+      <site site="hold49" />
+    </spatial>
+    <spatial name="hold50" group="4" width="0.0005">
+      <site site="seg50" />
+      <site site="hold50" />
+    </spatial>
+    <spatial name="hold51" group="4" width="0.0005">
+      <site site="seg51" />
+      <site site="hold51" />
+    </spatial>
+    <spatial name="hold52" group="4" width="0.0005">
+      <site site="seg52" />
+      <site site="hold52" />
+    </spatial>
+    <spatial name="hold53" group="4" width="0.0005">
+      <site site="seg53" />
+      <site site="hold53" />
+    </spatial>
+    <spatial name="hold54" group="4" width="0.0005">
+      <site site="seg54" />
+      <site site="hold54" />
+    </spatial>
+    <spatial name="hold55" group="4" width="0.0005">
+      <site site="seg55" />
+      <site site="hold55" />
+    </spatial>
+    <spatial name="hold56" group="4" width="0.0005">
+      <site site="seg56" />
+      <site site="hold56" />
+    </spatial>
+    <spatial name="hold57" group="4" width="0.0005">
+      <site site="seg57" />
+      <site site="hold57" />
+    </spatial>
+    <spatial name="hold58" group="4" width="0.0005">
+      <site site="seg58" />
+      <site site="hold58" />
+    </spatial>
+    <spatial name="hold59" group="4" width="0.0005">
+      <site site="seg59" />
+      <site site="hold59" />
+    </spatial>
+    <spatial name="hold60" group="4" width="0.0005">
+      <site site="seg60" />
+      <site site="hold60" />
+    </spatial>
+    <spatial name="hold61" group="4" width="0.0005">
+      <site site="seg61" />
+      <site site="hold61" />
+    </spatial>
+    <spatial name="hold62" group="4" width="0.0005">
+      <site site="seg62" />
+      <site site="hold62" />
+    </spatial>
+    <spatial name="hold63" group="4" width="0.0005">
+      <site site="seg63" />
+      <site site="hold63" />
+    </spatial>
+    <spatial name="hold64" group="4" width="0.0005">
+      <site site="seg64" />
+      <site site="hold64" />
+    </spatial>
+    <spatial name="hold65" group="4" width="0.0005">
+      <site site="seg65" />
+      <site site="hold65" />
+    </spatial>
+    <spatial name="hold66" group="4" width="0.0005">
+      <site site="seg66" />
+      <site site="hold66" />
+    </spatial>
+    <spatial name="hold67" group="4" width="0.0005">
+      <site site="seg67" />
+      <site site="hold67" />
+    </spatial>
+    <spatial name="hold68" group="4" width="0.0005">
+      <site site="seg68" />
+      <site site="hold68" />
+    </spatial>
+    <spatial name="hold69" group="4" width="0.0005">
+      <site site="seg69" />
+      <site site="hold69" />
+    </spatial>
+    <spatial name="hold70" group="4" width="0.0005">
+      <site site="seg70" />
+      <site site="hold70" />
+    </spatial>
+    <spatial name="hold71" group="4" width="0.0005">
+      <site site="seg71" />
+      <site site="hold71" />
+    </spatial>
+    <spatial name="hold72" group="4" width="0.0005">
+      <site site="seg72" />
+      <site site="hold72" />
+    </spatial>
+    <spatial name="hold73" group="4" width="0.0005">
+      <site site="seg73" />
+      <site site="hold73" />
+    </spatial>
+    <spatial name="hold74" group="4" width="0.0005">
+      <site site="seg74" />
+      <site site="hold74" />
+    </spatial>
+    <spatial name="hold75" group="4" width="0.0005">
+      <site site="seg75" />
+      <site site="hold75" />
+    </spatial>
+    <spatial name="hold76" group="4" width="0.0005">
+      <site site="seg76" />
+      <site site="hold76" />
+    </spatial>
+    <spatial name="hold77" group="4" width="0.0005">
+      <site site="seg77" />
+      <site site="hold77" />
+    </spatial>
+    <spatial name="hold78" group="4" width="0.0005">
+      <site site="seg78" />
+      <site site="hold78" />
+    </spatial>
+    <spatial name="hold79" group="4" width="0.0005">
+      <site site="seg79" />
+      <site site="hold79" />
+    </spatial>
+  </tendon>
   <actuator>
     <position name="rtts1" joint="bend1" kp="0.07" ctrlrange="-1.047 1.047" />
     <position name="rtts2" joint="bend2" kp="0.07" ctrlrange="-1.047 1.047" />
@@ -1163,86 +1729,6 @@
     <damper name="damper_x77" class="damper" site="seg77" refsite="origin" gear="1 0 0 0 0 0" />
     <damper name="damper_x78" class="damper" site="seg78" refsite="origin" gear="1 0 0 0 0 0" />
     <damper name="damper_x79" class="damper" site="seg79" refsite="origin" gear="1 0 0 0 0 0" />
-    <damper name="damper_z0" class="damper" site="seg0" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z1" class="damper" site="seg1" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z2" class="damper" site="seg2" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z3" class="damper" site="seg3" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z4" class="damper" site="seg4" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z5" class="damper" site="seg5" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z6" class="damper" site="seg6" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z7" class="damper" site="seg7" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z8" class="damper" site="seg8" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z9" class="damper" site="seg9" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z10" class="damper" site="seg10" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z11" class="damper" site="seg11" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z12" class="damper" site="seg12" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z13" class="damper" site="seg13" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z14" class="damper" site="seg14" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z15" class="damper" site="seg15" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z16" class="damper" site="seg16" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z17" class="damper" site="seg17" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z18" class="damper" site="seg18" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z19" class="damper" site="seg19" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z20" class="damper" site="seg20" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z21" class="damper" site="seg21" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z22" class="damper" site="seg22" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z23" class="damper" site="seg23" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z24" class="damper" site="seg24" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z25" class="damper" site="seg25" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z26" class="damper" site="seg26" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z27" class="damper" site="seg27" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z28" class="damper" site="seg28" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z29" class="damper" site="seg29" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z30" class="damper" site="seg30" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z31" class="damper" site="seg31" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z32" class="damper" site="seg32" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z33" class="damper" site="seg33" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z34" class="damper" site="seg34" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z35" class="damper" site="seg35" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z36" class="damper" site="seg36" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z37" class="damper" site="seg37" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z38" class="damper" site="seg38" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z39" class="damper" site="seg39" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z40" class="damper" site="seg40" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z41" class="damper" site="seg41" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z42" class="damper" site="seg42" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z43" class="damper" site="seg43" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z44" class="damper" site="seg44" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z45" class="damper" site="seg45" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z46" class="damper" site="seg46" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z47" class="damper" site="seg47" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z48" class="damper" site="seg48" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z49" class="damper" site="seg49" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z50" class="damper" site="seg50" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z51" class="damper" site="seg51" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z52" class="damper" site="seg52" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z53" class="damper" site="seg53" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z54" class="damper" site="seg54" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z55" class="damper" site="seg55" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z56" class="damper" site="seg56" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z57" class="damper" site="seg57" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z58" class="damper" site="seg58" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z59" class="damper" site="seg59" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z60" class="damper" site="seg60" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z61" class="damper" site="seg61" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z62" class="damper" site="seg62" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z63" class="damper" site="seg63" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z64" class="damper" site="seg64" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z65" class="damper" site="seg65" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z66" class="damper" site="seg66" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z67" class="damper" site="seg67" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z68" class="damper" site="seg68" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z69" class="damper" site="seg69" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z70" class="damper" site="seg70" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z71" class="damper" site="seg71" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z72" class="damper" site="seg72" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z73" class="damper" site="seg73" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z74" class="damper" site="seg74" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z75" class="damper" site="seg75" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z76" class="damper" site="seg76" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z77" class="damper" site="seg77" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z78" class="damper" site="seg78" refsite="origin" gear="0 0 1 0 0 0" />
-    <damper name="damper_z79" class="damper" site="seg79" refsite="origin" gear="0 0 1 0 0 0" />
   </actuator>
   <equality>
     <connect name="grip0" class="grip" site1="seg0" site2="anchor0" solref="-211103.931438 0" />
@@ -1325,5 +1811,247 @@
     <connect name="grip77" class="grip" site1="seg77" site2="anchor77" solref="-211096.752741 0" />
     <connect name="grip78" class="grip" site1="seg78" site2="anchor78" solref="-211096.752741 0" />
     <connect name="grip79" class="grip" site1="seg79" site2="anchor79" solref="-211103.931438 0" />
+    <tendon name="hold0" class="hold" tendon1="hold0" polycoef="0 0 0 0 0" />
+    <tendon name="hold1" class="hold" tendon1="hold1" polycoef="0 0 0 0 0" />
+    <tendon name="hold2" class="hold" tendon1="hold2" polycoef="0 0 0 0 0" />
+    <tendon name="hold3" class="hold" tendon1="hold3" polycoef="0 0 0 0 0" />
+    <tendon name="hold4" class="hold" tendon1="hold4" polycoef="0 0 0 0 0" />
+    <tendon name="hold5" class="hold" tendon1="hold5" polycoef="0 0 0 0 0" />
+    <tendon name="hold6" class="hold" tendon1="hold6" polycoef="0 0 0 0 0" />
+    <tendon name="hold7" class="hold" tendon1="hold7" polycoef="0 0 0 0 0" />
+    <tendon name="hold8" class="hold" tendon1="hold8" polycoef="0 0 0 0 0" />
+    <tendon name="hold9" class="hold" tendon1="hold9" polycoef="0 0 0 0 0" />
+    <tendon name="hold10" class="hold" tendon1="hold10" polycoef="0 0 0 0 0" />
+    <tendon name="hold11" class="hold" tendon1="hold11" polycoef="0 0 0 0 0" />
+    <tendon name="hold12" class="hold" tendon1="hold12" polycoef="0 0 0 0 0" />
+    <tendon name="hold13" class="hold" tendon1="hold13" polycoef="0 0 0 0 0" />
+    <tendon name="hold14" class="hold" tendon1="hold14" polycoef="0 0 0 0 0" />
+    <tendon name="hold15" class="hold" tendon1="hold15" polycoef="0 0 0 0 0" />
+    <tendon name="hold16" class="hold" tendon1="hold16" polycoef="0 0 0 0 0" />
+    <tendon name="hold17" class="hold" tendon1="hold17" polycoef="0 0 0 0 0" />
+    <tendon name="hold18" class="hold" tendon1="hold18" polycoef="0 0 0 0 0" />
+    <tendon name="hold19" class="hold" tendon1="hold19" polycoef="0 0 0 0 0" />
+    <tendon name="hold20" class="hold" tendon1="hold20" polycoef="0 0 0 0 0" />
+    <tendon name="hold21" class="hold" tendon1="hold21" polycoef="0 0 0 0 0" />
+    <tendon name="hold22" class="hold" tendon1="hold22" polycoef="0 0 0 0 0" />
+    <tendon name="hold23" class="hold" tendon1="hold23" polycoef="0 0 0 0 0" />
+    <tendon name="hold24" class="hold" tendon1="hold24" polycoef="0 0 0 0 0" />
+    <tendon name="hold25" class="hold" tendon1="hold25" polycoef="0 0 0 0 0" />
+    <tendon name="hold26" class="hold" tendon1="hold26" polycoef="0 0 0 0 0" />
+    <tendon name="hold27" class="hold" tendon1="hold27" polycoef="0 0 0 0 0" />
+    <tendon name="hold28" class="hold" tendon1="hold28" polycoef="0 0 0 0 0" />
+    <tendon name="hold29" class="hold" tendon1="hold29" polycoef="0 0 0 0 0" />
+    <tendon name="hold30" class="hold" tendon1="hold30" polycoef="0 0 0 0 0" />
+    <tendon name="hold31" class="hold" tendon1="hold31" polycoef="0 0 0 0 0" />
+    <tendon name="hold32" class="hold" tendon1="hold32" polycoef="0 0 0 0 0" />
+    <tendon name="hold33" class="hold" tendon1="hold33" polycoef="0 0 0 0 0" />
+    <tendon name="hold34" class="hold" tendon1="hold34" polycoef="0 0 0 0 0" />
+    <tendon name="hold35" class="hold" tendon1="hold35" polycoef="0 0 0 0 0" />
+    <tendon name="hold36" class="hold" tendon1="hold36" polycoef="0 0 0 0 0" />
+    <tendon name="hold37" class="hold" tendon1="hold37" polycoef="0 0 0 0 0" />
+    <tendon name="hold38" class="hold" tendon1="hold38" polycoef="0 0 0 0 0" />
+    <tendon name="hold39" class="hold" tendon1="hold39" polycoef="0 0 0 0 0" />
+    <tendon name="hold40" class="hold" tendon1="hold40" polycoef="0 0 0 0 0" />
+    <tendon name="hold41" class="hold" tendon1="hold41" polycoef="0 0 0 0 0" />
+    <tendon name="hold42" class="hold" tendon1="hold42" polycoef="0 0 0 0 0" />
+    <tendon name="hold43" class="hold" tendon1="hold43" polycoef="0 0 0 0 0" />
+    <tendon name="hold44" class="hold" tendon1="hold44" polycoef="0 0 0 0 0" />
+    <tendon name="hold45" class="hold" tendon1="hold45" polycoef="0 0 0 0 0" />
+    <tendon name="hold46" class="hold" tendon1="hold46" polycoef="0 0 0 0 0" />
+    <tendon name="hold47" class="hold" tendon1="hold47" polycoef="0 0 0 0 0" />
+    <tendon name="hold48" class="hold" tendon1="hold48" polycoef="0 0 0 0 0" />
+    <tendon name="hold49" class="hold" tendon1="hold49" polycoef="0 0 0 0 0" />
+    <tendon name="hold50" class="hold" tendon1="hold50" polycoef="0 0 0 0 0" />
+    <tendon name="hold51" class="hold" tendon1="hold51" polycoef="0 0 0 0 0" />
+    <tendon name="hold52" class="hold" tendon1="hold52" polycoef="0 0 0 0 0" />
+    <tendon name="hold53" class="hold" tendon1="hold53" polycoef="0 0 0 0 0" />
+    <tendon name="hold54" class="hold" tendon1="hold54" polycoef="0 0 0 0 0" />
+    <tendon name="hold55" class="hold" tendon1="hold55" polycoef="0 0 0 0 0" />
+    <tendon name="hold56" class="hold" tendon1="hold56" polycoef="0 0 0 0 0" />
+    <tendon name="hold57" class="hold" tendon1="hold57" polycoef="0 0 0 0 0" />
+    <tendon name="hold58" class="hold" tendon1="hold58" polycoef="0 0 0 0 0" />
+    <tendon name="hold59" class="hold" tendon1="hold59" polycoef="0 0 0 0 0" />
+    <tendon name="hold60" class="hold" tendon1="hold60" polycoef="0 0 0 0 0" />
+    <tendon name="hold61" class="hold" tendon1="hold61" polycoef="0 0 0 0 0" />
+    <tendon name="hold62" class="hold" tendon1="hold62" polycoef="0 0 0 0 0" />
+    <tendon name="hold63" class="hold" tendon1="hold63" polycoef="0 0 0 0 0" />
+    <tendon name="hold64" class="hold" tendon1="hold64" polycoef="0 0 0 0 0" />
+    <tendon name="hold65" class="hold" tendon1="hold65" polycoef="0 0 0 0 0" />
+    <tendon name="hold66" class="hold" tendon1="hold66" polycoef="0 0 0 0 0" />
+    <tendon name="hold67" class="hold" tendon1="hold67" polycoef="0 0 0 0 0" />
+    <tendon name="hold68" class="hold" tendon1="hold68" polycoef="0 0 0 0 0" />
+    <tendon name="hold69" class="hold" tendon1="hold69" polycoef="0 0 0 0 0" />
+    <tendon name="hold70" class="hold" tendon1="hold70" polycoef="0 0 0 0 0" />
+    <tendon name="hold71" class="hold" tendon1="hold71" polycoef="0 0 0 0 0" />
+    <tendon name="hold72" class="hold" tendon1="hold72" polycoef="0 0 0 0 0" />
+    <tendon name="hold73" class="hold" tendon1="hold73" polycoef="0 0 0 0 0" />
+    <tendon name="hold74" class="hold" tendon1="hold74" polycoef="0 0 0 0 0" />
+    <tendon name="hold75" class="hold" tendon1="hold75" polycoef="0 0 0 0 0" />
+    <tendon name="hold76" class="hold" tendon1="hold76" polycoef="0 0 0 0 0" />
+    <tendon name="hold77" class="hold" tendon1="hold77" polycoef="0 0 0 0 0" />
+    <tendon name="hold78" class="hold" tendon1="hold78" polycoef="0 0 0 0 0" />
+    <tendon name="hold79" class="hold" tendon1="hold79" polycoef="0 0 0 0 0" />
   </equality>
+  <sensor>
+    <force name="grip_force0" site="anchor0" />
+    <force name="hold_force0" site="hold0" />
+    <force name="grip_force1" site="anchor1" />
+    <force name="hold_force1" site="hold1" />
+    <force name="grip_force2" site="anchor2" />
+    <force name="hold_force2" site="hold2" />
+    <force name="grip_force3" site="anchor3" />
+    <force name="hold_force3" site="hold3" />
+    <force name="grip_force4" site="anchor4" />
+    <force name="hold_force4" site="hold4" />
+    <force name="grip_force5" site="anchor5" />
+    <force name="hold_force5" site="hold5" />
+    <force name="grip_force6" site="anchor6" />
+    <force name="hold_force6" site="hold6" />
+    <force name="grip_force7" site="anchor7" />
+    <force name="hold_force7" site="hold7" />
+    <force name="grip_force8" site="anchor8" />
+    <force name="hold_force8" site="hold8" />
+    <force name="grip_force9" site="anchor9" />
+    <force name="hold_force9" site="hold9" />
+    <force name="grip_force10" site="anchor10" />
+    <force name="hold_force10" site="hold10" />
+    <force name="grip_force11" site="anchor11" />
+    <force name="hold_force11" site="hold11" />
+    <force name="grip_force12" site="anchor12" />
+    <force name="hold_force12" site="hold12" />
+    <force name="grip_force13" site="anchor13" />
+    <force name="hold_force13" site="hold13" />
+    <force name="grip_force14" site="anchor14" />
+    <force name="hold_force14" site="hold14" />
+    <force name="grip_force15" site="anchor15" />
+    <force name="hold_force15" site="hold15" />
+    <force name="grip_force16" site="anchor16" />
+    <force name="hold_force16" site="hold16" />
+    <force name="grip_force17" site="anchor17" />
+    <force name="hold_force17" site="hold17" />
+    <force name="grip_force18" site="anchor18" />
+    <force name="hold_force18" site="hold18" />
+    <force name="grip_force19" site="anchor19" />
+    <force name="hold_force19" site="hold19" />
+    <force name="grip_force20" site="anchor20" />
+    <force name="hold_force20" site="hold20" />
+    <force name="grip_force21" site="anchor21" />
+    <force name="hold_force21" site="hold21" />
+    <force name="grip_force22" site="anchor22" />
+    <force name="hold_force22" site="hold22" />
+    <force name="grip_force23" site="anchor23" />
+    <force name="hold_force23" site="hold23" />
+    <force name="grip_force24" site="anchor24" />
+    <force name="hold_force24" site="hold24" />
+    <force name="grip_force25" site="anchor25" />
+    <force name="hold_force25" site="hold25" />
+    <force name="grip_force26" site="anchor26" />
+    <force name="hold_force26" site="hold26" />
+    <force name="grip_force27" site="anchor27" />
+    <force name="hold_force27" site="hold27" />
+    <force name="grip_force28" site="anchor28" />
+    <force name="hold_force28" site="hold28" />
+    <force name="grip_force29" site="anchor29" />
+    <force name="hold_force29" site="hold29" />
+    <force name="grip_force30" site="anchor30" />
+    <force name="hold_force30" site="hold30" />
+    <force name="grip_force31" site="anchor31" />
+    <force name="hold_force31" site="hold31" />
+    <force name="grip_force32" site="anchor32" />
+    <force name="hold_force32" site="hold32" />
+    <force name="grip_force33" site="anchor33" />
+    <force name="hold_force33" site="hold33" />
+    <force name="grip_force34" site="anchor34" />
+    <force name="hold_force34" site="hold34" />
+    <force name="grip_force35" site="anchor35" />
+    <force name="hold_force35" site="hold35" />
+    <force name="grip_force36" site="anchor36" />
+    <force name="hold_force36" site="hold36" />
+    <force name="grip_force37" site="anchor37" />
+    <force name="hold_force37" site="hold37" />
+    <force name="grip_force38" site="anchor38" />
+    <force name="hold_force38" site="hold38" />
+    <force name="grip_force39" site="anchor39" />
+    <force name="hold_force39" site="hold39" />
+    <force name="grip_force40" site="anchor40" />
+    <force name="hold_force40" site="hold40" />
+    <force name="grip_force41" site="anchor41" />
+    <force name="hold_force41" site="hold41" />
+    <force name="grip_force42" site="anchor42" />
+    <force name="hold_force42" site="hold42" />
+    <force name="grip_force43" site="anchor43" />
+    <force name="hold_force43" site="hold43" />
+    <force name="grip_force44" site="anchor44" />
+    <force name="hold_force44" site="hold44" />
+    <force name="grip_force45" site="anchor45" />
+    <force name="hold_force45" site="hold45" />
+    <force name="grip_force46" site="anchor46" />
+    <force name="hold_force46" site="hold46" />
+    <force name="grip_force47" site="anchor47" />
+    <force name="hold_force47" site="hold47" />
+    <force name="grip_force48" site="anchor48" />
+    <force name="hold_force48" site="hold48" />
+    <force name="grip_force49" site="anchor49" />
+    <force name="hold_force49" site="hold49" />
+    <force name="grip_force50" site="anchor50" />
+    <force name="hold_force50" site="hold50" />
+    <force name="grip_force51" site="anchor51" />
+    <force name="hold_force51" site="hold51" />
+    <force name="grip_force52" site="anchor52" />
+    <force name="hold_force52" site="hold52" />
+    <force name="grip_force53" site="anchor53" />
+    <force name="hold_force53" site="hold53" />
+    <force name="grip_force54" site="anchor54" />
+    <force name="hold_force54" site="hold54" />
+    <force name="grip_force55" site="anchor55" />
+    <force name="hold_force55" site="hold55" />
+    <force name="grip_force56" site="anchor56" />
+    <force name="hold_force56" site="hold56" />
+    <force name="grip_force57" site="anchor57" />
+    <force name="hold_force57" site="hold57" />
+    <force name="grip_force58" site="anchor58" />
+    <force name="hold_force58" site="hold58" />
+    <force name="grip_force59" site="anchor59" />
+    <force name="hold_force59" site="hold59" />
+    <force name="grip_force60" site="anchor60" />
+    <force name="hold_force60" site="hold60" />
+    <force name="grip_force61" site="anchor61" />
+    <force name="hold_force61" site="hold61" />
+    <force name="grip_force62" site="anchor62" />
+    <force name="hold_force62" site="hold62" />
+    <force name="grip_force63" site="anchor63" />
+    <force name="hold_force63" site="hold63" />
+    <force name="grip_force64" site="anchor64" />
+    <force name="hold_force64" site="hold64" />
+    <force name="grip_force65" site="anchor65" />
+    <force name="hold_force65" site="hold65" />
+    <force name="grip_force66" site="anchor66" />
+    <force name="hold_force66" site="hold66" />
+    <force name="grip_force67" site="anchor67" />
+    <force name="hold_force67" site="hold67" />
+    <force name="grip_force68" site="anchor68" />
+    <force name="hold_force68" site="hold68" />
+    <force name="grip_force69" site="anchor69" />
+    <force name="hold_force69" site="hold69" />
+    <force name="grip_force70" site="anchor70" />
+    <force name="hold_force70" site="hold70" />
+    <force name="grip_force71" site="anchor71" />
+    <force name="hold_force71" site="hold71" />
+    <force name="grip_force72" site="anchor72" />
+    <force name="hold_force72" site="hold72" />
+    <force name="grip_force73" site="anchor73" />
+    <force name="hold_force73" site="hold73" />
+    <force name="grip_force74" site="anchor74" />
+    <force name="hold_force74" site="hold74" />
+    <force name="grip_force75" site="anchor75" />
+    <force name="hold_force75" site="hold75" />
+    <force name="grip_force76" site="anchor76" />
+    <force name="hold_force76" site="hold76" />
+    <force name="grip_force77" site="anchor77" />
+    <force name="hold_force77" site="hold77" />
+    <force name="grip_force78" site="anchor78" />
+    <force name="hold_force78" site="hold78" />
+    <force name="grip_force79" site="anchor79" />
+    <force name="hold_force79" site="hold79" />
+  </sensor>
 </mujoco>

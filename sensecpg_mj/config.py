@@ -245,7 +245,7 @@ class SimOptions:
     """
 
     timestep: float | None = None
-    """Physics timestep, s. None picks `default_timestep(N)`."""
+    """Physics timestep, s. None picks `default_timestep(body)`."""
     control_dt: float = 0.01
     """Control (state) update period of the paper, s: Eq. (1) is integrated once
     per control step."""
@@ -257,6 +257,11 @@ class SimOptions:
     """MuJoCo impedance d of a gripper weld. With solref = (-k_grip (1 - d) / m_seg, 0)
     the weld is a spring of stiffness k_grip; the segment's inertia along the held
     directions grows by 1 / (1 - d). See docs/DECISIONS.md."""
+    hold_impedance: float = 0.99
+    """solimp d of the tendon equality that holds a gripping segment's z: hard."""
+    hold_timeconst: float | None = None
+    """solref time constant of that equality, s; None is two timesteps, the smallest
+    MuJoCo keeps stable."""
     grip_constraint: Literal["connect", "weld"] = "connect"
     """The equality that holds a gripping segment: a position-only weld
     (torquescale 0) or a connect. They are the same constraint (tests check the
@@ -290,6 +295,9 @@ class SimOptions:
         _check_range(self, "control_dt", 0.0, lo_open=True)
         _check_range(self, "contact_radius", 0.0, lo_open=True)
         _check_range(self, "grip_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
+        _check_range(self, "hold_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
+        if self.hold_timeconst is not None:
+            _check_range(self, "hold_timeconst", 0.0, lo_open=True)
         _check_range(self, "touch_tolerance", 0.0)
         _check_range(self, "contact_timeconst", 0.0, lo_open=True)
         _check_range(self, "contact_dampratio", 0.0, lo_open=True)
@@ -304,13 +312,18 @@ class SimOptions:
         _check_range(self, "tolerance", 0.0)
 
 
-def default_timestep(n_segments: int) -> float:
+def default_timestep(body: BodyConfig) -> float:
     """The physics timestep used when SimOptions.timestep is None.
 
-    Chosen by `python -m sensecpg_mj.stability`, which runs the Table 1, A, B and
-    ground bodies for 100 s under a travelling wave with grips (docs/DECISIONS.md).
+    2 ms for bodies with Table 1's soft RTTS (k_RTTS <= 0.1), 1 ms for the stiffer
+    ones (conditions A and B, the ground/ceiling body). Every body is stable for
+    100 s at 2 ms and at 2.5 ms, but the stiff bodies' RTTS move too fast for 2 ms
+    to be accurate: against a 0.25 ms reference, condition A's open-loop gaits are
+    off by up to 10 % at 2 ms and 2 % at 1 ms, condition B's by 51 % and 1 %, while
+    Table 1's are within 1 % at 2 ms. Measured by `python -m sensecpg_mj.stability`
+    and `python -m sensecpg_mj.stability --accuracy` (docs/DECISIONS.md).
     """
-    return 0.002
+    return 0.002 if body.k_rtts <= 0.1 else 0.001
 
 
 @dataclasses.dataclass(frozen=True)
@@ -329,8 +342,7 @@ class CaterpillarConfig:
 
     @property
     def timestep(self) -> float:
-        return self.sim.timestep if self.sim.timestep is not None else default_timestep(
-            self.body.n_segments)
+        return self.sim.timestep if self.sim.timestep is not None else default_timestep(self.body)
 
     @property
     def n_substeps(self) -> int:

@@ -36,7 +36,7 @@ import numpy as np
 
 from sensecpg_mj.config import CaterpillarConfig
 from sensecpg_mj.layout import Layout
-from sensecpg_mj.model import CEILING_HEIGHT
+from sensecpg_mj.model import CEILING_HEIGHT, HOLD_LENGTH
 
 __all__ = ["rtts_target", "phase_velocity", "gripper_wants", "IO", "CPG", "Observation",
            "action_size", "sensor_names"]
@@ -83,6 +83,7 @@ class IO(Protocol):
     mocap_pos: np.ndarray       # (P, nmocap, 3), written
     xpos: np.ndarray            # (P, nbody, 3), read (derived)
     actuator_force: np.ndarray  # (P, nu), read (derived)
+    sensordata: np.ndarray      # (P, nsensordata), read (derived)
 
 
 @dataclasses.dataclass
@@ -128,9 +129,13 @@ class CPG:
         self._head_body = layout.segment_body[-1]
         self._rtts_act = layout.rtts_actuator
         self._dx = layout.damper_x
-        self._dz = layout.damper_z
+        self._eqs = np.concatenate([layout.grip_eq, layout.hold_eq])
+        self._sx = np.stack([layout.grip_sensor, layout.hold_sensor])      # x of both forces
+        self._sz = self._sx + 2                                             # z of both forces
+        self._hold_offset = self._sign * HOLD_LENGTH
         self._eq = layout.grip_eq
         self._mocap = layout.anchor_mocap
+        self._hold_mocap = layout.hold_mocap
 
     # -- action -----------------------------------------------------------------
     def check_action(self, action: np.ndarray) -> np.ndarray:
@@ -175,14 +180,14 @@ class CPG:
         """Read the sensors (see the module docstring for their timing)."""
         pos = io.xpos[:, self._seg_bodies][..., [0, 2]]
         touching = self._update_touching(io, pos)
-        torque = io.actuator_force[:, self._rtts_act]
-        # Gripper tension: the force of the gripper's spring and damper on the segment,
-        # -k_grip (p - p_grip) - c_grip v (the damper part is MuJoCo's own force); z is
-        # measured along the substrate normal, pointing from the substrate to the body.
-        fgx = (-self.cfg.body.k_grip * (pos[..., 0] - self.anchors[..., 0])
-               + io.actuator_force[:, self._dx]) * self.gripping
-        fgz = (-self.cfg.body.k_grip * (pos[..., 1] - self.anchors[..., 1])
-               + io.actuator_force[:, self._dz]) * (self.gripping * self._sign)
+        torque = io.actuator_force[:, self._rtts_act]  # k_RTTS (theta_tar - theta)
+        # Gripper tension: the force the gripper exerts on its segment, i.e. the forces of
+        # its two equalities (measured at their anchors) and of its damper: in x the spring
+        # and damper -k_grip (x - x_grip) - c_grip xdot, in z the force that holds z. z is
+        # measured along the substrate normal, from the substrate to the body.
+        sd = io.sensordata
+        fgx = (sd[:, self._sx[0]] + sd[:, self._sx[1]] + io.actuator_force[:, self._dx]) * self.gripping
+        fgz = (sd[:, self._sz[0]] + sd[:, self._sz[1]]) * (self.gripping * self._sign)
         hampered = self._hampered(pos)
         parts = [torque, fgx, fgz]  # Eq. (12)
         if self.hamper_sensor:
@@ -222,12 +227,15 @@ class CPG:
             anchor_xyz[..., 2] = np.where(sel, now[..., 1], anchor_xyz[..., 2])
             mp = io.mocap_pos[rows]
             mp[:, self._mocap] = anchor_xyz
+            hold_xyz = mp[:, self._hold_mocap]
+            hold_xyz[..., 0] = np.where(sel, now[..., 0], hold_xyz[..., 0])
+            hold_xyz[..., 2] = np.where(sel, now[..., 1] - self._hold_offset, hold_xyz[..., 2])
+            mp[:, self._hold_mocap] = hold_xyz
             io.mocap_pos[rows] = mp
         self.gripping = grip
-        io.eq_active[:, self._eq] = grip
-        # Dampers: viscous friction on touching, free segments; c_grip while gripping.
-        io.ctrl[:, self._dx] = np.where(grip, b.c_grip, np.where(self.touching, b.eta_viscosity, 0.0))
-        io.ctrl[:, self._dz] = grip * b.c_grip
+        io.eq_active[:, self._eqs] = np.concatenate([grip, grip], axis=1)
+        # The x damper: the gripper's c_grip, or viscous friction on a touching free segment.
+        io.ctrl[:, self._dx] = np.where(grip, b.c_grip, self.touching * b.eta_viscosity)
 
     def _update_touching(self, io: IO, pos: np.ndarray | None = None) -> np.ndarray:
         if pos is None:

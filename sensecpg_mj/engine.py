@@ -9,7 +9,8 @@ rollout here equals P separate `suite` environments (tests/test_engine.py).
     rollout = engine.run(policy)          # policy(Observation) -> (P, 2 n_osc)
     rollout.returns                       # (P,) the paper's episodic rewards
 
-A copy whose physics diverges (MuJoCo's mjWARN_BADQACC, or a non-finite state) is
+A copy whose physics diverges (MuJoCo's bad qacc, qvel or qpos warnings, or a
+non-finite state) is
 frozen at that step, its return is NaN and `diverged_at` gives the control step.
 """
 
@@ -31,7 +32,10 @@ __all__ = ["Engine", "Rollout", "Policy", "per_copy", "constant_policy", "BatchI
 
 Policy = Callable[[cpg_lib.Observation], np.ndarray]
 
-_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+# Warnings that mean the physics blew up; MuJoCo then resets the simulation and
+# goes on, so they must be caught. batch.warning[..., w, 1] counts warning w.
+_DIVERGED = [int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQVEL),
+             int(mujoco.mjtWarning.mjWARN_BADQPOS)]
 
 
 class BatchIO:
@@ -44,6 +48,7 @@ class BatchIO:
         self.mocap_pos = batch.bind("mocap_pos")
         self.xpos = batch.bind("xpos")
         self.actuator_force = batch.bind("actuator_force")
+        self.sensordata = batch.bind("sensordata")
 
 
 @dataclasses.dataclass
@@ -149,7 +154,7 @@ class Engine:
         fell_at = np.full(p, -1)
         fell_return = np.zeros(p)
         alive = np.ones(p, dtype=bool)
-        warn0 = self.batch.warning[:, _BADQACC, 0].copy()
+        warn0 = self.batch.warning[:, _DIVERGED, 1].sum(axis=1)
         rec = _Recorder(self, t_total, obs) if record else None
         inputs = _InputRecorder(self, t_total) if record_inputs else None
         ids = None
@@ -160,7 +165,7 @@ class Engine:
                 inputs.add(k)
             self.batch.step(ids, nstep=self._n_sub)
             obs = cpg.observe(io)
-            warn = self.batch.warning[:, _BADQACC, 0]
+            warn = self.batch.warning[:, _DIVERGED, 1].sum(axis=1)
             bad = alive & ((warn > warn0) | ~np.isfinite(io.qpos).all(axis=1))
             if spec.fall_penalty:
                 fall = alive & ~bad & ~obs.touching.any(axis=1)

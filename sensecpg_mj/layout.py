@@ -32,11 +32,19 @@ class Layout:
     rtts_actuator: np.ndarray
     """(N-2,) actuator id of the RTTS of interior segment 1..N-2."""
     damper_x: np.ndarray
-    damper_z: np.ndarray
+    """(N,) actuator id of segment i's x damper (viscous friction, grip damping)."""
     grip_eq: np.ndarray
-    """(N,) equality id of the gripper weld of segment i."""
+    """(N,) equality id of gripper i's x spring (connect or weld)."""
+    hold_eq: np.ndarray
+    """(N,) equality id of gripper i's z hold (tendon)."""
     anchor_mocap: np.ndarray
-    """(N,) mocap index of the gripper anchor of segment i."""
+    """(N,) mocap index of gripper i's anchor."""
+    hold_mocap: np.ndarray
+    """(N,) mocap index of the anchor of gripper i's z hold."""
+    grip_sensor: np.ndarray
+    """(N,) sensordata address of the force on gripper i's anchor (x, y, z, world frame)."""
+    hold_sensor: np.ndarray
+    """(N,) sensordata address of the force on the anchor of gripper i's z hold."""
     bend_qpos: np.ndarray
     """(N-2,) qpos address of the bending hinge of interior segment 1..N-2."""
     link_qpos: np.ndarray
@@ -62,15 +70,23 @@ class Layout:
         def qadr(names_):
             return np.array([model.jnt_qposadr[model.joint(x).id] for x in names_], dtype=np.intp)
 
-        anchor_bodies = ids("body", [nm.anchor(i) for i in range(n)])
+        def mocap(names_):
+            return np.array([model.body_mocapid[b] for b in ids("body", names_)], dtype=np.intp)
+
+        def sensor(names_):
+            return np.array([model.sensor_adr[model.sensor(x).id] for x in names_], dtype=np.intp)
+
         return cls(
             n=n, middle=cfg.body.middle, sign=substrate_sign(cfg), link_rest=2 * cfg.body.r_seg,
             segment_body=ids("body", [nm.segment(i) for i in range(n)]),
             rtts_actuator=ids("actuator", [nm.rtts(i) for i in range(1, n - 1)]),
             damper_x=ids("actuator", [nm.damper_x(i) for i in range(n)]),
-            damper_z=ids("actuator", [nm.damper_z(i) for i in range(n)]),
             grip_eq=ids("equality", [nm.grip(i) for i in range(n)]),
-            anchor_mocap=np.array([model.body_mocapid[b] for b in anchor_bodies], dtype=np.intp),
+            hold_eq=ids("equality", [nm.hold(i) for i in range(n)]),
+            anchor_mocap=mocap([nm.anchor(i) for i in range(n)]),
+            hold_mocap=mocap([nm.hold(i) for i in range(n)]),
+            grip_sensor=sensor([nm.grip_force(i) for i in range(n)]),
+            hold_sensor=sensor([nm.hold_force(i) for i in range(n)]),
             bend_qpos=qadr([nm.bend(i) for i in range(1, n - 1)]),
             link_qpos=qadr([nm.link(i) for i in range(n - 1)]),
             root_x=int(model.jnt_qposadr[model.joint("root_x").id]),

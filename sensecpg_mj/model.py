@@ -24,13 +24,17 @@ Each segment has
 * a visual sphere of radius r_seg and a tiny collision sphere at its centre; the
   substrate's collision surface is offset by r_seg, so the contact acts at the
   centre and a turning segment cannot roll (the paper's point masses slide);
-* a weld to its own mocap anchor, inactive at the start, holding position only
-  (torquescale 0): the gripper. The suite moves the anchor to the segment and
-  activates the weld when the grip begins;
-* two damper actuators along world x and z: the x one carries the viscous
-  friction eta_viscosity while touching and not gripping, both carry c_grip while
-  gripping. Dampers are integrated implicitly by `implicitfast`, which the stiff
-  rates c/m (3333 1/s) need.
+* a gripper, inactive at the start. When the grip begins the suite moves two
+  mocap anchors to the segment and activates two equalities: a connect (or a
+  position-only weld) to the first anchor, soft, tuned to be a spring of
+  stiffness k_grip, and a hard tendon equality that keeps the length of a long
+  vertical tendon to the second anchor, i.e. the segment's z, as the paper
+  cancels the z force of a gripping segment. Force sensors on the anchors read
+  the gripper's tension (Eq. 12);
+* a damper actuator along world x, integrated implicitly by `implicitfast` (which
+  the stiff rates of these light segments need: c / m_seg = 3333 1/s): it carries
+  the viscous friction eta_viscosity while the segment touches and does not grip,
+  and the gripper's damping c_grip while it grips.
 
 `python -m sensecpg_mj.model --write models/` writes the standard models.
 """
@@ -48,10 +52,13 @@ from sensecpg_mj import config as config_lib
 from sensecpg_mj.config import CaterpillarConfig
 
 __all__ = ["to_xml", "names", "STANDARD_MODELS", "write_standard_models", "Names",
-           "substrate_sign", "CEILING_HEIGHT", "initial_positions", "segment_probe_xml"]
+           "substrate_sign", "CEILING_HEIGHT", "HOLD_LENGTH", "initial_positions", "segment_probe_xml"]
 
 # Height of the ceiling's underside, m; the body hangs below it.
 CEILING_HEIGHT = 0.5
+# Length of a gripper's z-hold tendon, m. Long, so that it stays vertical while the
+# gripper's x spring deflects (1 cm of x tilts it by 1e-4 rad).
+HOLD_LENGTH = 100.0
 # Segment inertia about its own centre, kg m^2. The paper's segments are point
 # masses; this is 1e-4 of m_seg (2 r_seg)^2 and only keeps the mass matrix regular.
 _POINT_INERTIA = 1.0e-9
@@ -90,8 +97,17 @@ class Names:
         return f"damper_x{i}"
 
     @staticmethod
-    def damper_z(i: int) -> str:
-        return f"damper_z{i}"
+    def hold(i: int) -> str:
+        """The z hold of gripper i: its tendon, its equality and its anchor."""
+        return f"hold{i}"
+
+    @staticmethod
+    def grip_force(i: int) -> str:
+        return f"grip_force{i}"
+
+    @staticmethod
+    def hold_force(i: int) -> str:
+        return f"hold_force{i}"
 
     @staticmethod
     def grip(i: int) -> str:
@@ -175,6 +191,11 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     ET.SubElement(visual, "map", znear="0.01", zfar=_f(100 * size_scale))
     ET.SubElement(visual, "quality", shadowsize="2048")
     ET.SubElement(visual, "headlight", ambient="0.35 0.35 0.35", diffuse="0.5 0.5 0.5")
+    # The scale of the scene for the viewer and its clipping planes: the body, not the
+    # far anchors of the z holds.
+    z_mid = CEILING_HEIGHT - b.r_seg if t.kind == "ceiling" else b.r_seg
+    ET.SubElement(root, "statistic", extent=_f(max(0.5, b.body_length)),
+                  center=_v(0.5 * b.body_length, 0, z_mid))
 
     solref = _v(s.contact_timeconst, s.contact_dampratio)
     solimp = _v(s.contact_impedance, s.contact_impedance, 0.001, 0.5, 2)
@@ -203,6 +224,10 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     d = s.grip_impedance
     d_grip = ET.SubElement(default, "default", {"class": "grip"})
     ET.SubElement(d_grip, "equality", active="false", solimp=_v(d, d, 0.001, 0.5, 2))
+    d_hold = ET.SubElement(default, "default", {"class": "hold"})
+    hold_tc = s.hold_timeconst if s.hold_timeconst is not None else 2.0 * cfg.timestep
+    ET.SubElement(d_hold, "equality", active="false", solref=_v(hold_tc, 1.0),
+                  solimp=_v(s.hold_impedance, s.hold_impedance, 0.001, 0.5, 2))
 
     asset = ET.SubElement(root, "asset")
     ET.SubElement(asset, "texture", name="sky", type="skybox", builtin="gradient",
@@ -220,6 +245,9 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     for i, (x, z) in enumerate(pos0):
         anc = ET.SubElement(world, "body", name=nm.anchor(i), mocap="true", pos=_v(x, 0, z))
         ET.SubElement(anc, "site", name=nm.anchor(i), size="0.002", group="4")
+        # The z hold's anchor, HOLD_LENGTH beyond the segment on the substrate's side.
+        hold = ET.SubElement(world, "body", name=nm.hold(i), mocap="true", pos=_v(x, 0, z - sign * HOLD_LENGTH))
+        ET.SubElement(hold, "site", name=nm.hold(i), size="0.002", group="4")
 
     # The chain. Hinge axes: rotation about +y tilts a body's x axis down (-z);
     # front links point +x and back links -x, so the axes differ in sign to make a
@@ -261,6 +289,12 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
         _segment_contents(body, cfg, i)
         parent = body
 
+    tendon = ET.SubElement(root, "tendon")
+    for i in range(n):
+        line = ET.SubElement(tendon, "spatial", name=nm.hold(i), group="4", width="0.0005")
+        ET.SubElement(line, "site", site=nm.segment(i))
+        ET.SubElement(line, "site", site=nm.hold(i))
+
     actuator = ET.SubElement(root, "actuator")
     for i in range(1, n - 1):
         ET.SubElement(actuator, "position", name=nm.rtts(i), joint=nm.bend(i), kp=_f(b.k_rtts),
@@ -268,9 +302,6 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     for i in range(n):
         ET.SubElement(actuator, "damper", {"name": nm.damper_x(i), "class": "damper", "site": nm.segment(i),
                                            "refsite": "origin", "gear": "1 0 0 0 0 0"})
-    for i in range(n):
-        ET.SubElement(actuator, "damper", {"name": nm.damper_z(i), "class": "damper", "site": nm.segment(i),
-                                           "refsite": "origin", "gear": "0 0 1 0 0 0"})
 
     equality = ET.SubElement(root, "equality")
     grips = []
@@ -279,7 +310,17 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
         if s.grip_constraint == "weld":
             attrs["torquescale"] = "0"  # position only
         grips.append(ET.SubElement(equality, s.grip_constraint, attrs))
+    for i in range(n):
+        # the hold tendon keeps its length at qpos0, HOLD_LENGTH: the segment's z stays
+        ET.SubElement(equality, "tendon", {"name": nm.hold(i), "class": "hold", "tendon1": nm.hold(i),
+                                           "polycoef": "0 0 0 0 0"})
     _set_grip_stiffness(root, grips, cfg)
+
+    sensor = ET.SubElement(root, "sensor")
+    for i in range(n):
+        # The forces the two equalities exert on the segment, measured at their anchors.
+        ET.SubElement(sensor, "force", name=nm.grip_force(i), site=nm.anchor(i))
+        ET.SubElement(sensor, "force", name=nm.hold_force(i), site=nm.hold(i))
 
     ET.indent(root, space="  ")
     # (XML comments may not contain a double hyphen, so the command's flag is not spelled here.)

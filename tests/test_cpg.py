@@ -81,14 +81,16 @@ def test_gripper_rule(grip_phases, lifted):
     np.testing.assert_array_equal(c.touching[0], ~lifted)
     np.testing.assert_array_equal(c.gripping[0], wants & ~lifted)
     np.testing.assert_array_equal(d.eq_active[lay.grip_eq].astype(bool), wants & ~lifted)
-    # viscous friction only on touching free segments, grip damping on gripping ones
+    # viscous friction on touching free segments, the grip's damping on gripping ones
     expect_dx = np.where(wants & ~lifted, cfg.body.c_grip, np.where(~lifted, cfg.body.eta_viscosity, 0.0))
     np.testing.assert_array_equal(d.ctrl[lay.damper_x], expect_dx)
-    np.testing.assert_array_equal(d.ctrl[lay.damper_z], np.where(wants & ~lifted, cfg.body.c_grip, 0.0))
-    # the anchors of new grips sit at the segments
-    anchors = d.mocap_pos[lay.anchor_mocap][:, [0, 2]]
+    np.testing.assert_array_equal(d.eq_active[lay.hold_eq].astype(bool), wants & ~lifted)
+    # the anchors of new grips sit at the segments, the z holds' anchors right below them
+    held = c.gripping[0]
     pos = lay.segment_positions(d.qpos[None])[0]
-    np.testing.assert_allclose(anchors[c.gripping[0]], pos[c.gripping[0]], atol=1e-15)
+    np.testing.assert_allclose(d.mocap_pos[lay.anchor_mocap][held][:, [0, 2]], pos[held], atol=1e-15)
+    below = pos[held] - [0.0, model.HOLD_LENGTH]
+    np.testing.assert_allclose(d.mocap_pos[lay.hold_mocap][held][:, [0, 2]], below, atol=1e-12)
 
 
 def test_a_held_grip_survives_leaving_the_contact_band():
@@ -127,3 +129,30 @@ def test_gripper_tension_balances_a_pull():
     assert abs(fgz[2]) < 1e-3
     moved = lay.segment_positions(d.qpos[None])[0, 2, 0] - x_grip
     assert moved == pytest.approx(0.05 / cfg.body.k_grip, rel=0.05)
+
+
+@pytest.mark.parametrize("kind", ["flat", "ceiling"])
+def test_a_gripping_segment_holds_its_z(kind):
+    """The paper cancels the z force on a gripping segment: lifted with 0.5 N (17 times
+    its weight), it stays within a fraction of a millimetre and F_gz reads the pull."""
+    from sensecpg_mj.config import Terrain
+    cfg, m, d, lay, c = setup(CaterpillarConfig(body=BodyConfig(k_rtts=0.0), terrain=Terrain(kind=kind)))
+    io = DataIO(d)
+    hold = np.r_[0.5, 0.5, 1.5, 0.5, 0.5] * math.pi
+    c.reset(io, np.concatenate([np.zeros(3), hold]))
+    z0 = lay.segment_positions(d.qpos[None])[0, 2, 1]
+    sign = model.substrate_sign(cfg)
+    pull = 0.5
+    d.xfrc_applied[lay.segment_body[2], 2] = sign * pull  # away from the substrate
+    for _ in range(50):
+        c.phases[0, 3:] = hold
+        c.apply(io, np.zeros((1, 16)))
+        mujoco.mj_step(m, d, cfg.n_substeps)
+    f = c.observe(io).mechanosensors[0]
+    z = lay.segment_positions(d.qpos[None])[0, 2, 1]
+    assert abs(z - z0) < 2e-4
+    weight = cfg.body.m_seg * cfg.body.g
+    # the gripper pulls towards the substrate against the pull, less the segment's weight
+    # on the ground; on the ceiling it carries the whole body, which hangs from it
+    expect = pull + 5 * weight if kind == "ceiling" else pull - weight
+    assert f[8 + 2] == pytest.approx(-expect, rel=0.02)

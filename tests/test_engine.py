@@ -52,7 +52,7 @@ def test_batched_policy_and_records(wave):
     r = e.run(np.zeros(16), phases=np.stack([wave(spec.config.body), wave(spec.config.body, lag=1.0)]),
               record=True, record_inputs=True)
     assert r.record["phases"].shape == (201, 2, 8) and r.record["actions"].shape == (200, 2, 16)
-    assert r.inputs["ctrl"].shape == (200, 2, 13)
+    assert r.inputs["ctrl"].shape == (200, 2, 8)
     np.testing.assert_allclose(r.returns, r.record["middle_x"][-1] - r.record["middle_x"][0], atol=1e-12)
     assert r.returns[0] != r.returns[1]
     # the replay of the recorded inputs reaches the same state with no controller

@@ -34,7 +34,8 @@ def test_committed_models_load_and_have_a_following_camera(fname):
     m = mujoco.MjModel.from_xml_path(str(MODELS / fname))
     n = model.STANDARD_MODELS[fname]().body.n_segments
     assert m.nq == m.nv == 2 * n  # the 2N degrees of freedom of N planar point masses
-    assert m.nu == (n - 2) + 2 * n and m.neq == n and m.nmocap == n
+    # RTTS and x dampers; per gripper an x spring and a z hold, each with a mocap anchor
+    assert m.nu == (n - 2) + n and m.neq == 2 * n and m.nmocap == 2 * n and m.ntendon == n
     cam = m.camera("side")
     assert cam.mode[0] == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST

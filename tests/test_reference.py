@@ -368,6 +368,21 @@ def test_step_lets_a_high_mass_pass():
     assert (m.z > b.r_seg + t.step_height).all()
 
 
+# -- numerics -------------------------------------------------------------------------------
+def test_default_substep_is_converged():
+    """An open-loop wave for 0.5 s: the default dt_sub and half of it agree to 20 um."""
+    cfg = make_cfg()
+    b = cfg.body
+    wave = np.concatenate([-1.0 * np.arange(1, b.n_segments - 1), -1.0 * np.arange(b.n_segments)])
+    coarse = PointMassModel(cfg)
+    fine = PointMassModel(cfg, dt_sub=coarse.dt_sub / 2)
+    a = np.zeros(coarse.action_size)
+    pc = coarse.run(a, 50, phases=wave)["positions"]
+    pf = fine.run(a, 50, phases=wave)["positions"]
+    assert np.abs(pc[-1] - pc[0]).max() > 0.01  # the body did move
+    np.testing.assert_allclose(pc, pf, atol=2e-5)
+
+
 # -- interface ------------------------------------------------------------------------------
 def test_run_record_shapes_and_batch_independence():
     cfg = make_cfg()

@@ -62,27 +62,29 @@ write the state).
 
 Decisions where the paper is unclear
 ------------------------------------
-* Sub-steps. The paper's dt = 0.01 s is unstable: c_seg / m_seg = 3333 1/s makes
-  the explicit damping unstable above dt ~ 1.5e-4 s. Measured with
-  `python -m sensecpg_mj.reference.pointmass --stability` (5 segments, 10 s of an
-  open-loop travelling wave, zero action, phase lags 0.5 and 1.57 rad between
-  neighbouring oscillators, grips active; "stable" = finite and every speed below
-  10 m/s). The largest stable dt_sub among the divisors of 0.01 s tried
-  (2e-4, 1.667e-4, 1.429e-4, 1.25e-4, 1.111e-4, 1e-4):
+* Sub-steps. The paper's dt = 0.01 s is unstable: the explicit treatment of the
+  link dampers (c_seg / m_seg = 3333 1/s, a chain Laplacian of up to 4 c / m) limits
+  the step to about 1.3e-4 s. Measured with
+  `python -m sensecpg_mj.reference.pointmass --stability`: 5 segments, 10 s of an
+  open-loop travelling wave (zero action; neighbouring oscillators lag by 0.5 and
+  by 1.57 rad, two copies; the grips come and go), sub-steps that divide 0.01 s.
+  Unstable = a non-finite state or a speed above 1e3 m/s; the unstable runs grew
+  to 1e3-1e8 m/s, the stable ones stayed at the speeds a fine step gives (the
+  stiff bodies genuinely reach 10-20 m/s: k_RTTS = 3-5 N m/rad on 3 g masses).
 
-  ========================================  ==================  =================
-  body                                      largest stable      first unstable
-  ========================================  ==================  =================
-  Table 1 (flat)                            1.429e-4 s          1.667e-4 s
-  condition A (k_RTTS 0.7, k_seg 20)        1.429e-4 s          1.667e-4 s
-  condition B (k_RTTS 3, Theta_max 1.57)    1.429e-4 s          1.667e-4 s
-  ground/ceiling body (k_RTTS 5), ground    1.429e-4 s          1.667e-4 s
-  ground/ceiling body (k_RTTS 5), ceiling   1.429e-4 s          1.667e-4 s
-  ========================================  ==================  =================
+  =====================================  ===============  =============  ========
+  body                                   largest stable   unstable from  max |v|
+  =====================================  ===============  =============  ========
+  Table 1, flat                          1.25e-4 s        1.43e-4 s      2.1 m/s
+  condition A (k_RTTS 0.7, k_seg 20)     1.25e-4 s        1.43e-4 s      5.9 m/s
+  condition B (k_RTTS 3, Theta_max 1.57) 1.25e-4 s        1.43e-4 s      12.7 m/s
+  ground/ceiling body (k_RTTS 5), ground 1.25e-4 s        1.43e-4 s      21.5 m/s
+  the same body on the ceiling           1.25e-4 s        1.43e-4 s      21.6 m/s
+  =====================================  ===============  =============  ========
 
-  The default `DEFAULT_DT_SUB` = 5e-5 s (200 sub-steps a control step) is about
-  a third of the largest stable value, leaving margin for other phase patterns,
-  feedback and longer bodies.
+  (2e-4 and 1.67e-4 blew up too; 1.11e-4, 1e-4 and 5e-5 were stable, with the
+  same maximum speeds.) `DEFAULT_DT_SUB` = 6.25e-5 s, half the largest stable
+  step: 160 sub-steps a control step.
 * Static friction also zeroes the residual |vx| <= 1e-4 m/s of a mass it holds
   (it "sticks"); the authors' rule leaves that residual speed, a slow drift.
 * F_gz (Eq. 12) is the whole z force the gripper applies to cancel the other z
@@ -95,6 +97,16 @@ Decisions where the paper is unclear
   within eps_hampered of the face and lower than the step top counts as hampered.
 * With `contact = False` there is no substrate at all: no contact, no friction, no
   step and no grips (held grips release at the next control step).
+
+Limits of the model (not of the integrator): theta is measured in (-pi, pi], so a
+body folded past pi sees its torque jump; and nothing keeps two masses apart, so
+strong RTTS forces can crush a link. In the open-loop wave above, condition B
+compressed a link to 0.014 m and the ground/ceiling body to 0.007 m (rest 0.07 m),
+and the 40-segment ground/ceiling body
+(k_RTTS 5) crushed links to zero length, flinging masses at 100-500 m/s whatever
+the step (1.25e-4, 6.25e-5 and 3.1e-5 s all did); a link of zero length is
+reported as divergence. The 40-segment Table 1 body was stable at 1.25e-4 s and
+unstable at 1.43e-4 s, like the 5-segment bodies.
 """
 
 from __future__ import annotations
@@ -110,7 +122,7 @@ from sensecpg_mj.model import CEILING_HEIGHT
 
 __all__ = ["PointMassModel", "SimulationDiverged", "DEFAULT_DT_SUB", "STATIC_SPEED"]
 
-DEFAULT_DT_SUB = 5.0e-5
+DEFAULT_DT_SUB = 6.25e-5
 """Default mechanical sub-step, s (see the module docstring for the measurement)."""
 
 STATIC_SPEED = 1.0e-4
@@ -407,7 +419,7 @@ class PointMassModel:
 
     def _accelerations(self, x, z, vx, vz):
         on = self._on_substrate(x, z) & ~self.gripping
-        fx, fz, _, _, static = self._forces(x, z, vx, vz, on)
+        fx, fz, _, _, _ = self._forces(x, z, vx, vz, on)
         m = self.cfg.body.m_seg
         return fx / m, fz / m
 

@@ -138,6 +138,7 @@ class DataIO:
         self.mocap_pos = data.mocap_pos[None]
         self.xpos = data.xpos[None]
         self.actuator_force = data.actuator_force[None]
+        self.sensordata = data.sensordata[None]
 
 
 class Physics(mujoco.Physics):

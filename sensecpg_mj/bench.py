@@ -1,0 +1,173 @@
+"""Speed benchmark: physics cost against N, and the CPG's overhead over a fair floor.
+
+For each N it measures, on this machine, in one run:
+
+* `steps_per_s`, `sim_per_wall`: physics steps, and simulated seconds, per wall
+  second on one core, while the body moves in a gait with grips and contacts: the
+  inputs of a recorded travelling-wave episode (ctrl, eq_active, anchors at every
+  physics step) are replayed by `mujoco.batch.Batch.rollout` in C, so no Python
+  runs between steps;
+* `batch_s`: wall seconds for a population of `population` episodes on
+  `threads` threads with the CPG, the sensors and a linear feedback policy
+  running in the loop (the `Engine`);
+* `floor_s`: the same batch replaying the very same recorded inputs through
+  `mujoco.batch`, one control step at a time, with no controller work. The ratio
+  batch_s / floor_s is the controller's overhead.
+
+Each timed part runs `--repeat` times, interleaved, and the fastest is kept,
+because the machine is shared and noisy. The last line of the output is JSON.
+
+    python -m sensecpg_mj.bench                    # the README's table, a few minutes
+    python -m sensecpg_mj.bench --segments 5 --repeat 1 --batch-seconds 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import time
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from sensecpg_mj import gaits
+from sensecpg_mj.engine import Engine
+from sensecpg_mj.suite.caterpillar import task_spec
+
+__all__ = ["measure", "main", "DEFAULT_SEGMENTS"]
+
+DEFAULT_SEGMENTS = (5, 10, 20, 40, 80)
+FEEDBACK_SCALE = 0.2  # small random feedback on top of the wave: a gait that keeps gripping
+
+
+def _default_batch_seconds(n: int) -> float:
+    # N = 5 is the paper's epoch (20 x 50 s); bigger bodies get shorter episodes so the
+    # whole benchmark stays within minutes. The JSON records what was run.
+    return 50.0 if n <= 10 else 10.0 if n <= 20 else 4.0
+
+
+def _policy(spec, population: int, seed: int):
+    rng = np.random.default_rng(seed)
+    w = rng.normal(scale=FEEDBACK_SCALE, size=(population, spec.action_size, spec.n_mechanosensors))
+
+    def policy(obs):
+        return np.einsum("pam,pm->pa", w, obs.mechanosensors)
+    return policy
+
+
+def physics_speed(n: int, seconds: float, seed: int = 0) -> dict:
+    """Physics steps per second on one core, replaying a recorded gait in C."""
+    spec = task_spec("crawl", n_segments=n, time_limit=seconds)
+    eng = Engine(spec, 1, threads=1)
+    phases = gaits.travelling_wave(spec.config.body)
+    rec = eng.run(_policy(spec, 1, seed), phases=phases, record_inputs=True)
+    inputs = rec.inputs
+    n_sub = spec.config.n_substeps
+    m = eng.model
+    # per physics step: ctrl, eq_active, mocap_pos (each held over its control step)
+    spec_bits = (mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
+                 | mujoco.mjtState.mjSTATE_MOCAP_POS)
+    ctrl = np.concatenate([inputs["ctrl"][:, 0], inputs["eq_active"][:, 0],
+                           inputs["mocap_pos"][:, 0].reshape(len(inputs["ctrl"]), -1)], axis=1)
+    assert ctrl.shape[1] == mujoco.mj_stateSize(m, int(spec_bits))
+    control = np.repeat(ctrl, n_sub, axis=0)[None]
+    batch = mujoco.batch.Batch(m, 1, 1)
+    batch.reset()
+    t0 = time.perf_counter()
+    out = batch.rollout(control.shape[1], control=control, control_spec=int(spec_bits), record=("qpos",))
+    wall = time.perf_counter() - t0
+    if not np.all(np.isfinite(out["qpos"])):
+        raise RuntimeError(f"N={n}: the replayed gait diverged")
+    steps = control.shape[1]
+    grip_fraction = float(inputs["eq_active"].mean())
+    return {"steps_per_s": steps / wall, "sim_per_wall": steps * m.opt.timestep / wall,
+            "grip_fraction": grip_fraction}
+
+
+def batch_overhead(n: int, population: int, threads: int, seconds: float, repeat: int, seed: int = 0) -> dict:
+    spec = task_spec("crawl", n_segments=n, time_limit=seconds)
+    eng = Engine(spec, population, threads=threads)
+    phases = np.stack([gaits.travelling_wave(spec.config.body, lag=lag)
+                       for lag in np.linspace(0.3, 1.5, population)])
+    policy = _policy(spec, population, seed)
+    inputs = eng.run(policy, phases=phases, record_inputs=True).inputs
+    batch_s, floor_s = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        eng.run(policy, phases=phases)
+        batch_s.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        eng.replay(inputs)
+        floor_s.append(time.perf_counter() - t0)
+    return {"batch_s": min(batch_s), "floor_s": min(floor_s), "ratio": min(batch_s) / min(floor_s),
+            "batch_s_all": [round(x, 3) for x in batch_s], "floor_s_all": [round(x, 3) for x in floor_s]}
+
+
+def measure(segments=DEFAULT_SEGMENTS, population: int = 20, threads: int = 2, repeat: int = 3,
+            physics_seconds: float | None = None, batch_seconds: float | None = None, seed: int = 0,
+            log=print) -> dict:
+    rows = []
+    log(f"{'N':>3} {'timestep':>8} {'steps/s':>9} {'sim/wall':>9} {'episodes':>8} {'batch_s':>8} "
+        f"{'floor_s':>8} {'ratio':>6}")
+    for n in segments:
+        spec = task_spec("crawl", n_segments=n)
+        ps = physics_seconds or (20.0 if n <= 20 else 10.0)
+        bs = batch_seconds or _default_batch_seconds(n)
+        speed = physics_speed(n, ps, seed)
+        over = batch_overhead(n, population, threads, bs, repeat, seed)
+        row = {"segments": n, "timestep": spec.config.timestep, **speed, "physics_seconds": ps,
+               "population": population, "threads": threads, "episode_seconds": bs, **over}
+        rows.append(row)
+        log(f"{n:>3} {row['timestep']:>8.4f} {row['steps_per_s']:>9.0f} {row['sim_per_wall']:>9.2f} "
+            f"{population:>3}x{bs:<4g} {row['batch_s']:>8.2f} {row['floor_s']:>8.2f} {row['ratio']:>6.3f}")
+    result = {"bench": rows, "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                                         "mujoco": mujoco.__version__, "platform": platform.platform()}}
+    ns = [r["segments"] for r in rows]
+    if len(ns) >= 2:
+        lo, hi = rows[int(np.argmin(ns))], rows[int(np.argmax(ns))]
+        # cost per simulated second ~ N^p
+        p = math.log(lo["sim_per_wall"] / hi["sim_per_wall"]) / math.log(hi["segments"] / lo["segments"])
+        result["cost_exponent"] = {"from": lo["segments"], "to": hi["segments"], "p": p}
+        log(f"cost per simulated second grows as N^{p:.2f} between N = {lo['segments']} and {hi['segments']}")
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sensecpg_mj.bench", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--segments", default=",".join(map(str, DEFAULT_SEGMENTS)),
+                        help="comma-separated N (default 5,10,20,40,80)")
+    parser.add_argument("--population", type=int, default=20, help="episodes per batch (default 20)")
+    parser.add_argument("--threads", type=int, default=2, help="batch threads (default 2)")
+    parser.add_argument("--repeat", type=int, default=3, help="timed repetitions, fastest kept (default 3)")
+    parser.add_argument("--batch-seconds", type=float, default=None,
+                        help="episode length of the batch runs (default 50 s for N <= 10, 10 s to N = 20, 4 s above)")
+    parser.add_argument("--physics-seconds", type=float, default=None,
+                        help="simulated seconds of the one-core physics measurement (default 20, 10 above N = 20)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    try:
+        segments = [int(x) for x in args.segments.split(",")]
+        if any(n < 3 for n in segments):
+            raise ValueError("every N must be at least 3")
+    except ValueError as e:
+        parser.error(f"--segments: {e}")
+    for name in ("population", "threads", "repeat"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} must be at least 1")
+    for name in ("batch_seconds", "physics_seconds"):
+        v = getattr(args, name)
+        if v is not None and not v > 0:
+            parser.error(f"--{name.replace('_', '-')} must be positive")
+    result = measure(segments, args.population, args.threads, args.repeat, args.physics_seconds,
+                     args.batch_seconds, args.seed)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

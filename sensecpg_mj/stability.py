@@ -1,0 +1,104 @@
+"""How large a physics timestep the caterpillar bodies tolerate: the measurement
+behind `config.default_timestep`.
+
+For each body (Table 1, condition A, condition B, the ground/ceiling body) and each
+candidate timestep, a population runs for 100 s: four open-loop travelling waves
+(sensecpg_mj.gaits) with grips, and random SenseCPG feedback policies whose
+weights are drawn like PGPE's first epoch (normal, sigma 2), which drive the
+oscillators hard and switch the grips often. A timestep passes when no copy
+diverges.
+
+    python -m sensecpg_mj.stability                 # N = 5, about 3 minutes on 2 cores
+    python -m sensecpg_mj.stability --segments 80 --timesteps 0.002 --random 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from sensecpg_mj import gaits
+from sensecpg_mj.engine import Engine
+from sensecpg_mj.suite.caterpillar import task_spec
+
+__all__ = ["BODIES", "check", "main"]
+
+# body label -> suite task with that body on flat ground
+BODIES = {"table1": "crawl", "condition_a": "condition_a", "condition_b": "condition_b", "ground": "ground"}
+WAVE_LAGS = (0.3, 0.5, 1.0, 1.57)
+
+
+def check(task: str, timestep: float, *, n_segments: int | None = None, seconds: float = 100.0,
+          n_random: int = 12, seed: int = 0, threads: int = 2) -> dict:
+    """Run the population once; returns a summary dict."""
+    spec = task_spec(task, time_limit=seconds, sim={"timestep": timestep}, n_segments=n_segments)
+    body = spec.config.body
+    p = len(WAVE_LAGS) + n_random
+    phases = np.tile(gaits.travelling_wave(body), (p, 1))
+    for k, lag in enumerate(WAVE_LAGS):
+        phases[k] = gaits.travelling_wave(body, lag=lag)
+    rng = np.random.default_rng(seed)
+    w = rng.normal(scale=2.0, size=(p, spec.action_size, spec.n_mechanosensors))
+    b = rng.normal(scale=2.0, size=(p, spec.action_size))
+    w[: len(WAVE_LAGS)] = 0.0
+    b[: len(WAVE_LAGS)] = 0.0
+
+    def policy(obs):
+        return np.einsum("pam,pm->pa", w, obs.mechanosensors) + b
+
+    t0 = time.perf_counter()
+    rollout = Engine(spec, p, threads=threads).run(policy, phases=phases)
+    wall = time.perf_counter() - t0
+    div = rollout.diverged_at
+    return {
+        "task": task, "segments": body.n_segments, "timestep": timestep, "seconds": seconds, "copies": p,
+        "diverged": int((div >= 0).sum()),
+        "first_divergence_s": float((div[div >= 0].min() + 1) * spec.config.sim.control_dt) if (div >= 0).any() else None,
+        "wave_returns": [round(float(x), 4) for x in rollout.returns[: len(WAVE_LAGS)]],
+        "wall_s": round(wall, 1),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sensecpg_mj.stability", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--timesteps", default="0.001,0.002,0.0025,0.003333333333333333,0.005",
+                        help="comma-separated candidate timesteps, s; each must divide 0.01")
+    parser.add_argument("--bodies", default=",".join(BODIES), help=f"comma-separated, from {list(BODIES)}")
+    parser.add_argument("--segments", type=int, default=None, help="N (default: 5)")
+    parser.add_argument("--seconds", type=float, default=100.0)
+    parser.add_argument("--random", type=int, default=12, help="random feedback policies per run (default 12)")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    try:
+        timesteps = [float(x) for x in args.timesteps.split(",")]
+        bodies = args.bodies.split(",")
+        unknown = [b for b in bodies if b not in BODIES]
+        if unknown:
+            raise ValueError(f"unknown bodies {unknown}; choose from {list(BODIES)}")
+    except ValueError as e:
+        parser.error(str(e))
+    results = []
+    print(f"{'body':<12} {'N':>3} {'timestep':>9} {'diverged':>9} {'first (s)':>9} {'wall (s)':>8}  wave returns (m)")
+    for name in bodies:
+        for dt in timesteps:
+            try:
+                r = check(BODIES[name], dt, n_segments=args.segments, seconds=args.seconds, n_random=args.random,
+                          seed=args.seed, threads=args.threads)
+            except ValueError as e:
+                parser.error(str(e))
+            r["body"] = name
+            results.append(r)
+            first = "-" if r["first_divergence_s"] is None else f"{r['first_divergence_s']:.2f}"
+            print(f"{name:<12} {r['segments']:>3} {dt:>9.5f} {r['diverged']:>4}/{r['copies']:<4} {first:>9} "
+                  f"{r['wall_s']:>8.1f}  {r['wave_returns']}", flush=True)
+    print(json.dumps({"stability": results}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,70 @@
+"""Videos, the benchmark and the stability command (smoke tests: no timings asserted)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from sensecpg_mj import bench, engine, gaits, render, stability
+from sensecpg_mj.model import GRIPPING_RGBA
+from sensecpg_mj.suite import task_spec
+
+
+@pytest.mark.parametrize("task", ["crawl", "climb_step", "ceiling"])
+def test_frames_show_the_body_and_the_substrate(task):
+    spec = task_spec(task, time_limit=0.5)
+    r = engine.Engine(spec, 1, 1).run(np.zeros(spec.action_size), phases=gaits.travelling_wave(spec.config.body),
+                                      record=True)
+    frames = render.render_frames(spec, r.record["qpos"][[0, -1], 0], r.record["gripping"][[0, -1], 0],
+                                  width=160, height=90)
+    assert frames.shape == (2, 90, 160, 3) and frames.dtype == np.uint8
+    for f in frames:
+        assert f.std() > 10, "a blank frame"
+        px = f.reshape(-1, 3).astype(int)
+        brown = (px[:, 0] > px[:, 2] + 30) & (px[:, 0] > px[:, 1])
+        green = (px[:, 1] > px[:, 0] + 15) & (px[:, 1] > px[:, 2] + 15)
+        assert brown.mean() > 0.01, "no substrate in view"
+        assert green.mean() > 0.002, "no segment in view"
+
+
+def test_gripping_segments_are_dark_green(tmp_path):
+    spec = task_spec("ceiling", time_limit=0.1)  # the ceiling body starts gripping
+    r = engine.Engine(spec, 1, 1).run(np.zeros(16), record=True)
+    assert r.record["gripping"][0, 0].all()
+    frame = render.render_frames(spec, r.record["qpos"][:1, 0], r.record["gripping"][:1, 0], width=320,
+                                 height=180)[0]
+    target = np.array(GRIPPING_RGBA[:3]) * 255
+    dark_green = np.linalg.norm(frame.reshape(-1, 3) - target, axis=1) < 40
+    assert dark_green.mean() > 0.005
+    path = render.render_rollout(spec, r.record, tmp_path / "v.mp4", width=160, height=96)
+    assert path.exists() and path.stat().st_size > 1000
+
+
+def test_render_rejects_mismatched_inputs():
+    spec = task_spec("crawl")
+    with pytest.raises(ValueError, match="nq = 10"):
+        render.render_frames(spec, np.zeros((2, 7)), np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="matching frames"):
+        render.render_frames(spec, np.zeros((2, 10)), np.zeros((3, 5)))
+
+
+def test_bench_runs_and_ends_with_json(capsys):
+    assert bench.main(["--segments", "5,6", "--population", "2", "--threads", "1", "--repeat", "1",
+                       "--batch-seconds", "0.3", "--physics-seconds", "0.3"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    result = json.loads(out[-1])
+    rows = result["bench"]
+    assert [r["segments"] for r in rows] == [5, 6]
+    for r in rows:
+        assert r["steps_per_s"] > 0 and r["floor_s"] > 0 and r["batch_s"] > 0 and r["timestep"] == 0.002
+        assert 0 < r["grip_fraction"] < 1, "the benchmark must measure a gait with grips"
+    assert "p" in result["cost_exponent"]
+    with pytest.raises(SystemExit):
+        bench.main(["--segments", "2"])
+
+
+def test_stability_check_separates_stable_from_unstable():
+    ok = stability.check("crawl", 0.002, seconds=1.0, n_random=2, threads=1)
+    assert ok["diverged"] == 0 and ok["copies"] == 6
+    bad = stability.check("ground", 0.01, seconds=1.0, n_random=2, threads=1)
+    assert bad["diverged"] > 0 and bad["first_divergence_s"] is not None
