@@ -262,6 +262,14 @@ class SimOptions:
     hold_timeconst: float | None = None
     """solref time constant of that equality, s; None is two timesteps, the smallest
     MuJoCo keeps stable."""
+    min_link_fraction: float = 0.5
+    """A link cannot be compressed below this fraction of its rest length 2 r_seg (a
+    limit on its slide): the paper's point masses may pass through each other when the
+    stiff RTTS of conditions A, B and the ground/ceiling body crush a link, which is
+    singular. It never binds in Table 1 gaits (docs/DECISIONS.md)."""
+    max_bend: float = 2.5
+    """|bending angle| limit, rad: a hinge folded to pi would put a segment's neighbours
+    on top of each other."""
     grip_constraint: Literal["connect", "weld"] = "connect"
     """The equality that holds a gripping segment: a position-only weld
     (torquescale 0) or a connect. They are the same constraint (tests check the
@@ -303,6 +311,8 @@ class SimOptions:
         _check_range(self, "contact_dampratio", 0.0, lo_open=True)
         _check_range(self, "contact_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
         _check_range(self, "impratio", 0.0, lo_open=True)
+        _check_range(self, "min_link_fraction", 0.0, 1.0, hi_open=True)
+        _check_range(self, "max_bend", 0.0, 3.14159, lo_open=True)
         if self.grip_constraint not in ("connect", "weld"):
             raise ValueError(f"SimOptions.grip_constraint must be 'connect' or 'weld', got {self.grip_constraint!r}")
         if self.solver not in ("Newton", "CG", "PGS"):

@@ -210,11 +210,18 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     ET.SubElement(d_sub, "geom", contype="0", conaffinity="1", condim="3", friction=_v(mu, 0, 0),
                   solref=solref, solimp=solimp, group="3", rgba="0.9 0.6 0.3 0.3")
     d_bend = ET.SubElement(default, "default", {"class": "bend"})
+    # Hard limits (MuJoCo's stiffest stable solref): they stop the stiff RTTS of some
+    # bodies from folding a hinge or pushing a segment through its neighbour.
+    limit_ref = _v(2.0 * cfg.timestep, 1.0)
+    limit_imp = _v(0.99, 0.99, 0.001, 0.5, 2)
     ET.SubElement(d_bend, "joint", type="hinge", stiffness=_f(b.k_ts), damping=_f(b.c_ts),
-                  springref="0")
+                  springref="0", limited="true", range=_v(-s.max_bend, s.max_bend),
+                  solreflimit=limit_ref, solimplimit=limit_imp)
     d_link = ET.SubElement(default, "default", {"class": "link"})
     ET.SubElement(d_link, "joint", type="slide", axis="1 0 0", stiffness=_f(b.k_seg),
-                  damping=_f(b.c_seg), springref="0")
+                  damping=_f(b.c_seg), springref="0", limited="true",
+                  range=_v(-(1.0 - s.min_link_fraction) * 2 * r, 1e3),
+                  solreflimit=limit_ref, solimplimit=limit_imp)
     damper_max = max(b.c_grip, b.eta_viscosity, 1e-9)
     d_damp = ET.SubElement(default, "default", {"class": "damper"})
     ET.SubElement(d_damp, "damper", kv="1", ctrlrange=_v(0, damper_max))

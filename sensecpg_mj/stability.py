@@ -1,5 +1,5 @@
-"""How large a physics timestep the caterpillar bodies tolerate: the measurement
-behind `config.default_timestep`.
+"""How large a physics timestep the caterpillar bodies tolerate, and how accurate
+it is: the measurements behind `config.default_timestep`.
 
 For each body (Table 1, condition A, condition B, the ground/ceiling body) and each
 candidate timestep, a population runs for 100 s: four open-loop travelling waves
@@ -8,7 +8,13 @@ weights are drawn like PGPE's first epoch (normal, sigma 2), which drive the
 oscillators hard and switch the grips often. A timestep passes when no copy
 diverges.
 
+With `--accuracy`, each body instead runs the four open-loop waves for 10 s at each
+timestep, and the displacement is compared with the finest timestep's. (Some
+waves of the stiff bodies are chaotic: their displacement does not converge as the
+timestep shrinks. The table shows which.)
+
     python -m sensecpg_mj.stability                 # N = 5, about 3 minutes on 2 cores
+    python -m sensecpg_mj.stability --accuracy      # about 2 minutes
     python -m sensecpg_mj.stability --segments 80 --timesteps 0.002 --random 4
 """
 
@@ -62,6 +68,25 @@ def check(task: str, timestep: float, *, n_segments: int | None = None, seconds:
     }
 
 
+def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2) -> dict:
+    """Displacement of the four waves at each timestep, and the relative error against
+    the finest timestep (the error is divided by max(|reference|, 5 cm))."""
+    timesteps = sorted(timesteps, reverse=True)
+    out = {}
+    for dt in timesteps:
+        spec = task_spec(task, time_limit=seconds, sim={"timestep": dt})
+        phases = np.stack([gaits.travelling_wave(spec.config.body, lag=lag) for lag in WAVE_LAGS])
+        r = Engine(spec, len(WAVE_LAGS), threads=threads).run(np.zeros(spec.action_size), phases=phases)
+        out[dt] = r.returns
+    ref = out[timesteps[-1]]
+    rows = []
+    for dt in timesteps:
+        err = np.abs(out[dt] - ref) / np.maximum(np.abs(ref), 0.05)
+        rows.append({"task": task, "timestep": dt, "returns": [round(float(x), 4) for x in out[dt]],
+                     "rel_error": [round(float(x), 3) for x in err]})
+    return {"task": task, "lags": list(WAVE_LAGS), "rows": rows}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sensecpg_mj.stability", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -73,7 +98,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--random", type=int, default=12, help="random feedback policies per run (default 12)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--accuracy", action="store_true",
+                        help="measure accuracy against the finest timestep instead (default timesteps "
+                             "0.002,0.001,0.0005,0.00025)")
     args = parser.parse_args(argv)
+    if args.accuracy and args.timesteps == parser.get_default("timesteps"):
+        args.timesteps = "0.002,0.001,0.0005,0.00025"
     try:
         timesteps = [float(x) for x in args.timesteps.split(",")]
         bodies = args.bodies.split(",")
@@ -82,6 +112,18 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"unknown bodies {unknown}; choose from {list(BODIES)}")
     except ValueError as e:
         parser.error(str(e))
+    if args.accuracy:
+        out = []
+        print(f"{'body':<12} {'timestep':>9}  displacement in 10 s (m) of the waves with lags {list(WAVE_LAGS)}"
+              f"  | relative error")
+        for name in bodies:
+            acc = accuracy(BODIES[name], timesteps, threads=args.threads)
+            acc["body"] = name
+            out.append(acc)
+            for row in acc["rows"]:
+                print(f"{name:<12} {row['timestep']:>9.5f}  {row['returns']}  | {row['rel_error']}", flush=True)
+        print(json.dumps({"accuracy": out}))
+        return 0
     results = []
     print(f"{'body':<12} {'N':>3} {'timestep':>9} {'diverged':>9} {'first (s)':>9} {'wall (s)':>8}  wave returns (m)")
     for name in bodies:

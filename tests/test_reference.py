@@ -437,3 +437,27 @@ def test_divergence_raises_floating_point_error():
         run_zero(m, 5.0)
     assert isinstance(err.value, SimulationDiverged)
     assert 0 <= err.value.step == m.step_count - 1
+
+
+def test_grip_z_spring_variant_lets_a_held_mass_rise():
+    import math
+    from sensecpg_mj.config import BodyConfig, CaterpillarConfig
+    from sensecpg_mj.reference.pointmass import PointMassModel
+    cfg = CaterpillarConfig(body=BodyConfig(omega=1e-9, k_rtts=0.0))
+    phases = np.concatenate([np.zeros(3), [0.5 * math.pi, 0.5 * math.pi, 1.5 * math.pi, 0.5 * math.pi,
+                                           0.5 * math.pi]])
+    lifts = {}
+    for mode in ("frozen", "spring"):
+        ref = PointMassModel(cfg, 1, grip_z=mode)
+        ref.reset(phases)
+        ef = np.zeros((1, 5, 2))
+        ef[0, 2, 1] = 0.5
+        ref.external_force = ef
+        for _ in range(50):
+            ref.step(np.zeros(16))
+        lifts[mode] = float(ref.z[0, 2] - cfg.body.r_seg)
+    assert lifts["frozen"] == 0.0
+    weight = cfg.body.m_seg * cfg.body.g
+    assert lifts["spring"] == pytest.approx((0.5 - weight) / cfg.body.k_grip, rel=0.05)
+    with pytest.raises(ValueError, match="grip_z"):
+        PointMassModel(cfg, 1, grip_z="loose")

@@ -95,6 +95,9 @@ Decisions where the paper is unclear
   x_probe = x_head + max(eps_hampered, 2e-9 m). A head blocked at the face sits
   1e-9 m short of step_x, where h is 0, so h is looked up just ahead of it; a head
   within eps_hampered of the face and lower than the step top counts as hampered.
+* `grip_z="spring"` is a variant for the validation, not the paper: a gripping
+  mass's z is held by the same spring and damper as its x (what one soft MuJoCo
+  weld would do) instead of being frozen.
 * With `contact = False` there is no substrate at all: no contact, no friction, no
   step and no grips (held grips release at the next control step).
 
@@ -152,12 +155,16 @@ class PointMassModel:
     """P independent copies of the paper's point-mass caterpillar, vectorized over P."""
 
     def __init__(self, cfg: CaterpillarConfig, batch_size: int = 1, *, dt_sub: float | None = None,
-                 damping: str = "axial", viscous: bool = True, hamper_sensor: bool = False):
+                 damping: str = "axial", viscous: bool = True, hamper_sensor: bool = False,
+                 grip_z: str = "frozen"):
         if not isinstance(cfg, CaterpillarConfig):
             raise ValueError(f"cfg must be a CaterpillarConfig, got {type(cfg).__name__}")
         if isinstance(batch_size, (bool, np.bool_)) or not isinstance(batch_size, (int, np.integer)) \
                 or batch_size < 1:
             raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+        if grip_z not in ("frozen", "spring"):
+            raise ValueError(f"grip_z must be 'frozen' or 'spring', got {grip_z!r}")
+        self.grip_z = grip_z
         if damping not in ("axial", "full"):
             raise ValueError(f"damping must be 'axial' or 'full', got {damping!r}")
         self.viscous = _as_bool("viscous", viscous)
@@ -201,6 +208,7 @@ class PointMassModel:
         self._vx, self._vz = np.zeros(shape), np.zeros(shape)
         self._ax, self._az = np.zeros(shape), np.zeros(shape)
         self.x_grip = np.zeros(shape)
+        self.z_grip = np.zeros(shape)
         self.gripping = np.zeros(shape, dtype=bool)
         self.phases = np.zeros((self.p, self.n_osc))
         self.targets = np.zeros((self.p, self.n_rtts))
@@ -270,6 +278,7 @@ class PointMassModel:
         self._vz[...] = 0.0
         self.gripping[...] = False
         self.x_grip[...] = 0.0
+        self.z_grip[...] = 0.0
         self.step_count = 0
         self._set_targets_and_grips()
 
@@ -412,7 +421,9 @@ class PointMassModel:
         grip = wants & (self.gripping | on) & self.contact
         onset = grip & ~self.gripping
         self.x_grip = np.where(onset, self._x, self.x_grip)
-        self._vz[grip] = 0.0
+        self.z_grip = np.where(onset, self._z, self.z_grip)
+        if self.grip_z == "frozen":
+            self._vz[grip] = 0.0
         self.gripping = grip
         # Targets and grips changed: the acceleration of the Verlet scheme is re-evaluated.
         self._ax, self._az = self._accelerations(self._x, self._z, self._vx, self._vz)
@@ -484,9 +495,14 @@ class PointMassModel:
         # Grippers: x spring-damper to the grip point; the z force is cancelled.
         grip = self.gripping
         fgx = np.where(grip, -b.k_grip * (x - self.x_grip) - b.c_grip * vx, 0.0)
-        fgz = np.where(grip, -fz, 0.0)
+        if self.grip_z == "frozen":
+            fgz = np.where(grip, -fz, 0.0)
+            support = on
+        else:  # the variant: z held by the same spring and damper as x
+            fgz = np.where(grip, -b.k_grip * (z - self.z_grip) - b.c_grip * vz, 0.0)
+            support = on | (grip & (z <= self._floor(x)) & self.contact)
         # Contact: the normal force cancels the force towards the substrate.
-        normal = np.where(on, np.maximum(-fz, 0.0), 0.0)
+        normal = np.where(support, np.maximum(-(fz + np.where(support & grip, fgz, 0.0)), 0.0), 0.0)
         # Friction on touching, free masses (F_x is the applied force, friction not included).
         moving = np.abs(vx) > STATIC_SPEED
         dynamic = -np.sign(vx) * b.eta_dynamic * normal
@@ -508,6 +524,7 @@ class PointMassModel:
         m = b.m_seg
         x, z, vx, vz, ax, az = self._x, self._z, self._vx, self._vz, self._ax, self._az
         grip = self.gripping
+        frozen = self.grip_z == "frozen"
         contact = self.contact
         step = self.on_step and contact
         face_block_z = b.r_seg + t.step_height - t.eps_hampered
@@ -515,7 +532,9 @@ class PointMassModel:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             for _ in range(self.n_substeps):
                 xn = x + vx * dt + ax * half_dt2
-                zn = np.where(grip, z, z + vz * dt + az * half_dt2)  # a held z is frozen
+                zn = z + vz * dt + az * half_dt2
+                if frozen:
+                    zn = np.where(grip, z, zn)  # a held z is frozen
                 if step:
                     blocked = (x < t.step_x) & (xn >= t.step_x) & (zn < face_block_z)
                     if blocked.any():
@@ -525,7 +544,7 @@ class PointMassModel:
                     blocked = None
                 if contact:
                     floor = self._floor(xn)
-                    below = (zn < floor) & ~grip
+                    below = (zn < floor) & ~(grip & frozen)
                     zn = np.where(below, floor, zn)
                     vz = np.where(below, np.maximum(vz, 0.0), vz)
                     on = (zn <= floor) & ~grip
@@ -536,7 +555,10 @@ class PointMassModel:
                 vx = vx + (ax + ax1) * (0.5 * dt)
                 vz = vz + (az + az1) * (0.5 * dt)
                 # Velocity constraints: held z, substrate, face, static friction.
-                vz = np.where(grip, 0.0, np.where(on, np.maximum(vz, 0.0), vz))
+                if frozen:
+                    vz = np.where(grip, 0.0, np.where(on, np.maximum(vz, 0.0), vz))
+                else:
+                    vz = np.where(on | (grip & (zn <= floor)), np.maximum(vz, 0.0), vz) if contact else vz
                 if blocked is not None:
                     vx = np.where(blocked, np.minimum(vx, 0.0), vx)
                 vx = np.where(held, 0.0, vx)
