@@ -323,17 +323,16 @@ class SimOptions:
 
 
 def default_timestep(body: BodyConfig) -> float:
-    """The physics timestep used when SimOptions.timestep is None.
+    """The physics timestep used when SimOptions.timestep is None, by RTTS stiffness.
 
-    2 ms for bodies with Table 1's soft RTTS (k_RTTS <= 0.1), 1 ms for the stiffer
-    ones (conditions A and B, the ground/ceiling body). Every body is stable for
-    100 s at 2 ms and at 2.5 ms, but the stiff bodies' RTTS move too fast for 2 ms
-    to be accurate: against a 0.25 ms reference, condition A's open-loop gaits are
-    off by up to 10 % at 2 ms and 2 % at 1 ms, condition B's by 51 % and 1 %, while
-    Table 1's are within 1 % at 2 ms. Measured by `python -m sensecpg_mj.stability`
-    and `python -m sensecpg_mj.stability --accuracy` (docs/DECISIONS.md).
+    2 ms for Table 1's soft RTTS (k_RTTS <= 0.1, the default body at every N), 1 ms up
+    to k_RTTS = 3 (conditions A and B), 0.5 ms above (the ground/ceiling body, 5).
+    Chosen by `python -m sensecpg_mj.stability`, for stability over 100 s with random
+    feedback, and `--accuracy`, against a 0.25 ms reference (docs/DECISIONS.md).
     """
-    return 0.002 if body.k_rtts <= 0.1 else 0.001
+    if body.k_rtts <= 0.1:
+        return 0.002
+    return 0.001 if body.k_rtts <= 3.0 else 0.0005
 
 
 @dataclasses.dataclass(frozen=True)

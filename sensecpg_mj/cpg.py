@@ -125,15 +125,19 @@ class CPG:
         self.touching = np.zeros((self.p, self.n), dtype=bool)
         self._cos = np.ones((self.p, self.n_osc))
         self._sin = np.zeros((self.p, self.n_osc))
-        self._seg_bodies = layout.segment_body
-        self._head_body = layout.segment_body[-1]
-        self._rtts_act = layout.rtts_actuator
-        self._dx = layout.damper_x
-        self._eqs = np.concatenate([layout.grip_eq, layout.hold_eq])
+        # Indices into the MuJoCo arrays; slices where they are contiguous, because this
+        # runs every control step and a slice is a view (docs: the benchmark).
+        self._xz = (layout.segment_body[:, None], np.array([0, 2]))
+        self._rtts_act = _index(layout.rtts_actuator)
+        self._dx = _index(layout.damper_x)
+        self._grip_eq = _index(layout.grip_eq)
+        self._hold_eq = _index(layout.hold_eq)
         self._sx = np.stack([layout.grip_sensor, layout.hold_sensor])      # x of both forces
         self._sz = self._sx + 2                                             # z of both forces
+        # the generator writes each segment's two force sensors next to each other
+        self._sensors_grouped = bool(np.array_equal(layout.grip_sensor, 6 * np.arange(self.n))
+                                     and np.array_equal(layout.hold_sensor, layout.grip_sensor + 3))
         self._hold_offset = self._sign * HOLD_LENGTH
-        self._eq = layout.grip_eq
         self._mocap = layout.anchor_mocap
         self._hold_mocap = layout.hold_mocap
 
@@ -178,7 +182,7 @@ class CPG:
 
     def observe(self, io: IO) -> Observation:
         """Read the sensors (see the module docstring for their timing)."""
-        pos = io.xpos[:, self._seg_bodies][..., [0, 2]]
+        pos = io.xpos[:, self._xz[0], self._xz[1]]
         touching = self._update_touching(io, pos)
         torque = io.actuator_force[:, self._rtts_act]  # k_RTTS (theta_tar - theta)
         # Gripper tension: the force the gripper exerts on its segment, i.e. the forces of
@@ -186,8 +190,13 @@ class CPG:
         # and damper -k_grip (x - x_grip) - c_grip xdot, in z the force that holds z. z is
         # measured along the substrate normal, from the substrate to the body.
         sd = io.sensordata
-        fgx = (sd[:, self._sx[0]] + sd[:, self._sx[1]] + io.actuator_force[:, self._dx]) * self.gripping
-        fgz = (sd[:, self._sz[0]] + sd[:, self._sz[1]]) * (self.gripping * self._sign)
+        if self._sensors_grouped:
+            f = sd[:, :6 * self.n].reshape(self.p, self.n, 2, 3).sum(axis=2)
+            fx, fz = f[..., 0], f[..., 2]
+        else:
+            fx, fz = sd[:, self._sx[0]] + sd[:, self._sx[1]], sd[:, self._sz[0]] + sd[:, self._sz[1]]
+        fgx = (fx + io.actuator_force[:, self._dx]) * self.gripping
+        fgz = fz * (self.gripping * self._sign)
         hampered = self._hampered(pos)
         parts = [torque, fgx, fgz]  # Eq. (12)
         if self.hamper_sensor:
@@ -218,28 +227,26 @@ class CPG:
         grip = wants & (self.gripping | self.touching)
         onset = grip & ~self.gripping
         if onset.any():
-            rows = np.flatnonzero(onset.any(axis=1))
-            now = self.layout.segment_positions(io.qpos[rows])
-            sel = onset[rows]
-            self.anchors[rows] = np.where(sel[..., None], now, self.anchors[rows])
-            anchor_xyz = io.mocap_pos[rows][:, self._mocap]
-            anchor_xyz[..., 0] = np.where(sel, now[..., 0], anchor_xyz[..., 0])
-            anchor_xyz[..., 2] = np.where(sel, now[..., 1], anchor_xyz[..., 2])
-            mp = io.mocap_pos[rows]
-            mp[:, self._mocap] = anchor_xyz
-            hold_xyz = mp[:, self._hold_mocap]
-            hold_xyz[..., 0] = np.where(sel, now[..., 0], hold_xyz[..., 0])
-            hold_xyz[..., 2] = np.where(sel, now[..., 1] - self._hold_offset, hold_xyz[..., 2])
-            mp[:, self._hold_mocap] = hold_xyz
-            io.mocap_pos[rows] = mp
+            # Anchor each new grip where its segment is now (exact kinematics of qpos),
+            # so the grip starts with no force; the z hold's anchor goes below (above on
+            # the ceiling) by the hold's length.
+            rows, segs = np.nonzero(onset)
+            some = onset.any(axis=1)
+            now = self.layout.segment_positions(io.qpos[some])[np.cumsum(some)[rows] - 1, segs]
+            self.anchors[rows, segs] = now
+            io.mocap_pos[rows, self._mocap[segs], 0] = now[:, 0]
+            io.mocap_pos[rows, self._mocap[segs], 2] = now[:, 1]
+            io.mocap_pos[rows, self._hold_mocap[segs], 0] = now[:, 0]
+            io.mocap_pos[rows, self._hold_mocap[segs], 2] = now[:, 1] - self._hold_offset
         self.gripping = grip
-        io.eq_active[:, self._eqs] = np.concatenate([grip, grip], axis=1)
+        io.eq_active[:, self._grip_eq] = grip
+        io.eq_active[:, self._hold_eq] = grip
         # The x damper: the gripper's c_grip, or viscous friction on a touching free segment.
         io.ctrl[:, self._dx] = np.where(grip, b.c_grip, self.touching * b.eta_viscosity)
 
     def _update_touching(self, io: IO, pos: np.ndarray | None = None) -> np.ndarray:
         if pos is None:
-            pos = io.xpos[:, self._seg_bodies][..., [0, 2]]
+            pos = io.xpos[:, self._xz[0], self._xz[1]]
         z_rest = self._z_rest
         if self._step:
             z_rest = z_rest + self.cfg.terrain.height(pos[..., 0])
@@ -254,3 +261,11 @@ class CPG:
         # Eq. (14) for the head. MuJoCo's contact keeps a blocked centre just short of
         # step_x, so h is looked up touch_tolerance ahead.
         return z <= t.height(x + self._tol) + self._r - t.eps_hampered
+
+
+def _index(ids: np.ndarray):
+    """ids as a slice when they are a contiguous increasing run, else as they are."""
+    ids = np.asarray(ids)
+    if ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size)):
+        return slice(int(ids[0]), int(ids[0]) + ids.size)
+    return ids

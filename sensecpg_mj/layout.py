@@ -106,24 +106,40 @@ class Layout:
         chain with hinges about (0, -sign, 0).
         """
         qpos = np.asarray(qpos)
-        p = qpos.shape[0]
-        n, m, s = self.n, self.middle, self.sign
-        out = np.empty((p, n, 2))
-        out[:, m, 0] = qpos[:, self.root_x] + self.root_x0
-        out[:, m, 1] = qpos[:, self.root_z] + self.root_z0
-        psi_root = -s * qpos[:, self.root_pitch]
+        n, m = self.n, self.middle
+        out = np.empty((qpos.shape[0], n, 2))
+        root = out[:, m]
+        root[:, 0] = qpos[:, self.root_x] + self.root_x0
+        root[:, 1] = qpos[:, self.root_z] + self.root_z0
+        psi_root = -self.sign * qpos[:, self.root_pitch, None]
         if n - 1 > m:
-            # front body j (j = m+1..N-1): hinge = bend(j-1), slide = link(j-1)
-            a = qpos[:, self.bend_qpos[m - 1:n - 2]]  # bend(m) .. bend(N-2)
-            psi = psi_root[:, None] - s * np.cumsum(a, axis=1)
-            length = self.link_rest + qpos[:, self.link_qpos[m:n - 1]]
-            out[:, m + 1:, 0] = out[:, m, None, 0] + np.cumsum(length * np.cos(psi), axis=1)
-            out[:, m + 1:, 1] = out[:, m, None, 1] + np.cumsum(length * np.sin(psi), axis=1)
+            # front body j = m+1..N-1: hinge bend(j-1), slide link(j-1)
+            psi = psi_root - self.sign * np.cumsum(qpos[:, self._front_bends], axis=1)
+            length = self.link_rest + qpos[:, self._front_links]
+            out[:, m + 1:, 0] = root[:, 0, None] + np.cumsum(length * np.cos(psi), axis=1)
+            out[:, m + 1:, 1] = root[:, 1, None] + np.cumsum(length * np.sin(psi), axis=1)
         if m > 0:
-            # back body j (j = m-1..0): hinge = bend(j+1) for j <= m-2, slide = link(j)
-            a = qpos[:, self.bend_qpos[m - 2::-1]] if m >= 2 else np.zeros((p, 0))  # bend(m-1)..bend(1)
-            psi = psi_root[:, None] + s * np.concatenate([np.zeros((p, 1)), np.cumsum(a, axis=1)], axis=1)
-            length = self.link_rest + qpos[:, self.link_qpos[m - 1::-1]]  # link(m-1) .. link(0)
-            out[:, m - 1::-1, 0] = out[:, m, None, 0] - np.cumsum(length * np.cos(psi), axis=1)
-            out[:, m - 1::-1, 1] = out[:, m, None, 1] - np.cumsum(length * np.sin(psi), axis=1)
+            # back body j = m-1..0: slide link(j); hinge bend(j+1) from j = m-2 down
+            psi = np.repeat(psi_root, m, axis=1)
+            if m >= 2:
+                psi[:, 1:] += self.sign * np.cumsum(qpos[:, self._back_bends], axis=1)
+            length = self.link_rest + qpos[:, self._back_links]
+            out[:, m - 1::-1, 0] = root[:, 0, None] - np.cumsum(length * np.cos(psi), axis=1)
+            out[:, m - 1::-1, 1] = root[:, 1, None] - np.cumsum(length * np.sin(psi), axis=1)
         return out
+
+    @property
+    def _front_bends(self) -> np.ndarray:  # bend(m) .. bend(N-2)
+        return self.bend_qpos[self.middle - 1:self.n - 2]
+
+    @property
+    def _front_links(self) -> np.ndarray:  # link(m) .. link(N-2)
+        return self.link_qpos[self.middle:self.n - 1]
+
+    @property
+    def _back_bends(self) -> np.ndarray:  # bend(m-1) .. bend(1)
+        return self.bend_qpos[self.middle - 2::-1]
+
+    @property
+    def _back_links(self) -> np.ndarray:  # link(m-1) .. link(0)
+        return self.link_qpos[self.middle - 1::-1]

@@ -52,18 +52,25 @@ def check(task: str, timestep: float, *, n_segments: int | None = None, seconds:
     w[: len(WAVE_LAGS)] = 0.0
     b[: len(WAVE_LAGS)] = 0.0
 
+    shortest = np.full(p, np.inf)
+
     def policy(obs):
+        links = np.linalg.norm(np.diff(obs.positions, axis=1), axis=2)
+        np.minimum(shortest, links.min(axis=1), out=shortest)
         return np.einsum("pam,pm->pa", w, obs.mechanosensors) + b
 
     t0 = time.perf_counter()
     rollout = Engine(spec, p, threads=threads).run(policy, phases=phases)
     wall = time.perf_counter() - t0
     div = rollout.diverged_at
+    ok = div < 0
     return {
         "task": task, "segments": body.n_segments, "timestep": timestep, "seconds": seconds, "copies": p,
         "diverged": int((div >= 0).sum()),
         "first_divergence_s": float((div[div >= 0].min() + 1) * spec.config.sim.control_dt) if (div >= 0).any() else None,
         "wave_returns": [round(float(x), 4) for x in rollout.returns[: len(WAVE_LAGS)]],
+        "shortest_link_m": round(float(shortest[ok].min()), 4) if ok.any() else None,
+        "link_limit_m": round(2 * body.r_seg * spec.config.sim.min_link_fraction, 4),
         "wall_s": round(wall, 1),
     }
 
@@ -90,7 +97,7 @@ def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2) -
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sensecpg_mj.stability", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--timesteps", default="0.001,0.002,0.0025,0.003333333333333333,0.005",
+    parser.add_argument("--timesteps", default="0.0005,0.001,0.002,0.0025,0.005",
                         help="comma-separated candidate timesteps, s; each must divide 0.01")
     parser.add_argument("--bodies", default=",".join(BODIES), help=f"comma-separated, from {list(BODIES)}")
     parser.add_argument("--segments", type=int, default=None, help="N (default: 5)")
@@ -125,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps({"accuracy": out}))
         return 0
     results = []
-    print(f"{'body':<12} {'N':>3} {'timestep':>9} {'diverged':>9} {'first (s)':>9} {'wall (s)':>8}  wave returns (m)")
+    print(f"{'body':<12} {'N':>3} {'timestep':>9} {'diverged':>9} {'first (s)':>9} {'shortest link (m)':>17} "
+          f"{'wall (s)':>8}  wave returns (m)")
     for name in bodies:
         for dt in timesteps:
             try:
@@ -136,8 +144,9 @@ def main(argv: list[str] | None = None) -> int:
             r["body"] = name
             results.append(r)
             first = "-" if r["first_divergence_s"] is None else f"{r['first_divergence_s']:.2f}"
+            short = "-" if r["shortest_link_m"] is None else f"{r['shortest_link_m']:.4f}"
             print(f"{name:<12} {r['segments']:>3} {dt:>9.5f} {r['diverged']:>4}/{r['copies']:<4} {first:>9} "
-                  f"{r['wall_s']:>8.1f}  {r['wave_returns']}", flush=True)
+                  f"{short:>17} {r['wall_s']:>8.1f}  {r['wave_returns']}", flush=True)
     print(json.dumps({"stability": results}))
     return 0
 

@@ -33,7 +33,7 @@ from sensecpg_mj.layout import Layout
 from sensecpg_mj.reference.pointmass import PointMassModel
 from sensecpg_mj.suite.caterpillar import DataIO, task_spec
 
-__all__ = ["rest", "relaxation", "rtts_step", "grip_pull", "grip_lift", "gait", "GAITS", "RATIO_BOUNDS",
+__all__ = ["rest", "relaxation", "rtts_step", "grip_pull", "grip_lift", "gait", "GAITS", "GAITS_NO_GRIP", "RATIO_BOUNDS",
            "PITFALLS", "pitfalls", "run_all", "main"]
 
 RATIO_BOUNDS = (0.8, 1.25)
@@ -49,6 +49,10 @@ directly by `grip_lift` (docs/DECISIONS.md)."""
 # (task, lag): the open-loop waves compared; all are periodic (not chaotic) in both
 # models, as `python -m sensecpg_mj.stability --accuracy` shows.
 GAITS = (("crawl", 0.5), ("crawl", 1.0), ("condition_a", 0.5), ("condition_a", 1.0), ("condition_b", 1.57))
+# The same waves with the grippers off (theta_grip = -1: sin(phi) <= -1 never holds):
+# friction and contact alone, where the shared notes' prototypes differed by 2x.
+NO_GRIP = {"theta_grip": -1.0}
+GAITS_NO_GRIP = (("crawl", 0.5), ("crawl", 1.0))
 
 
 def _phase_for_target(body: BodyConfig, target: float) -> float:
@@ -275,7 +279,7 @@ def _grip_intervals(gripping: np.ndarray) -> list[list[tuple[int, int]]]:
     return out
 
 
-def gait(task: str, lag: float, seconds: float = 10.0) -> dict:
+def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None) -> dict:
     """An open-loop travelling wave on flat ground in both models.
 
     The gripping sequences are the same when every segment makes the same number
@@ -283,7 +287,7 @@ def gait(task: str, lag: float, seconds: float = 10.0) -> dict:
     differences of the onsets (which wait for a touch-down, so depend on the
     contact model) and releases (set by the phase alone) are reported.
     """
-    spec = task_spec(task, time_limit=seconds)
+    spec = task_spec(task, time_limit=seconds, body=body)
     phases = gaits.travelling_wave(spec.config.body, lag=lag)
     mj = Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases, record=True)
     ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
@@ -299,7 +303,8 @@ def gait(task: str, lag: float, seconds: float = 10.0) -> dict:
     dx_ref = float(ref["middle_x"][-1, 0] - ref["middle_x"][0, 0])
     ratio = dx_mj / dx_ref if dx_ref else math.nan
     ok = same and np.sign(dx_mj) == np.sign(dx_ref) and RATIO_BOUNDS[0] <= ratio <= RATIO_BOUNDS[1]
-    return {"name": f"gait {task} lag {lag}", "quantity": f"displacement in {seconds:g} s (m)", "mujoco": dx_mj,
+    label = f"gait {task} lag {lag}" + (" " + ",".join(f"{k}={v}" for k, v in body.items()) if body else "")
+    return {"name": label, "quantity": f"displacement in {seconds:g} s (m)", "mujoco": dx_mj,
             "reference": dx_ref, "ratio": ratio, "same_grip_sequence": bool(same),
             "grip_state_agreement": float((g_mj == g_ref).mean()), "grips": len(pairs),
             "max_onset_difference_s": onset, "max_release_difference_s": release,
@@ -319,7 +324,7 @@ def pitfalls(seconds: float = 10.0, log=print) -> list[dict]:
     the evidence that RATIO_BOUNDS is tight enough to catch each of them."""
     rows = []
     for label, (sim, ref_kw) in PITFALLS.items():
-        ratios = []
+        ratios, moved = [], []
         for task, lag in GAITS:
             spec = task_spec(task, time_limit=seconds, sim=sim)
             phases = gaits.travelling_wave(spec.config.body, lag=lag)
@@ -328,10 +333,12 @@ def pitfalls(seconds: float = 10.0, log=print) -> list[dict]:
                                                                phases=phases)
             dx_ref = float(ref["middle_x"][-1, 0] - ref["middle_x"][0, 0])
             ratios.append(dx_mj / dx_ref if dx_ref else math.nan)
+            moved.append((dx_mj, dx_ref))
         caught = [not (RATIO_BOUNDS[0] <= r <= RATIO_BOUNDS[1]) for r in ratios]
-        rows.append({"pitfall": label, "ratios": ratios, "caught_by": [f"{t} {lag}" for (t, lag), c in
-                                                                        zip(GAITS, caught) if c]})
+        rows.append({"pitfall": label, "ratios": ratios, "displacements": moved,
+                     "caught_by": [f"{t} {lag}" for (t, lag), c in zip(GAITS, caught) if c]})
         log(f"{label:<50} ratios {[round(r, 3) for r in ratios]}  outside the bound: {sum(caught)}/{len(GAITS)}")
+        log(f"{'':<50} (MuJoCo, reference) displacements {[(round(a, 4), round(b, 4)) for a, b in moved]}")
     return rows
 
 
@@ -342,6 +349,9 @@ def run_all(seconds: float = 10.0, log=print) -> list[dict]:
         _row(results[-1], log)
     for task, lag in GAITS:
         results.append(gait(task, lag, seconds))
+        _row(results[-1], log)
+    for task, lag in GAITS_NO_GRIP:
+        results.append(gait(task, lag, seconds, body=NO_GRIP))
         _row(results[-1], log)
     return results
 

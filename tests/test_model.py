@@ -153,3 +153,54 @@ def test_write_command(tmp_path, capsys):
     assert 'model="caterpillar7_step"' in capsys.readouterr().out
     with pytest.raises(SystemExit):
         model.main(["--segments", "2"])
+
+
+def test_internal_forces_conserve_momentum_in_the_air(wave):
+    """In the air with no gravity, the RTTS, springs and dampers are internal forces: the
+    body wiggles but its centre of mass stays at rest, up to the integrator's first-order
+    error (semi-implicit Euler in joint coordinates), which halves with the timestep."""
+    from sensecpg_mj.cpg import CPG
+    from sensecpg_mj.suite.caterpillar import DataIO
+
+    def drift(dt):
+        cfg = CaterpillarConfig(body=BodyConfig(g=0.0, theta_grip=-1.0), sim=SimOptions(timestep=dt))
+        m, d, lay = compile_(cfg)
+        d.qpos[lay.root_z] = 1.0
+        mujoco.mj_forward(m, d)
+        c = CPG(cfg, lay, 1)
+        io = DataIO(d)
+        c.reset(io, wave(cfg.body))
+        root = lay.segment_body[cfg.body.middle]
+        com0 = d.subtree_com[root].copy()
+        spread = 0.0
+        for _ in range(200):  # 2 s
+            c.observe(io)
+            c.apply(io, np.zeros((1, 16)))
+            mujoco.mj_step(m, d, cfg.n_substeps)
+            spread = max(spread, np.ptp(d.qpos[lay.bend_qpos]))
+        mujoco.mj_forward(m, d)
+        assert spread > 0.5, "the body must actually bend"
+        return np.linalg.norm(d.subtree_com[root] - com0)
+
+    coarse, fine = drift(0.002), drift(0.001)
+    assert coarse < 2e-3  # against segment excursions of centimetres
+    assert 0.4 < fine / coarse < 0.6
+
+
+def test_passive_energy_decays_without_drive():
+    """With no RTTS and no gravity, a bent and stretched body only loses energy."""
+    cfg = CaterpillarConfig(body=BodyConfig(k_rtts=0.0, g=0.0))
+    m, d, lay = compile_(cfg)
+    m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    d.qpos[lay.root_z] = 1.0
+    d.qpos[lay.bend_qpos] = [0.6, -0.4, 0.8]
+    d.qpos[lay.link_qpos] = [0.01, -0.01, 0.005, 0.0]
+    mujoco.mj_forward(m, d)
+    energy = [d.energy.sum()]
+    for _ in range(500):
+        mujoco.mj_step(m, d)
+        energy.append(d.energy.sum())
+    energy = np.array(energy)
+    assert energy[0] > 1e-4
+    assert np.all(np.diff(energy) <= 1e-12)
+    assert energy[-1] < 0.05 * energy[0]

@@ -32,6 +32,7 @@ def test_every_task_loads_and_steps(task, n, episode, sensors):
     spec = suite.task_spec(task)
     assert spec.config.body.n_segments == n and spec.time_limit == episode
     env = suite.load("caterpillar", task, task_kwargs={"time_limit": 0.05})
+    before_reset = env.observation_spec()
     a = env.action_spec()
     assert a.shape == (2 * (2 * n - 2),) and np.all(a.minimum == -1) and np.all(a.maximum == 1)
     ts = env.reset()
@@ -40,8 +41,9 @@ def test_every_task_loads_and_steps(task, n, episode, sensors):
                          "bending_angles"]
     assert obs["mechanosensors"].shape == (sensors,) and obs["phases"].shape == (2 * n - 2,)
     assert obs["segment_positions"].shape == (n, 2)
+    assert list(before_reset) == list(obs)
     for k, s in env.observation_spec().items():
-        assert obs[k].shape == s.shape, k
+        assert obs[k].shape == s.shape and obs[k].dtype == s.dtype, k
     steps = 0
     while not ts.last():
         ts = env.step(np.zeros(a.shape))
@@ -151,3 +153,21 @@ def test_task_spec_round_trip_and_bad_time_limit():
         suite.task_spec("crawl", time_limit=-1.0)
     with pytest.raises(ValueError, match="terrain kind cannot be overridden"):
         suite.task_spec("crawl", terrain={"kind": "step"})
+
+
+def test_the_step_blocks_the_head_and_raises_the_hamper_flag(wave):
+    from sensecpg_mj.engine import Engine
+    spec = suite.task_spec("climb_step", time_limit=10.0)
+    r = Engine(spec, 1, 1).run(np.zeros(16), phases=wave(spec.config.body), record=True)
+    head = r.record["positions"][:, 0, -1]
+    flag = r.record["mechanosensors"][:, 0, -1]
+    t = spec.config.terrain
+    assert flag.max() == 1.0 and flag[0] == 0.0, "the head reaches the step face"
+    low = head[:, 1] < t.step_height + 0.035 - t.eps_hampered
+    # below the step top the face blocks the head: MuJoCo's soft contact lets it sink into
+    # the face by a few millimetres, a tenth of a segment radius at most
+    assert head[low, 0].max() > t.step_x - 0.005, "the head pressed on the face"
+    assert np.all(head[low, 0] <= t.step_x + 0.1 * spec.config.body.r_seg)
+    # the flag is exactly Eq. (14) evaluated at the head
+    hampered = (head[:, 1] <= t.height(head[:, 0] + spec.config.sim.touch_tolerance) + 0.035 - t.eps_hampered)
+    np.testing.assert_array_equal(flag.astype(bool), hampered)

@@ -243,6 +243,14 @@ class Caterpillar(base.Task):
         n = self.spec.action_size
         return specs.BoundedArray((n,), np.float64, -f * np.ones(n), f * np.ones(n), name="f_cos_f_sin")
 
+    def observation_spec(self, physics):
+        b = self.spec.config.body
+        n = b.n_segments
+        shapes = {"mechanosensors": (self.spec.n_mechanosensors,), "phases": (b.n_oscillators,),
+                  "segment_positions": (n, 2), "gripping": (n,), "touching": (n,), "bending_angles": (b.n_rtts,)}
+        return collections.OrderedDict(
+            (k, specs.Array(shape, np.float64, name=k)) for k, shape in shapes.items())
+
     def initialize_episode(self, physics: Physics) -> None:
         if self._cpg is None or self._cpg.layout is not physics.layout:
             self._cpg = cpg_lib.CPG(self.spec.config, physics.layout, 1, self.spec.hamper_sensor)

@@ -1,0 +1,55 @@
+"""The MuJoCo model against the paper's point-mass model (sensecpg_mj.validate)."""
+
+import numpy as np
+import pytest
+
+from sensecpg_mj import gaits, validate
+from sensecpg_mj.engine import Engine
+from sensecpg_mj.reference.pointmass import PointMassModel
+from sensecpg_mj.suite import task_spec
+
+
+@pytest.mark.parametrize("check", [validate.rest, validate.relaxation, validate.rtts_step, validate.grip_pull,
+                                   validate.grip_lift], ids=lambda f: f.__name__)
+def test_elementary_responses_agree(check):
+    r = check()
+    assert r["ok"], r
+
+
+def test_relaxation_follows_the_analytic_chain():
+    r = validate.relaxation()
+    assert r["analytic"] == pytest.approx(0.0337, abs=5e-4)  # c / k-scale time of the 5-mass chain
+    assert r["mujoco"] == pytest.approx(r["analytic"], rel=0.05)
+    assert r["reference"] == pytest.approx(r["analytic"], rel=0.01)
+
+
+@pytest.mark.parametrize("task, lag", validate.GAITS)
+def test_open_loop_gaits_agree(task, lag):
+    r = validate.gait(task, lag)
+    assert r["same_grip_sequence"], r
+    assert r["grips"] >= 20
+    assert r["max_release_difference_s"] <= 0.01  # releases are set by the phase alone
+    assert np.sign(r["mujoco"]) == np.sign(r["reference"]) and abs(r["reference"]) > 0.05
+    lo, hi = validate.RATIO_BOUNDS
+    assert lo <= r["ratio"] <= hi, r
+
+
+@pytest.mark.parametrize("task, lag", validate.GAITS_NO_GRIP)
+def test_gaits_without_grips_agree(task, lag):
+    r = validate.gait(task, lag, body=validate.NO_GRIP)
+    # theta_grip = -1: only a phase of exactly 3 pi / 2 grips, which the wave gives the tail
+    # at t = 0 for one control step
+    assert r["grips"] <= 1 and abs(r["reference"]) > 0.005
+    lo, hi = validate.RATIO_BOUNDS
+    assert lo <= r["ratio"] <= hi, r
+
+
+@pytest.mark.parametrize("variant", [{"viscous": False}, {"damping": "full"}])
+def test_the_ratio_bound_catches_known_pitfalls(variant):
+    spec = task_spec("crawl", time_limit=10.0)
+    phases = gaits.travelling_wave(spec.config.body, lag=0.5)
+    dx_mj = Engine(spec, 1, 1).run(np.zeros(16), phases=phases).returns[0]
+    rec = PointMassModel(spec.config, 1, **variant).run(np.zeros(16), spec.n_control_steps, phases=phases)
+    ratio = dx_mj / (rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
+    lo, hi = validate.RATIO_BOUNDS
+    assert not lo <= ratio <= hi
