@@ -54,13 +54,15 @@ def _policy(spec, population: int, seed: int):
     rng = np.random.default_rng(seed)
     w = rng.normal(scale=FEEDBACK_SCALE, size=(population, spec.action_size, spec.n_mechanosensors))
 
-    def policy(obs):
-        return np.einsum("pam,pm->pa", w, obs.mechanosensors)
+    def policy(obs):  # the engine's groups are contiguous runs of copies: slice, do not copy
+        rows = slice(obs.copies[0], obs.copies[-1] + 1)
+        return np.einsum("pam,pm->pa", w[rows], obs.mechanosensors)
     return policy
 
 
-def physics_speed(n: int, seconds: float, seed: int = 0) -> dict:
-    """Physics steps per second on one core, replaying a recorded gait in C."""
+def physics_speed(n: int, seconds: float, seed: int = 0, repeat: int = 1) -> dict:
+    """Physics steps per second on one core, replaying a recorded gait in C (the
+    fastest of `repeat` replays)."""
     spec = task_spec("crawl", n_segments=n, time_limit=seconds)
     eng = Engine(spec, 1, threads=1)
     phases = gaits.travelling_wave(spec.config.body)
@@ -76,10 +78,12 @@ def physics_speed(n: int, seconds: float, seed: int = 0) -> dict:
     assert ctrl.shape[1] == mujoco.mj_stateSize(m, int(spec_bits))
     control = np.repeat(ctrl, n_sub, axis=0)[None]
     batch = mujoco.batch.Batch(m, 1, 1)
-    batch.reset()
-    t0 = time.perf_counter()
-    out = batch.rollout(control.shape[1], control=control, control_spec=int(spec_bits), record=("qpos",))
-    wall = time.perf_counter() - t0
+    wall = math.inf
+    for _ in range(repeat):
+        batch.reset()
+        t0 = time.perf_counter()
+        out = batch.rollout(control.shape[1], control=control, control_spec=int(spec_bits), record=("qpos",))
+        wall = min(wall, time.perf_counter() - t0)
     if not np.all(np.isfinite(out["qpos"])):
         raise RuntimeError(f"N={n}: the replayed gait diverged")
     steps = control.shape[1]
@@ -117,7 +121,7 @@ def measure(segments=DEFAULT_SEGMENTS, population: int = 20, threads: int = 2, r
         spec = task_spec("crawl", n_segments=n)
         ps = physics_seconds or (20.0 if n <= 20 else 10.0)
         bs = batch_seconds or _default_batch_seconds(n)
-        speed = physics_speed(n, ps, seed)
+        speed = physics_speed(n, ps, seed, repeat)
         over = batch_overhead(n, population, threads, bs, repeat, seed)
         row = {"segments": n, "timestep": spec.config.timestep, **speed, "physics_seconds": ps,
                "population": population, "threads": threads, "episode_seconds": bs, **over}

@@ -22,8 +22,8 @@ Timing within a control step k (t_k = k * 0.01 s):
 2. the policy maps the observation to an action;
 3. `apply` integrates Eq. (1) to phi_{k+1}, sets the RTTS targets from phi_{k+1},
    decides the grips from phi_{k+1} and the contacts of step 1, and moves the
-   anchor of every new grip to its segment's current position (exact forward
-   kinematics of qpos, so a new grip starts with no spring force);
+   anchor of every new grip to its segment's current position (MuJoCo's kinematics
+   of the current qpos, so a new grip starts with no spring force);
 4. physics advances to t_{k+1}.
 """
 
@@ -32,6 +32,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Protocol
 
+import math
+
+import mujoco
 import numpy as np
 
 from sensecpg_mj.config import CaterpillarConfig
@@ -96,15 +99,19 @@ class Observation:
     gripping: np.ndarray        # (P, N) bool
     touching: np.ndarray        # (P, N) bool: on the substrate
     hampered: np.ndarray        # (P,) bool: Eq. (14) for the head (False off the step)
+    copies: np.ndarray          # (P,) which copies of a population these rows are
 
 
 class CPG:
     """Oscillators, grippers and sensors of P caterpillars sharing one model."""
 
     def __init__(self, cfg: CaterpillarConfig, layout: Layout, batch_size: int = 1,
-                 hamper_sensor: bool = False):
+                 hamper_sensor: bool = False, copies: np.ndarray | None = None):
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        self.copies = np.arange(batch_size) if copies is None else np.asarray(copies)
+        if self.copies.shape != (batch_size,):
+            raise ValueError(f"copies must have shape ({batch_size},), got {self.copies.shape}")
         self.cfg = cfg
         self.layout = layout
         self.p = batch_size
@@ -127,7 +134,7 @@ class CPG:
         self._sin = np.zeros((self.p, self.n_osc))
         # Indices into the MuJoCo arrays; slices where they are contiguous, because this
         # runs every control step and a slice is a view (docs: the benchmark).
-        self._xz = (layout.segment_body[:, None], np.array([0, 2]))
+        self._seg_bodies = layout.segment_body
         self._rtts_act = _index(layout.rtts_actuator)
         self._dx = _index(layout.damper_x)
         self._grip_eq = _index(layout.grip_eq)
@@ -138,6 +145,14 @@ class CPG:
         self._sensors_grouped = bool(np.array_equal(layout.grip_sensor, 6 * np.arange(self.n))
                                      and np.array_equal(layout.hold_sensor, layout.grip_sensor + 3))
         self._hold_offset = self._sign * HOLD_LENGTH
+        self._n_sensors = b.n_mechanosensors + int(hamper_sensor)
+        # Eq. (11) as theta_tar = c0 - c1 cos(phi), and Eq. (1)'s omega dt
+        self._c1 = 0.5 * (b.theta_max - b.theta_min)
+        self._c0 = b.theta_min + self._c1
+        self._omega_dt = b.omega * self.dt
+        if layout.model is None:
+            raise ValueError("the CPG needs a Layout made by Layout.from_model")
+        self._kin = mujoco.MjData(layout.model)  # scratch data for the kinematics of new grips
         self._mocap = layout.anchor_mocap
         self._hold_mocap = layout.hold_mocap
 
@@ -156,10 +171,11 @@ class CPG:
                     f"action has shape {a.shape}, expected {want[1:] if self.p == 1 else want}: "
                     f"[f_cos, f_sin] of the {self.n_osc} oscillators (RTTS 1..{self.n - 2}, "
                     f"then grippers 0..{self.n - 1})")
-        if not np.all(np.isfinite(a)):
-            raise ValueError("action contains NaN or infinite values")
         f = self.cfg.body.f_max
-        return np.clip(a, -f, f)
+        a = np.minimum(np.maximum(a, -f), f)  # np.clip, without its overhead
+        if math.isnan(a.sum()):  # one reduction: clipping has made every other value finite
+            raise ValueError("action contains NaN values")
+        return a
 
     # -- episode ----------------------------------------------------------------
     def reset(self, io: IO, phases: np.ndarray | None = None) -> None:
@@ -182,7 +198,7 @@ class CPG:
 
     def observe(self, io: IO) -> Observation:
         """Read the sensors (see the module docstring for their timing)."""
-        pos = io.xpos[:, self._xz[0], self._xz[1]]
+        pos = io.xpos[:, self._seg_bodies, ::2]  # (x, z): a view of the gathered rows
         touching = self._update_touching(io, pos)
         torque = io.actuator_force[:, self._rtts_act]  # k_RTTS (theta_tar - theta)
         # Gripper tension: the force the gripper exerts on its segment, i.e. the forces of
@@ -190,27 +206,36 @@ class CPG:
         # and damper -k_grip (x - x_grip) - c_grip xdot, in z the force that holds z. z is
         # measured along the substrate normal, from the substrate to the body.
         sd = io.sensordata
-        if self._sensors_grouped:
-            f = sd[:, :6 * self.n].reshape(self.p, self.n, 2, 3).sum(axis=2)
-            fx, fz = f[..., 0], f[..., 2]
+        if self._sensors_grouped:  # strided views: grip x, hold x, grip z, hold z
+            fx, fz = sd[:, 0:6 * self.n:6] + sd[:, 3:6 * self.n:6], sd[:, 2:6 * self.n:6] + sd[:, 5:6 * self.n:6]
         else:
             fx, fz = sd[:, self._sx[0]] + sd[:, self._sx[1]], sd[:, self._sz[0]] + sd[:, self._sz[1]]
-        fgx = (fx + io.actuator_force[:, self._dx]) * self.gripping
-        fgz = fz * (self.gripping * self._sign)
         hampered = self._hampered(pos)
-        parts = [torque, fgx, fgz]  # Eq. (12)
+        # Eq. (12), with the hamper flag last when the task has one
+        ms = np.empty((self.p, self._n_sensors))
+        nr, n = self.n_rtts, self.n
+        ms[:, :nr] = torque
+        gx, gz = ms[:, nr:nr + n], ms[:, nr + n:nr + 2 * n]
+        np.add(fx, io.actuator_force[:, self._dx], out=gx)
+        gx *= self.gripping
+        np.multiply(fz, self.gripping, out=gz)
+        if self._sign < 0:
+            gz *= -1.0
         if self.hamper_sensor:
-            parts.append(hampered[:, None].astype(float))
-        return Observation(mechanosensors=np.concatenate(parts, axis=1), phases=self.phases.copy(),
-                           positions=pos, gripping=self.gripping.copy(), touching=touching,
-                           hampered=hampered)
+            ms[:, -1] = hampered
+        return Observation(mechanosensors=ms, phases=self.phases.copy(), positions=pos,
+                           gripping=self.gripping.copy(), touching=touching, hampered=hampered,
+                           copies=self.copies)
 
     def apply(self, io: IO, action: np.ndarray) -> None:
         """Advance the oscillators with `action` and write the actuator targets and grips."""
         a = self.check_action(action)
-        f_cos, f_sin = a[:, :self.n_osc], a[:, self.n_osc:]
         # Eq. (1), forward Euler over one control step; cos/sin of phi_k are cached.
-        self.phases += self.dt * (self.cfg.body.omega + f_cos * self._cos + f_sin * self._sin)
+        dphi = a[:, :self.n_osc] * self._cos
+        dphi += a[:, self.n_osc:] * self._sin
+        dphi *= self.dt
+        dphi += self._omega_dt
+        self.phases += dphi
         self._drive(io)
 
     # -- internals --------------------------------------------------------------
@@ -219,38 +244,51 @@ class CPG:
         np.cos(self.phases, out=self._cos)
         np.sin(self.phases, out=self._sin)
         # Eq. (11) on the RTTS phases.
-        io.ctrl[:, self._rtts_act] = (0.5 * (b.theta_max - b.theta_min) * (1.0 - self._cos[:, :self.n_rtts])
-                                      + b.theta_min)
+        io.ctrl[:, self._rtts_act] = self._c0 - self._c1 * self._cos[:, :self.n_rtts]
         # The gripper rule. A grip can begin only on the substrate; once held, the
         # paper freezes the segment's z, so it stays on the substrate until release.
         wants = self._sin[:, self.n_rtts:] <= b.theta_grip
         grip = wants & (self.gripping | self.touching)
-        onset = grip & ~self.gripping
+        onset = grip > self.gripping
         if onset.any():
-            # Anchor each new grip where its segment is now (exact kinematics of qpos),
-            # so the grip starts with no force; the z hold's anchor goes below (above on
-            # the ceiling) by the hold's length.
-            rows, segs = np.nonzero(onset)
-            some = onset.any(axis=1)
-            now = self.layout.segment_positions(io.qpos[some])[np.cumsum(some)[rows] - 1, segs]
-            self.anchors[rows, segs] = now
-            io.mocap_pos[rows, self._mocap[segs], 0] = now[:, 0]
-            io.mocap_pos[rows, self._mocap[segs], 2] = now[:, 1]
-            io.mocap_pos[rows, self._hold_mocap[segs], 0] = now[:, 0]
-            io.mocap_pos[rows, self._hold_mocap[segs], 2] = now[:, 1] - self._hold_offset
+            self._anchor(io, onset)
         self.gripping = grip
         io.eq_active[:, self._grip_eq] = grip
         io.eq_active[:, self._hold_eq] = grip
         # The x damper: the gripper's c_grip, or viscous friction on a touching free segment.
-        io.ctrl[:, self._dx] = np.where(grip, b.c_grip, self.touching * b.eta_viscosity)
+        damping = self.touching * b.eta_viscosity
+        damping[grip] = b.c_grip
+        io.ctrl[:, self._dx] = damping
+
+    def _anchor(self, io: IO, onset: np.ndarray) -> None:
+        """Anchor each new grip where its segment is now, so the grip starts with no
+        force; the z hold's anchor goes below (above on the ceiling) by its length.
+
+        The positions come from MuJoCo's own kinematics of the current qpos, run on a
+        scratch MjData for just the copies that start a grip (a few microseconds each,
+        against tens for the vectorized NumPy kinematics, which do not shrink with P).
+        """
+        kin, model, bodies = self._kin, self.layout.model, self._seg_bodies
+        for r in np.flatnonzero(onset.any(axis=1)):
+            kin.qpos[:] = io.qpos[r]
+            mujoco.mj_kinematics(model, kin)
+            segs = np.flatnonzero(onset[r])
+            now = kin.xpos[bodies[segs]]
+            self.anchors[r, segs] = now[:, ::2]
+            io.mocap_pos[r, self._mocap[segs]] = now
+            now[:, 2] -= self._hold_offset
+            io.mocap_pos[r, self._hold_mocap[segs]] = now
 
     def _update_touching(self, io: IO, pos: np.ndarray | None = None) -> np.ndarray:
         if pos is None:
-            pos = io.xpos[:, self._xz[0], self._xz[1]]
-        z_rest = self._z_rest
+            pos = io.xpos[:, self._seg_bodies, ::2]
+        z = pos[..., 1]
         if self._step:
-            z_rest = z_rest + self.cfg.terrain.height(pos[..., 0])
-        self.touching = self._sign * (pos[..., 1] - z_rest) <= self._tol
+            self.touching = z - self.cfg.terrain.height(pos[..., 0]) <= self._z_rest + self._tol
+        elif self._sign > 0:
+            self.touching = z <= self._z_rest + self._tol
+        else:  # the ceiling: the substrate is above
+            self.touching = z >= self._z_rest - self._tol
         return self.touching
 
     def _hampered(self, pos: np.ndarray) -> np.ndarray:

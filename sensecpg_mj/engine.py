@@ -1,22 +1,30 @@
 """The population engine: P copies of a task stepped together on `mujoco.batch`.
 
 The copies share one compiled model and the vectorized CPG of `sensecpg_mj.cpg`;
-each takes its own actions. `mujoco.batch` steps them on C threads without the
-GIL, and its results are bit-identical to a loop over one MjData per copy, so a
-rollout here equals P separate `suite` environments (tests/test_engine.py).
+each takes its own actions. `mujoco.batch` steps them in C without the GIL, and its
+results are bit-identical to a loop over one MjData per copy, so a rollout here
+equals P separate `suite` environments (tests/test_engine.py).
 
     engine = Engine(task_spec("crawl"), population=20, threads=2)
-    rollout = engine.run(policy)          # policy(Observation) -> (P, 2 n_osc)
+    rollout = engine.run(policy)          # policy(Observation) -> (len(obs.copies), 2 n_osc)
     rollout.returns                       # (P,) the paper's episodic rewards
 
+With `threads` > 1 the population is split into that many groups, each on its own
+one-thread `Batch` and driven by its own Python thread: while one group's physics
+runs (without the GIL), another group's CPG and policy run in NumPy, so the
+controller's cost hides behind the physics. A policy therefore sees one group at a
+time; `Observation.copies` says which copies (rows of the population) it holds.
+
 A copy whose physics diverges (MuJoCo's bad qacc, qvel or qpos warnings, or a
-non-finite state) is
-frozen at that step, its return is NaN and `diverged_at` gives the control step.
+non-finite state) is frozen at that step, its return is NaN and `diverged_at` gives
+the control step.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
+import math
 import os
 from typing import Callable, Sequence, Union
 
@@ -32,10 +40,11 @@ __all__ = ["Engine", "Rollout", "Policy", "per_copy", "constant_policy", "BatchI
 
 Policy = Callable[[cpg_lib.Observation], np.ndarray]
 
-# Warnings that mean the physics blew up; MuJoCo then resets the simulation and
-# goes on, so they must be caught. batch.warning[..., w, 1] counts warning w.
-_DIVERGED = [int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQVEL),
-             int(mujoco.mjtWarning.mjWARN_BADQPOS)]
+# Warnings that mean the physics blew up (bad qpos, qvel, qacc); MuJoCo then resets
+# the simulation and goes on, so they must be caught. batch.warning[..., w, 1] counts
+# warning w; the three are neighbours, so a slice views their counters.
+_DIVERGED = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
+assert _DIVERGED.stop - _DIVERGED.start == 3 and int(mujoco.mjtWarning.mjWARN_BADQVEL) == _DIVERGED.start + 1
 
 
 class BatchIO:
@@ -68,7 +77,8 @@ class Rollout:
     """With `record=True`: per control step k = 0..T, `time` (T+1,), `phases`
     (T+1, P, n_osc), `positions` (T+1, P, N, 2), `gripping` and `touching`
     (T+1, P, N), `mechanosensors` (T+1, P, M), `middle_x` (T+1, P), `qpos`
-    (T+1, P, nq); and `actions` (T, P, A)."""
+    (T+1, P, nq); and `actions` (T, P, A). A copy that stopped early (it fell or
+    diverged) repeats its last state."""
     inputs: dict[str, np.ndarray] | None = None
     """With `record_inputs=True`: what the CPG wrote before each physics step,
     `ctrl` (T, P, nu), `eq_active` (T, P, neq), `mocap_pos` (T, P, nmocap, 3)."""
@@ -83,9 +93,9 @@ class Rollout:
 
 
 def constant_policy(actions: np.ndarray) -> Policy:
-    """A policy that returns the same (P, A) actions at every step."""
+    """A policy that gives copy i the actions[i] at every step; actions is (P, A)."""
     actions = np.asarray(actions, dtype=float)
-    return lambda obs: actions
+    return lambda obs: actions[obs.copies]
 
 
 def per_copy(policies: Sequence[Callable[[dict], np.ndarray]]) -> Policy:
@@ -94,18 +104,36 @@ def per_copy(policies: Sequence[Callable[[dict], np.ndarray]]) -> Policy:
     policies = list(policies)
 
     def policy(obs: cpg_lib.Observation) -> np.ndarray:
-        if len(policies) != obs.phases.shape[0]:
-            raise ValueError(f"per_copy got {len(policies)} policies for {obs.phases.shape[0]} copies")
+        if obs.copies.max() >= len(policies):
+            raise ValueError(f"per_copy got {len(policies)} policies for a population of at least "
+                             f"{obs.copies.max() + 1} copies")
         return np.stack([
-            np.asarray(f({"mechanosensors": obs.mechanosensors[i], "phases": obs.phases[i],
-                          "segment_positions": obs.positions[i], "gripping": obs.gripping[i],
-                          "touching": obs.touching[i]}), dtype=float)
-            for i, f in enumerate(policies)])
+            np.asarray(policies[c]({"mechanosensors": obs.mechanosensors[i], "phases": obs.phases[i],
+                                    "segment_positions": obs.positions[i], "gripping": obs.gripping[i],
+                                    "touching": obs.touching[i]}), dtype=float)
+            for i, c in enumerate(obs.copies)])
     return policy
 
 
+class _Group:
+    """A contiguous slice of the population on its own one-thread Batch."""
+
+    def __init__(self, engine: "Engine", copies: np.ndarray):
+        self.copies = copies
+        self.n = len(copies)
+        self.batch = mujoco.batch.Batch(engine.model, self.n, 1)
+        self.io = BatchIO(self.batch)
+        self.cpg = cpg_lib.CPG(engine.spec.config, engine.layout, self.n, engine.spec.hamper_sensor,
+                               copies=copies)
+
+    def reset(self, phases: np.ndarray | None) -> cpg_lib.Observation:
+        self.batch.reset()
+        self.cpg.reset(self.io, None if phases is None else phases[self.copies])
+        return self.cpg.observe(self.io)
+
+
 class Engine:
-    """P copies of a caterpillar task on one `mujoco.batch.Batch`."""
+    """P copies of a caterpillar task on `mujoco.batch`."""
 
     def __init__(self, spec: Union[TaskSpec, str], population: int, threads: int | None = None):
         if isinstance(spec, str):
@@ -121,110 +149,166 @@ class Engine:
         self.threads = int(min(threads, population))
         self.model = mujoco.MjModel.from_xml_string(spec.xml())
         self.layout = Layout.from_model(self.model, spec.config)
-        self.batch = mujoco.batch.Batch(self.model, self.population, self.threads)
-        self.io = BatchIO(self.batch)
-        self.cpg = cpg_lib.CPG(spec.config, self.layout, self.population, spec.hamper_sensor)
+        self.groups = [_Group(self, c) for c in np.array_split(np.arange(self.population), self.threads)]
+        self._pool = (concurrent.futures.ThreadPoolExecutor(self.threads, thread_name_prefix="sensecpg-engine")
+                      if self.threads > 1 else None)
+        self._replay_batch: mujoco.batch.Batch | None = None
         self._n_sub = spec.config.n_substeps
 
-    def reset(self, phases: np.ndarray | None = None) -> cpg_lib.Observation:
-        """Reset every copy to the initial state; returns the first observation."""
-        self.batch.reset()
-        self.cpg.reset(self.io, phases)
-        return self.cpg.observe(self.io)
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    def reset(self, phases: np.ndarray | None = None) -> list[cpg_lib.Observation]:
+        """Reset every copy to the initial state; returns each group's first observation."""
+        phases = self._phases(phases)
+        return [g.reset(phases) for g in self.groups]
+
+    def _phases(self, phases):
+        if phases is None:
+            return None
+        phases = np.asarray(phases, dtype=float)
+        n_osc = self.spec.config.body.n_oscillators
+        if phases.shape not in ((n_osc,), (self.population, n_osc)):
+            raise ValueError(f"phases must have shape ({n_osc},) or ({self.population}, {n_osc}), "
+                             f"got {phases.shape}")
+        return np.broadcast_to(phases, (self.population, n_osc))
 
     def run(self, policy: Policy | np.ndarray, *, n_steps: int | None = None,
             phases: np.ndarray | None = None, record: bool = False, record_inputs: bool = False,
             progress: Callable[[int, int], None] | None = None) -> Rollout:
         """Run one episode of every copy.
 
-        `policy` maps an `Observation` (batched over P) to (P, 2 n_osc) actions; an
-        array is used as constant actions. `n_steps` defaults to the task's episode.
-        `phases` overrides the initial oscillator phases, (n_osc,) or (P, n_osc).
+        `policy` maps an `Observation` of some copies (`obs.copies`) to their
+        (len(obs.copies), 2 n_osc) actions; an array, (2 n_osc,) or (P, 2 n_osc), is
+        used as constant actions. `n_steps` defaults to the task's episode. `phases`
+        overrides the initial oscillator phases, (n_osc,) or (P, n_osc). `progress`
+        is called with (step, n_steps) as the first group advances.
         """
         if not callable(policy):
             policy = constant_policy(np.broadcast_to(np.asarray(policy, dtype=float),
                                                      (self.population, self.spec.action_size)))
-        spec, p, io, cpg = self.spec, self.population, self.io, self.cpg
-        t_total = spec.n_control_steps if n_steps is None else int(n_steps)
+        t_total = self.spec.n_control_steps if n_steps is None else int(n_steps)
         if t_total < 0:
             raise ValueError(f"n_steps must be >= 0, got {n_steps}")
-        obs = self.reset(phases)
+        phases = self._phases(phases)
+        jobs = [(g, policy, t_total, phases, record, record_inputs, progress if i == 0 else None)
+                for i, g in enumerate(self.groups)]
+        if self._pool is None:
+            parts = [self._run_group(*j) for j in jobs]
+        else:
+            parts = list(self._pool.map(lambda j: self._run_group(*j), jobs))
+        cat = np.concatenate
+        returns = cat([p["returns"] for p in parts])
+        rec = inp = None
+        if record:
+            rec = {k: (parts[0]["record"][k] if k == "time" else cat([p["record"][k] for p in parts], axis=1))
+                   for k in parts[0]["record"]}
+        if record_inputs:
+            inp = {k: cat([p["inputs"][k] for p in parts], axis=1) for k in parts[0]["inputs"]}
+        return Rollout(returns=returns, diverged_at=cat([p["diverged_at"] for p in parts]),
+                       fell_at=cat([p["fell_at"] for p in parts]), n_steps=t_total, record=rec, inputs=inp)
+
+    def _run_group(self, g: _Group, policy: Policy, t_total: int, phases, record: bool, record_inputs: bool,
+                   progress) -> dict:
+        spec, io, cpg, n = self.spec, g.io, g.cpg, g.n
+        obs = g.reset(phases)
         x0 = io.qpos[:, self.layout.root_x].copy()
-        diverged_at = np.full(p, -1)
-        fell_at = np.full(p, -1)
-        fell_return = np.zeros(p)
-        alive = np.ones(p, dtype=bool)
-        warn0 = self.batch.warning[:, _DIVERGED, 1].sum(axis=1)
-        rec = _Recorder(self, t_total, obs) if record else None
-        inputs = _InputRecorder(self, t_total) if record_inputs else None
+        diverged_at = np.full(n, -1)
+        fell_at = np.full(n, -1)
+        fell_return = np.zeros(n)
+        alive = np.ones(n, dtype=bool)
+        counters = g.batch.warning[:, _DIVERGED, 1]  # a live view
+        warn0 = counters.sum(axis=1)
+        total0 = int(warn0.sum())
+        rec = _Recorder(self, g, t_total, obs) if record else None
+        inputs = _InputRecorder(self, g, t_total) if record_inputs else None
         ids = None
         for k in range(t_total):
             action = policy(obs)
             cpg.apply(io, action)
             if inputs is not None:
                 inputs.add(k)
-            self.batch.step(ids, nstep=self._n_sub)
+            g.batch.step(ids, nstep=self._n_sub)
             obs = cpg.observe(io)
-            warn = self.batch.warning[:, _DIVERGED, 1].sum(axis=1)
-            bad = alive & ((warn > warn0) | ~np.isfinite(io.qpos).all(axis=1))
+            stopped = None
+            # one scalar test a step: MuJoCo warns (and resets the copy) before a state can
+            # become non-finite; the sum catches anything else
+            if int(counters.sum()) > total0 or not math.isfinite(io.qpos.sum()):
+                bad = alive & ((counters.sum(axis=1) > warn0) | ~np.isfinite(io.qpos).all(axis=1))
+                total0, warn0 = int(counters.sum()), counters.sum(axis=1)
+                diverged_at[bad] = k
+                stopped = bad
             if spec.fall_penalty:
-                fall = alive & ~bad & ~obs.touching.any(axis=1)
+                fall = alive & ~obs.touching.any(axis=1)
+                if stopped is not None:
+                    fall &= ~stopped
                 if fall.any():
                     fell_at[fall] = k
                     fell_return[fall] = fall_penalty((k + 1) * spec.config.sim.control_dt, spec.time_limit)
-                    alive &= ~fall
-                    ids = None if alive.all() else np.flatnonzero(alive)
-            if bad.any():
-                diverged_at[bad] = k
-                alive &= ~bad
+                    stopped = fall if stopped is None else stopped | fall
+            if stopped is not None and stopped.any():
+                alive &= ~stopped
                 ids = None if alive.all() else np.flatnonzero(alive)
             if rec is not None:
-                rec.add(k + 1, obs, action)
+                rec.add(k + 1, obs, action, alive)
             if progress is not None:
                 progress(k + 1, t_total)
-            if not alive.any():
+            if ids is not None and not len(ids):
+                if rec is not None:
+                    rec.fill(k + 1)
                 break
         returns = io.qpos[:, self.layout.root_x] - x0
         returns = np.where(fell_at >= 0, fell_return, returns)
         returns = np.where(diverged_at >= 0, np.nan, returns)
-        return Rollout(returns=returns, diverged_at=diverged_at, fell_at=fell_at, n_steps=t_total,
-                       record=rec.result() if rec else None, inputs=inputs.result() if inputs else None)
+        return {"returns": returns, "diverged_at": diverged_at, "fell_at": fell_at,
+                "record": rec.result() if rec else None, "inputs": inputs.result() if inputs else None}
 
     def replay(self, inputs: dict[str, np.ndarray]) -> np.ndarray:
-        """Step the batch through recorded inputs with no controller work (the
-        benchmark's floor); returns the final qpos, (P, nq)."""
-        self.batch.reset()
-        io = self.io
+        """Step all copies through recorded inputs with no controller work, on one
+        Batch with `threads` threads: the benchmark's floor. Returns the final qpos."""
+        if self._replay_batch is None:
+            self._replay_batch = mujoco.batch.Batch(self.model, self.population, self.threads)
+        batch = self._replay_batch
+        batch.reset()
+        ctrl_io, eq_io, mocap_io = batch.bind("ctrl"), batch.bind("eq_active"), batch.bind("mocap_pos")
         ctrl, eq, mocap = inputs["ctrl"], inputs["eq_active"], inputs["mocap_pos"]
         for k in range(ctrl.shape[0]):
-            io.ctrl[:] = ctrl[k]
-            io.eq_active[:] = eq[k]
-            io.mocap_pos[:] = mocap[k]
-            self.batch.step(nstep=self._n_sub)
-        return io.qpos.copy()
+            ctrl_io[:] = ctrl[k]
+            eq_io[:] = eq[k]
+            mocap_io[:] = mocap[k]
+            batch.step(nstep=self._n_sub)
+        return batch.bind("qpos").copy()
 
 
 class _Recorder:
-    def __init__(self, engine: Engine, t_total: int, obs0: cpg_lib.Observation):
-        p, spec = engine.population, engine.spec
-        self.engine = engine
+    def __init__(self, engine: Engine, group: _Group, t_total: int, obs0: cpg_lib.Observation):
+        n, spec = group.n, engine.spec
+        self.engine, self.group = engine, group
         n1 = t_total + 1
         self.n = 1
         self.data = {
             "time": np.arange(n1) * spec.config.sim.control_dt,
-            "phases": np.zeros((n1, p, spec.config.body.n_oscillators)),
-            "positions": np.zeros((n1, p, spec.config.body.n_segments, 2)),
-            "gripping": np.zeros((n1, p, spec.config.body.n_segments), dtype=bool),
-            "touching": np.zeros((n1, p, spec.config.body.n_segments), dtype=bool),
-            "mechanosensors": np.zeros((n1, p, spec.n_mechanosensors)),
-            "middle_x": np.zeros((n1, p)),
-            "qpos": np.zeros((n1, p, engine.model.nq)),
-            "actions": np.zeros((t_total, p, spec.action_size)),
+            "phases": np.zeros((n1, n, spec.config.body.n_oscillators)),
+            "positions": np.zeros((n1, n, spec.config.body.n_segments, 2)),
+            "gripping": np.zeros((n1, n, spec.config.body.n_segments), dtype=bool),
+            "touching": np.zeros((n1, n, spec.config.body.n_segments), dtype=bool),
+            "mechanosensors": np.zeros((n1, n, spec.n_mechanosensors)),
+            "middle_x": np.zeros((n1, n)),
+            "qpos": np.zeros((n1, n, engine.model.nq)),
+            "actions": np.zeros((t_total, n, spec.action_size)),
         }
         self._put(0, obs0)
 
     def _put(self, k: int, obs: cpg_lib.Observation) -> None:
-        d, io, lay = self.data, self.engine.io, self.engine.layout
+        d, io, lay = self.data, self.group.io, self.engine.layout
         d["phases"][k] = obs.phases
         d["positions"][k] = obs.positions
         d["gripping"][k] = obs.gripping
@@ -233,24 +317,32 @@ class _Recorder:
         d["qpos"][k] = io.qpos
         d["middle_x"][k] = io.qpos[:, lay.root_x] + lay.root_x0
 
-    def add(self, k: int, obs: cpg_lib.Observation, action: np.ndarray) -> None:
+    def add(self, k: int, obs: cpg_lib.Observation, action: np.ndarray, alive: np.ndarray) -> None:
         self._put(k, obs)
-        self.data["actions"][k - 1] = self.engine.cpg.check_action(action)
+        self.data["actions"][k - 1] = self.group.cpg.check_action(action)
         self.n = k + 1
 
-    def result(self) -> dict[str, np.ndarray]:
-        out = {}
+    def fill(self, k: int) -> None:
+        """Every copy stopped at step k: repeat the last state to the end."""
         for key, v in self.data.items():
-            out[key] = v[: self.n - 1] if key == "actions" else v[: self.n]
-        return out
+            if key == "time":
+                continue
+            if key == "actions":
+                v[k:] = 0.0
+            else:
+                v[k + 1:] = v[k]
+        self.n = len(self.data["time"])
+
+    def result(self) -> dict[str, np.ndarray]:
+        return {key: (v[: self.n - 1] if key == "actions" else v[: self.n]) for key, v in self.data.items()}
 
 
 class _InputRecorder:
-    def __init__(self, engine: Engine, t_total: int):
-        self.io = engine.io
-        p, m = engine.population, engine.model
-        self.data = {"ctrl": np.zeros((t_total, p, m.nu)), "eq_active": np.zeros((t_total, p, m.neq)),
-                     "mocap_pos": np.zeros((t_total, p, m.nmocap, 3))}
+    def __init__(self, engine: Engine, group: _Group, t_total: int):
+        self.io = group.io
+        n, m = group.n, engine.model
+        self.data = {"ctrl": np.zeros((t_total, n, m.nu)), "eq_active": np.zeros((t_total, n, m.neq)),
+                     "mocap_pos": np.zeros((t_total, n, m.nmocap, 3))}
         self.n = 0
 
     def add(self, k: int) -> None:

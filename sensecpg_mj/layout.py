@@ -58,6 +58,8 @@ class Layout:
     """World z of the root segment at qpos = 0."""
     visual_geom: np.ndarray
     """(N,) geom id of the visual sphere of segment i."""
+    model: mujoco.MjModel = dataclasses.field(compare=False, repr=False, default=None)
+    """The compiled model these indices belong to."""
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, cfg: CaterpillarConfig) -> "Layout":
@@ -95,6 +97,7 @@ class Layout:
             root_x0=float(model.body_pos[model.body(nm.segment(cfg.body.middle)).id][0]),
             root_z0=float(model.body_pos[model.body(nm.segment(cfg.body.middle)).id][2]),
             visual_geom=ids("geom", [nm.segment(i) for i in range(n)]),
+            model=model,
         )
 
     def segment_positions(self, qpos: np.ndarray) -> np.ndarray:

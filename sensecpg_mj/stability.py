@@ -55,9 +55,10 @@ def check(task: str, timestep: float, *, n_segments: int | None = None, seconds:
     shortest = np.full(p, np.inf)
 
     def policy(obs):
+        c = obs.copies
         links = np.linalg.norm(np.diff(obs.positions, axis=1), axis=2)
-        np.minimum(shortest, links.min(axis=1), out=shortest)
-        return np.einsum("pam,pm->pa", w, obs.mechanosensors) + b
+        shortest[c] = np.minimum(shortest[c], links.min(axis=1))
+        return np.einsum("pam,pm->pa", w[c], obs.mechanosensors) + b[c]
 
     t0 = time.perf_counter()
     rollout = Engine(spec, p, threads=threads).run(policy, phases=phases)

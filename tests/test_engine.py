@@ -40,10 +40,27 @@ def test_engine_equals_separate_environments(task):
 
 def test_thread_count_does_not_change_results():
     spec = suite.task_spec("crawl", time_limit=2.0)
-    pol = engine.per_copy(linear_policies(spec, 4, seed=2))
-    a = engine.Engine(spec, 4, threads=1).run(pol, record=True)
-    b = engine.Engine(spec, 4, threads=2).run(pol, record=True)
-    np.testing.assert_array_equal(a.record["qpos"], b.record["qpos"])
+    pol = engine.per_copy(linear_policies(spec, 5, seed=2))
+    a = engine.Engine(spec, 5, threads=1).run(pol, record=True, record_inputs=True)
+    for threads in (2, 3):
+        e = engine.Engine(spec, 5, threads=threads)
+        assert len(e.groups) == threads
+        b = e.run(pol, record=True, record_inputs=True)
+        np.testing.assert_array_equal(a.record["qpos"], b.record["qpos"])
+        np.testing.assert_array_equal(a.inputs["ctrl"], b.inputs["ctrl"])
+        np.testing.assert_array_equal(a.returns, b.returns)
+
+
+def test_a_batched_policy_sees_which_copies_it_drives():
+    spec = suite.task_spec("crawl", time_limit=0.1)
+    seen = []
+
+    def policy(obs):
+        seen.append(obs.copies.copy())
+        return np.zeros((len(obs.copies), 16))
+    engine.Engine(spec, 5, threads=2).run(policy)
+    assert sorted(set(np.concatenate(seen).tolist())) == [0, 1, 2, 3, 4]
+    assert {tuple(c) for c in seen} == {(0, 1, 2), (3, 4)}
 
 
 def test_batched_policy_and_records(wave):
@@ -87,5 +104,7 @@ def test_bad_arguments():
     e = engine.Engine("crawl", 2, threads=1)
     with pytest.raises(ValueError, match=r"action has shape \(2, 15\)"):
         e.run(lambda obs: np.zeros((2, 15)), n_steps=3)
-    with pytest.raises(ValueError, match="per_copy got 3 policies for 2 copies"):
-        e.run(engine.per_copy([lambda o: np.zeros(16)] * 3), n_steps=3)
+    with pytest.raises(ValueError, match="per_copy got 1 policies for a population of at least 2"):
+        e.run(engine.per_copy([lambda o: np.zeros(16)]), n_steps=3)
+    with pytest.raises(ValueError, match=r"phases must have shape \(8,\) or \(2, 8\)"):
+        e.run(np.zeros(16), phases=np.zeros(5), n_steps=3)
