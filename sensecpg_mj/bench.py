@@ -6,7 +6,8 @@ For each N it measures, on this machine, in one run:
   second on one core, while the body moves in a gait with grips and contacts: the
   inputs of a recorded travelling-wave episode (ctrl, eq_active, anchors at every
   physics step) are replayed by `mujoco.batch.Batch.rollout` in C, so no Python
-  runs between steps;
+  runs between steps. `sim_per_wall_feedback` is the same for the gait of the batch
+  runs below (the wave plus random feedback, which grips more);
 * `batch_s`: wall seconds for a population of `population` episodes on
   `threads` threads with the CPG, the sensors and a linear feedback policy
   running in the loop (the `Engine`);
@@ -60,13 +61,16 @@ def _policy(spec, population: int, seed: int):
     return policy
 
 
-def physics_speed(n: int, seconds: float, seed: int = 0, repeat: int = 1) -> dict:
+def physics_speed(n: int, seconds: float, seed: int = 0, repeat: int = 1, feedback: bool = False,
+                  sim: dict | None = None) -> dict:
     """Physics steps per second on one core, replaying a recorded gait in C (the
-    fastest of `repeat` replays)."""
-    spec = task_spec("crawl", n_segments=n, time_limit=seconds)
+    fastest of `repeat` replays). The gait is the open-loop travelling wave, or with
+    `feedback` the wave plus the batch runs' random feedback."""
+    spec = task_spec("crawl", n_segments=n, time_limit=seconds, sim=sim)
     eng = Engine(spec, 1, threads=1)
     phases = gaits.travelling_wave(spec.config.body)
-    rec = eng.run(_policy(spec, 1, seed), phases=phases, record_inputs=True)
+    policy = _policy(spec, 1, seed) if feedback else np.zeros(spec.action_size)
+    rec = eng.run(policy, phases=phases, record_inputs=True)
     inputs = rec.inputs
     n_sub = spec.config.n_substeps
     m = eng.model
@@ -92,8 +96,9 @@ def physics_speed(n: int, seconds: float, seed: int = 0, repeat: int = 1) -> dic
             "grip_fraction": grip_fraction}
 
 
-def batch_overhead(n: int, population: int, threads: int, seconds: float, repeat: int, seed: int = 0) -> dict:
-    spec = task_spec("crawl", n_segments=n, time_limit=seconds)
+def batch_overhead(n: int, population: int, threads: int, seconds: float, repeat: int, seed: int = 0,
+                   sim: dict | None = None) -> dict:
+    spec = task_spec("crawl", n_segments=n, time_limit=seconds, sim=sim)
     eng = Engine(spec, population, threads=threads)
     phases = np.stack([gaits.travelling_wave(spec.config.body, lag=lag)
                        for lag in np.linspace(0.3, 1.5, population)])
@@ -113,30 +118,37 @@ def batch_overhead(n: int, population: int, threads: int, seconds: float, repeat
 
 def measure(segments=DEFAULT_SEGMENTS, population: int = 20, threads: int = 2, repeat: int = 3,
             physics_seconds: float | None = None, batch_seconds: float | None = None, seed: int = 0,
-            log=print) -> dict:
+            log=print, sim: dict | None = None) -> dict:
     rows = []
-    log(f"{'N':>3} {'timestep':>8} {'steps/s':>9} {'sim/wall':>9} {'episodes':>8} {'batch_s':>8} "
-        f"{'floor_s':>8} {'ratio':>6}")
+    log(f"{'N':>3} {'timestep':>8} {'steps/s':>9} {'sim/wall':>9} {'(feedback)':>10} {'episodes':>8} "
+        f"{'batch_s':>8} {'floor_s':>8} {'ratio':>6}")
     for n in segments:
-        spec = task_spec("crawl", n_segments=n)
+        spec = task_spec("crawl", n_segments=n, sim=sim)
         ps = physics_seconds or (20.0 if n <= 20 else 10.0)
         bs = batch_seconds or _default_batch_seconds(n)
-        speed = physics_speed(n, ps, seed, repeat)
-        over = batch_overhead(n, population, threads, bs, repeat, seed)
+        speed = physics_speed(n, ps, seed, repeat, sim=sim)
+        fb = physics_speed(n, ps, seed, repeat, feedback=True, sim=sim)
+        speed["sim_per_wall_feedback"] = fb["sim_per_wall"]
+        speed["grip_fraction_feedback"] = fb["grip_fraction"]
+        over = batch_overhead(n, population, threads, bs, repeat, seed, sim=sim)
         row = {"segments": n, "timestep": spec.config.timestep, **speed, "physics_seconds": ps,
                "population": population, "threads": threads, "episode_seconds": bs, **over}
         rows.append(row)
         log(f"{n:>3} {row['timestep']:>8.4f} {row['steps_per_s']:>9.0f} {row['sim_per_wall']:>9.2f} "
-            f"{population:>3}x{bs:<4g} {row['batch_s']:>8.2f} {row['floor_s']:>8.2f} {row['ratio']:>6.3f}")
-    result = {"bench": rows, "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+            f"{row['sim_per_wall_feedback']:>10.2f} {population:>3}x{bs:<4g} {row['batch_s']:>8.2f} "
+            f"{row['floor_s']:>8.2f} {row['ratio']:>6.3f}")
+    result = {"bench": rows, "sim": sim or {}, "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                                          "mujoco": mujoco.__version__, "platform": platform.platform()}}
     ns = [r["segments"] for r in rows]
     if len(ns) >= 2:
         lo, hi = rows[int(np.argmin(ns))], rows[int(np.argmax(ns))]
         # cost per simulated second ~ N^p
-        p = math.log(lo["sim_per_wall"] / hi["sim_per_wall"]) / math.log(hi["segments"] / lo["segments"])
-        result["cost_exponent"] = {"from": lo["segments"], "to": hi["segments"], "p": p}
-        log(f"cost per simulated second grows as N^{p:.2f} between N = {lo['segments']} and {hi['segments']}")
+        span = math.log(hi["segments"] / lo["segments"])
+        p = math.log(lo["sim_per_wall"] / hi["sim_per_wall"]) / span
+        p_fb = math.log(lo["sim_per_wall_feedback"] / hi["sim_per_wall_feedback"]) / span
+        result["cost_exponent"] = {"from": lo["segments"], "to": hi["segments"], "p": p, "p_feedback": p_fb}
+        log(f"cost per simulated second grows as N^{p:.2f} between N = {lo['segments']} and {hi['segments']} "
+            f"(N^{p_fb:.2f} in the feedback gait)")
     return result
 
 
@@ -153,7 +165,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--physics-seconds", type=float, default=None,
                         help="simulated seconds of the one-core physics measurement (default 20, 10 above N = 20)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--sim", action="append", default=[], metavar="FIELD=VALUE",
+                        help="override a SimOptions field, e.g. --sim solver=CG (repeatable)")
     args = parser.parse_args(argv)
+    sim = {}
+    for item in args.sim:
+        key, sep, value = item.partition("=")
+        if not sep:
+            parser.error(f"--sim takes FIELD=VALUE, got {item!r}")
+        try:
+            sim[key] = json.loads(value)
+        except json.JSONDecodeError:
+            sim[key] = value
+    try:
+        task_spec("crawl", sim=sim)
+    except (ValueError, TypeError) as e:
+        parser.error(f"--sim: {e}")
     try:
         segments = [int(x) for x in args.segments.split(",")]
         if any(n < 3 for n in segments):
@@ -168,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         if v is not None and not v > 0:
             parser.error(f"--{name.replace('_', '-')} must be positive")
     result = measure(segments, args.population, args.threads, args.repeat, args.physics_seconds,
-                     args.batch_seconds, args.seed)
+                     args.batch_seconds, args.seed, sim=sim)
     print(json.dumps(result))
     return 0
 

@@ -61,6 +61,10 @@ def test_bench_runs_and_ends_with_json(capsys):
     assert "p" in result["cost_exponent"]
     with pytest.raises(SystemExit):
         bench.main(["--segments", "2"])
+    with pytest.raises(SystemExit):
+        bench.main(["--sim", "solver=Euler"])
+    with pytest.raises(SystemExit):
+        bench.main(["--sim", "tolerance"])
 
 
 def test_stability_check_separates_stable_from_unstable():
