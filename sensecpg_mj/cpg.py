@@ -30,9 +30,8 @@ Timing within a control step k (t_k = k * 0.01 s):
 from __future__ import annotations
 
 import dataclasses
-from typing import Protocol
-
 import math
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -41,23 +40,7 @@ from sensecpg_mj.config import CaterpillarConfig
 from sensecpg_mj.layout import Layout
 from sensecpg_mj.model import CEILING_HEIGHT, HOLD_LENGTH
 
-__all__ = ["rtts_target", "phase_velocity", "gripper_wants", "IO", "CPG", "Observation",
-           "action_size", "sensor_names"]
-
-
-def rtts_target(phi: np.ndarray, theta_min: float, theta_max: float) -> np.ndarray:
-    """Eq. (11): theta_tar = (Theta_max - Theta_min) / 2 * (1 - cos phi) + Theta_min."""
-    return 0.5 * (theta_max - theta_min) * (1.0 - np.cos(phi)) + theta_min
-
-
-def phase_velocity(phi: np.ndarray, f_cos: np.ndarray, f_sin: np.ndarray, omega: float) -> np.ndarray:
-    """Eq. (1): phi_dot = omega + f_cos cos(phi) + f_sin sin(phi)."""
-    return omega + f_cos * np.cos(phi) + f_sin * np.sin(phi)
-
-
-def gripper_wants(phi_grip: np.ndarray, theta_grip: float) -> np.ndarray:
-    """The phase half of the gripper rule: sin(phi_grip) <= theta_grip."""
-    return np.sin(phi_grip) <= theta_grip
+__all__ = ["IO", "CPG", "Observation", "action_size", "sensor_names"]
 
 
 def action_size(cfg: CaterpillarConfig) -> int:

@@ -94,6 +94,13 @@ def _frozen_body(**changes) -> BodyConfig:
     return BodyConfig(omega=1e-9, **changes)
 
 
+def _middle_grips(body: BodyConfig) -> np.ndarray:
+    """Phases under which only the middle segment's gripper holds (with omega -> 0)."""
+    grip = np.full(body.n_segments, 0.5 * math.pi)  # sin = 1 > theta_grip: free
+    grip[body.middle] = 1.5 * math.pi  # sin = -1: grip
+    return np.concatenate([np.zeros(body.n_rtts), grip])
+
+
 def rest(seconds: float = 5.0) -> dict:
     """No drive (k_RTTS = 0), no grips: both bodies stay where they start."""
     cfg = CaterpillarConfig(body=_frozen_body(k_rtts=0.0, theta_grip=-1.0))
@@ -206,9 +213,7 @@ def grip_pull(force: float = 0.05, seconds: float = 1.0) -> dict:
     body = _frozen_body(k_rtts=0.0, g=0.0)
     cfg = CaterpillarConfig(body=body)
     n, mid = body.n_segments, body.middle
-    grip_ph = np.full(n, 0.5 * math.pi)  # sin = 1 > theta_grip: free
-    grip_ph[mid] = 1.5 * math.pi  # sin = -1: grip
-    phases = np.concatenate([np.zeros(body.n_rtts), grip_ph])
+    phases = _middle_grips(body)
     steps = int(round(seconds / cfg.sim.control_dt))
     mj = _Probe(cfg)
     mj.reset(phases)
@@ -239,9 +244,7 @@ def grip_lift(force: float = 0.5, seconds: float = 0.5) -> dict:
     body = _frozen_body(k_rtts=0.0)
     cfg = CaterpillarConfig(body=body)
     n, mid = body.n_segments, body.middle
-    grip_ph = np.full(n, 0.5 * math.pi)
-    grip_ph[mid] = 1.5 * math.pi
-    phases = np.concatenate([np.zeros(body.n_rtts), grip_ph])
+    phases = _middle_grips(body)
     steps = int(round(seconds / cfg.sim.control_dt))
     mj = _Probe(cfg)
     mj.reset(phases)

@@ -23,12 +23,20 @@ def setup(cfg=None, hamper=False):
     return cfg, m, d, lay, cpg_lib.CPG(cfg, lay, 1, hamper)
 
 
-def test_eq_11_endpoints_and_eq_1():
-    assert cpg_lib.rtts_target(np.array(0.0), -1.047, 1.047) == pytest.approx(-1.047)
-    assert cpg_lib.rtts_target(np.array(math.pi), -1.047, 1.047) == pytest.approx(1.047)
-    assert cpg_lib.rtts_target(np.array(math.pi / 2), -1.047, 1.570) == pytest.approx(0.2615)
-    assert cpg_lib.phase_velocity(np.array(0.0), 0.5, 0.3, 3.14) == pytest.approx(3.64)
-    assert cpg_lib.phase_velocity(np.array(math.pi / 2), 0.5, 0.3, 3.14) == pytest.approx(3.44)
+def eq_11(phi, theta_min, theta_max):  # the paper's Eq. (11), written independently
+    return (theta_max - theta_min) / 2 * (1 - np.cos(phi)) + theta_min
+
+
+def eq_1(phi, f_cos, f_sin, omega):  # the paper's Eq. (1)
+    return omega + f_cos * np.cos(phi) + f_sin * np.sin(phi)
+
+
+def test_rtts_targets_span_warping_to_bending():
+    cfg, m, d, lay, c = setup()
+    io = DataIO(d)
+    for phi, target in [(0.0, -1.047), (math.pi, 1.047), (math.pi / 2, 0.0)]:
+        c.reset(io, np.concatenate([np.full(3, phi), np.zeros(5)]))
+        np.testing.assert_allclose(d.ctrl[lay.rtts_actuator], target, atol=1e-12)
 
 
 def test_action_layout_and_sensor_names():
@@ -47,11 +55,11 @@ def test_phases_follow_eq_1_and_targets_eq_11():
     phi = c.phases.copy()
     a = rng.uniform(-1, 1, (1, 16))
     c.apply(io, a)
-    expect = phi + 0.01 * cpg_lib.phase_velocity(phi, a[:, :8], a[:, 8:], 3.14)
+    expect = phi + 0.01 * eq_1(phi, a[:, :8], a[:, 8:], 3.14)
     np.testing.assert_allclose(c.phases, expect, rtol=0, atol=1e-15)
     b = cfg.body
     np.testing.assert_allclose(d.ctrl[lay.rtts_actuator],
-                               cpg_lib.rtts_target(c.phases[0, :3], b.theta_min, b.theta_max), atol=1e-15)
+                               eq_11(c.phases[0, :3], b.theta_min, b.theta_max), atol=1e-15)
 
 
 def test_actions_are_clipped_and_checked():
