@@ -1,0 +1,1 @@
+"""Analysis of episodes: gait measures (`gait`) and the paper's figures (`figures`)."""

@@ -1,0 +1,187 @@
+"""The paper's kinds of figures from run folders, as PNG files (matplotlib).
+
+* learning curves, mean +- std over the runs of each experiment (Fig. 3);
+* the phase heatmap 1 - cos(phi) of the RTTS oscillators over time and segment (Fig. 5);
+* feedback-weight magnitudes sqrt(W_cos^2 + W_sin^2), sensors labelled (Figs. 11-14);
+* the phase differences of neighbouring RTTS oscillators over time (Fig. 15);
+* the PCA trajectory of the body state, link lengths and bending angles (Fig. 10).
+"""
+
+from __future__ import annotations
+
+import collections
+import pathlib
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sensecpg_mj.controllers import make_controller  # noqa: E402
+from sensecpg_mj.suite.caterpillar import TaskSpec  # noqa: E402
+from sensecpg_mj.training.run import RunFolder  # noqa: E402
+
+__all__ = ["learning_curves", "phase_heatmap", "weight_heatmap", "phase_differences", "pca_trajectory",
+           "body_state", "plot_runs", "SMOOTH_EPOCHS"]
+
+SMOOTH_EPOCHS = 20  # "Curves are smoothed over every 20 epochs" (Fig. 3)
+
+
+def _smooth(y: np.ndarray, k: int) -> np.ndarray:
+    if k <= 1 or len(y) < 2:
+        return y
+    k = min(k, len(y))
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    out = np.empty_like(y, dtype=float)
+    for i in range(len(y)):  # trailing mean over up to k epochs
+        lo = max(0, i + 1 - k)
+        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
+    return out
+
+
+def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, key: str = "mean") -> pathlib.Path:
+    """Mean +- std over runs of each experiment of the per-epoch `key` reward."""
+    groups = collections.defaultdict(list)
+    for run in runs:
+        rows = run.read_metrics()
+        if rows:
+            groups[run.read_config()["preset"]["name"]].append(np.array([r[key] for r in rows]))
+    if not groups:
+        raise ValueError("no run has any metrics yet")
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for name, curves in sorted(groups.items()):
+        n = min(len(c) for c in curves)
+        y = np.stack([_smooth(c[:n], smooth) for c in curves])
+        m, s = y.mean(axis=0), y.std(axis=0)
+        x = np.arange(1, n + 1)
+        line, = ax.plot(x, m, label=f"{name} ({len(curves)} run{'s' if len(curves) > 1 else ''})")
+        ax.fill_between(x, m - s, m + s, color=line.get_color(), alpha=0.2, lw=0)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel(f"{key} episodic reward (m)")
+    ax.set_title(f"learning curves, smoothed over {smooth} epochs; band = +- std over runs")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def phase_heatmap(run: RunFolder, path) -> pathlib.Path:
+    ev, spec = run.load_arrays("evaluation.npz"), _spec(run)
+    nr = spec.config.body.n_rtts
+    v = 1.0 - np.cos(ev["phases"][:, :nr].astype(float))
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    im = ax.imshow(v.T, aspect="auto", origin="lower", cmap="Greens", vmin=0, vmax=2,
+                   extent=[ev["time"][0], ev["time"][-1], 0.5, nr + 0.5])
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("RTTS of segment")
+    ax.set_title(r"$1 - \cos\phi_{seg,i}$ (dark: bending, white: warping)")
+    fig.colorbar(im, ax=ax)
+    return _save(fig, path)
+
+
+def weight_heatmap(run: RunFolder, path, theta: np.ndarray | None = None) -> pathlib.Path:
+    """sqrt(W_cos^2 + W_sin^2) of the final mu (or `theta`); |kappa| for Kuramoto."""
+    config, spec = run.read_config(), _spec(run)
+    ctrl = make_controller(config["controller"], spec)
+    if theta is None:
+        theta = run.load_arrays("evaluation.npz")["theta"] if run.file("evaluation.npz").exists() else \
+            run.load_checkpoint()["pgpe"]["mu"]
+    parts = ctrl.unflatten(theta)
+    b = spec.config.body
+    rows = [f"seg{i}" for i in range(1, b.n_segments - 1)] + [f"grip{j}" for j in range(b.n_segments)]
+    if "W_cos" in parts:
+        mag = np.hypot(parts["W_cos"], parts["W_sin"])
+        cols, title = spec.sensor_names, r"$\sqrt{W_{cos}^2 + W_{sin}^2}$"
+    else:
+        mag, cols, title = np.abs(parts["kappa"]), rows, r"$|\kappa_{ij}|$"
+    big = len(rows) > 20
+    fig, ax = plt.subplots(figsize=(max(6, 0.35 * len(cols)) if not big else 10, max(3, 0.3 * len(rows)) if not big else 8))
+    im = ax.imshow(mag, aspect="auto", cmap="viridis")
+    if not big:
+        ax.set_xticks(range(len(cols)), cols, rotation=90, fontsize=7)
+        ax.set_yticks(range(len(rows)), [rf"$\phi_{{{r}}}$" for r in rows], fontsize=7)
+    ax.set_xlabel("sensor" if "W_cos" in parts else "oscillator j")
+    ax.set_ylabel("oscillator")
+    ax.set_title(f"{title}: {config['preset']['name']}")
+    fig.colorbar(im, ax=ax)
+    return _save(fig, path)
+
+
+def phase_differences(run: RunFolder, path) -> pathlib.Path:
+    ev, spec = run.load_arrays("evaluation.npz"), _spec(run)
+    nr = spec.config.body.n_rtts
+    ph = ev["phases"][:, :nr].astype(float)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for i in range(nr - 1):
+        d = np.angle(np.exp(1j * (ph[:, i + 1] - ph[:, i])))
+        ax.plot(ev["time"], d, lw=0.8, label=rf"$\phi_{{seg,{i + 2}}} - \phi_{{seg,{i + 1}}}$")
+    if spec.config.terrain.kind == "step":
+        x = ev["positions"][:, -1, 0]
+        hit = np.flatnonzero(x >= spec.config.terrain.step_x - 0.002)
+        if hit.size:
+            ax.axvline(ev["time"][hit[0]], color="g", ls="--", lw=1, label="head at the step")
+    ax.set_ylim(-np.pi, np.pi)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("phase difference (rad)")
+    ax.legend(fontsize=7, ncol=3)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def body_state(positions: np.ndarray) -> np.ndarray:
+    """(T, 2N-3): the N-1 link lengths and N-2 bending angles (Fig. 10's seven values)."""
+    d = np.diff(positions, axis=1)
+    lengths = np.linalg.norm(d, axis=2)
+    ang = np.arctan2(d[..., 1], d[..., 0])
+    bend = np.angle(np.exp(1j * (ang[:, :-1] - ang[:, 1:])))
+    return np.concatenate([lengths, bend], axis=1)
+
+
+def pca_trajectory(run: RunFolder, path) -> pathlib.Path:
+    ev = run.load_arrays("evaluation.npz")
+    x = body_state(ev["positions"].astype(float))
+    x = (x - x.mean(axis=0)) / np.maximum(x.std(axis=0), 1e-12)
+    _, _, vt = np.linalg.svd(x, full_matrices=False)
+    y = x @ vt[:3].T
+    fig = plt.figure(figsize=(5.5, 5))
+    ax = fig.add_subplot(projection="3d")
+    t = np.linspace(0, 1, len(y))
+    colors = plt.cm.coolwarm_r(t)
+    for k in range(len(y) - 1):
+        ax.plot(y[k:k + 2, 0], y[k:k + 2, 1], y[k:k + 2, 2], color=colors[k], lw=0.6)
+    ax.scatter(*y[0], marker="*", s=120, color="g")
+    ax.set_title("body state, first 3 principal components\n(red: start, blue: end)", fontsize=9)
+    return _save(fig, path)
+
+
+def plot_runs(paths, out) -> list[pathlib.Path]:
+    """Every figure for the given runs: learning curves of all, the rest of each."""
+    from sensecpg_mj.training.run import iter_runs
+
+    runs = iter_runs(paths)
+    if not runs:
+        raise ValueError(f"no run folders (with a config.json) in {', '.join(map(str, paths))}")
+    out = pathlib.Path(out)
+    files = [learning_curves(runs, out / "learning_curves.png")]
+    for run in runs:
+        if not run.file("evaluation.npz").exists():
+            continue
+        name = f"{run.read_config()['preset']['name']}_seed{run.read_config()['seed']}"
+        files += [phase_heatmap(run, out / f"{name}_phases.png"),
+                  weight_heatmap(run, out / f"{name}_weights.png"),
+                  phase_differences(run, out / f"{name}_phase_differences.png"),
+                  pca_trajectory(run, out / f"{name}_pca.png")]
+    return files
+
+
+def _spec(run: RunFolder) -> TaskSpec:
+    return TaskSpec.from_dict(run.read_config()["task"])
+
+
+def _save(fig, path) -> pathlib.Path:
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,69 @@
+"""Gait measures of an episode: frequency, body lengths per cycle, inching or crawling.
+
+Each takes arrays recorded by `Engine.run(..., record=True)` for one copy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["gait_frequency", "body_lengths_per_cycle", "omega_fraction", "gait_type", "climbed_step",
+           "INCHING_FRACTION"]
+
+INCHING_FRACTION = 0.05
+"""A gait is inching when the body is arched off the substrate (see `omega_fraction`)
+for at least this fraction of the episode."""
+
+
+def gait_frequency(phases: np.ndarray, time: np.ndarray, n_rtts: int, skip: float = 0.5) -> float:
+    """Mean frequency of the RTTS oscillators, Hz, from their unwrapped phases.
+
+    The first `skip` fraction of the episode is left out, so the transient while the
+    oscillators entrain does not count.
+    """
+    phases, time = np.asarray(phases), np.asarray(time)
+    k0 = int(skip * (len(time) - 1))
+    span = time[-1] - time[k0]
+    if span <= 0:
+        return math.nan
+    turns = (phases[-1, :n_rtts] - phases[k0, :n_rtts]) / (2 * math.pi)
+    return float(turns.mean() / span)
+
+
+def body_lengths_per_cycle(displacement: float, seconds: float, frequency: float, body_length: float) -> float:
+    """Displacement per gait cycle in body lengths, as the paper computes it:
+    (d / T) / f / L (4.67 m / 100 s / 0.446 Hz / 0.35 m = 0.300)."""
+    if not frequency or not math.isfinite(frequency) or frequency <= 0:
+        return math.nan
+    return float(displacement / seconds / frequency / body_length)
+
+
+def omega_fraction(touching: np.ndarray) -> float:
+    """Fraction of the time the body is arched like an inchworm: every segment of its
+    middle half off the substrate while a segment of each end quarter is on it."""
+    touching = np.asarray(touching, dtype=bool)
+    n = touching.shape[1]
+    q = max(1, n // 4)
+    ends_a, middle, ends_b = touching[:, :q], touching[:, q:n - q], touching[:, n - q:]
+    if middle.shape[1] == 0:
+        return 0.0
+    arched = ends_a.any(axis=1) & ends_b.any(axis=1) & ~middle.any(axis=1)
+    return float(arched.mean())
+
+
+def gait_type(touching: np.ndarray, displacement: float, body_length: float) -> str:
+    """'inching' (the paper's inchworm gait: the ends hold in turn while the middle
+    arches off the substrate), 'crawling' (lifts travel along a body that keeps
+    touching down), or 'none' when the body moves less than 1 % of its length."""
+    if abs(displacement) < 0.01 * body_length:
+        return "none"
+    return "inching" if omega_fraction(touching) >= INCHING_FRACTION else "crawling"
+
+
+def climbed_step(positions: np.ndarray, step_x: float, step_height: float, r_seg: float,
+                 tolerance: float = 1e-3) -> bool:
+    """Whether every segment ends on top of the step. positions: (N, 2) at the end."""
+    x, z = positions[:, 0], positions[:, 1]
+    return bool(np.all((x >= step_x) & (z >= step_height + r_seg - tolerance)))

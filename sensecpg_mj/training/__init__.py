@@ -1,0 +1,1 @@
+"""Training: presets of the paper's experiments, the PGPE loop, run folders, evaluation."""

@@ -1,0 +1,202 @@
+"""The training loop: PGPE over a controller, one epoch = one batched rollout.
+
+Each epoch asks PGPE for 2K parameter sets, evaluates all of them at once on the
+population engine, tells PGPE the rewards, appends a metrics row and writes the
+checkpoint atomically, so a killed run resumes exactly (`--resume` gives the same
+metrics as an uninterrupted run with the same seed: tests/test_training.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import pathlib
+import platform
+import time
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from sensecpg_mj import __version__
+from sensecpg_mj.controllers import make_controller
+from sensecpg_mj.engine import Engine
+from sensecpg_mj.pgpe import PGPE
+from sensecpg_mj.suite.caterpillar import TaskSpec, task_spec
+from sensecpg_mj.training.presets import Preset, get_preset
+from sensecpg_mj.training.run import RunError, RunFolder
+
+__all__ = ["TrainSettings", "train", "Interrupted", "default_out", "build"]
+
+
+class Interrupted(KeyboardInterrupt):
+    """Training was stopped with Ctrl-C; the last completed epoch is saved."""
+
+    def __init__(self, run: RunFolder, epoch: int):
+        super().__init__(f"interrupted after epoch {epoch}; the checkpoint in {run.path} is saved: continue with "
+                         f"`sensecpg train ... --out {run.path} --resume`")
+        self.run, self.epoch = run, epoch
+
+
+@dataclasses.dataclass
+class TrainSettings:
+    """What `sensecpg train` takes; None means the preset's or the paper's default."""
+
+    experiment: str
+    epochs: int | None = None
+    pairs: int = 10
+    seed: int = 0
+    out: str | None = None
+    threads: int | None = None
+    resume: bool = False
+    force: bool = False
+    video: bool = False
+    evaluate: bool = True
+    sigma_init: float = 2.0
+    mu_lr: float = 0.1
+    sigma_lr: float = 0.07
+    baseline_gamma: float = 0.01
+    ranking: bool = False
+    optimizer: str = "sgd"
+    episode_seconds: float | None = None
+    eval_seconds: float | None = None
+
+
+def default_out(experiment: str, seed: int) -> pathlib.Path:
+    return pathlib.Path("runs") / experiment / f"seed{seed}"
+
+
+def _config(s: TrainSettings, preset: Preset, spec: TaskSpec, epochs: int) -> dict:
+    return {
+        "preset": preset.to_dict(), "task": spec.to_dict(), "controller": preset.controller,
+        "epochs": epochs, "seed": s.seed,
+        "pgpe": {"pairs": s.pairs, "sigma_init": s.sigma_init, "mu_lr": s.mu_lr, "sigma_lr": s.sigma_lr,
+                 "baseline_gamma": s.baseline_gamma, "ranking": s.ranking, "optimizer": s.optimizer},
+        "versions": {"sensecpg_mj": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
+                     "python": platform.python_version()},
+    }
+
+
+# Fields that must agree for --resume to continue a run; `epochs` may grow.
+_IDENTITY = ("preset", "task", "controller", "seed", "pgpe")
+
+
+def build(config: dict):
+    """(spec, controller, pgpe) from a run's config."""
+    spec = TaskSpec.from_dict(config["task"])
+    controller = make_controller(config["controller"], spec)
+    p = config["pgpe"]
+    pgpe = PGPE(controller.num_params, pairs=p["pairs"], sigma_init=p["sigma_init"], mu_lr=p["mu_lr"],
+                sigma_lr=p["sigma_lr"], baseline_gamma=p["baseline_gamma"], seed=config["seed"],
+                ranking=p["ranking"], optimizer=p["optimizer"])
+    return spec, controller, pgpe
+
+
+def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = print) -> RunFolder:
+    """Train one run; returns its folder. Raises ValueError or RunError on bad input
+    (before anything is written), and Interrupted on Ctrl-C (after saving)."""
+    preset = get_preset(s.experiment)
+    for name in ("pairs",):
+        v = getattr(s, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"--{name} must be a positive integer, got {v!r}")
+    if s.epochs is not None and (isinstance(s.epochs, bool) or not isinstance(s.epochs, int) or s.epochs < 0):
+        raise ValueError(f"--epochs must be a non-negative integer, got {s.epochs!r}")
+    if s.threads is not None and s.threads < 1:
+        raise ValueError(f"--threads must be a positive integer, got {s.threads!r}")
+    epochs = preset.epochs if s.epochs is None else s.epochs
+    spec = task_spec(preset.task, time_limit=s.episode_seconds)
+    run = RunFolder(s.out or default_out(s.experiment, s.seed))
+    config = _config(s, preset, spec, epochs)
+    make_controller(preset.controller, spec)  # validates the controller before anything is written
+    if s.resume:
+        if not run.exists():
+            raise RunError(f"--resume: {run.path} holds no run to resume")
+        old = run.read_config()
+        mismatch = [k for k in _IDENTITY if _jsonish(old.get(k)) != _jsonish(config[k])]
+        if mismatch:
+            raise RunError(f"--resume: the run in {run.path} was trained with other settings ({', '.join(mismatch)} "
+                           f"differ); resume it with the same ones, or start a new run with --force")
+        state = run.load_checkpoint()
+        old["epochs"] = max(epochs, old["epochs"])
+        config = old
+    elif run.exists() or run.file("checkpoint.npz").exists():
+        if not s.force:
+            raise RunError(f"{run.path} already holds a run; continue it with --resume, or overwrite it with --force")
+        run.clear()
+        state = None
+    else:
+        state = None
+    spec, controller, pgpe = build(config)
+    epochs = config["epochs"]
+    start, best_theta, best_reward = 0, None, -math.inf
+    if state is not None:
+        pgpe.load_state_dict(state["pgpe"])
+        start, best_theta, best_reward = state["epoch"], state["best_theta"], state["best_reward"]
+        run.truncate_metrics(start)
+        log(f"resuming {run.path} at epoch {start} of {epochs}")
+    run.write_config(config)
+    engine = Engine(spec, pgpe.population, threads=s.threads or os.cpu_count() or 1)
+    bar = _progress(progress, start, epochs, preset.name)
+    epoch = start
+    try:
+        for epoch in range(start + 1, epochs + 1):
+            t0 = time.perf_counter()
+            thetas = pgpe.ask()
+            rollout = engine.run(controller.policy(thetas))
+            rewards, diverged = _finite(rollout.returns)
+            summary = pgpe.tell(rewards)
+            k = int(np.argmax(rewards))
+            if rewards[k] > best_reward:
+                best_reward, best_theta = float(rewards[k]), thetas[k].copy()
+                run.save_best(best_theta, best_reward, epoch, controller.unflatten(best_theta))
+            run.append_metrics({"epoch": epoch, "mean": summary["mean"], "max": summary["max"], "best": best_reward,
+                                "sigma_mean": summary["sigma_mean"], "seconds": time.perf_counter() - t0,
+                                "diverged": diverged})
+            run.save_checkpoint(pgpe.state_dict(), epoch, best_theta, best_reward)
+            if bar is not None:
+                bar.set_postfix(mean=f"{summary['mean']:.3f}", max=f"{summary['max']:.3f}", best=f"{best_reward:.3f}",
+                                sigma=f"{summary['sigma_mean']:.3f}", refresh=False)
+                bar.update(1)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        engine.close()
+        raise Interrupted(run, epoch - 1 if epoch > start else start) from None
+    if bar is not None:
+        bar.close()
+    engine.close()
+    if s.evaluate:
+        from sensecpg_mj.training.evaluate import evaluate
+        report = evaluate(run, seconds=s.eval_seconds, threads=1, video=s.video)
+        log(f"{run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
+            f"{report['gait_frequency_hz']:.3f} Hz, {report['gait_type']}")
+    return run
+
+
+def _finite(returns: np.ndarray) -> tuple[np.ndarray, int]:
+    """A diverged episode (NaN) gets the epoch's worst finite reward (0 if none), so
+    PGPE treats it as the worst of the population; the count goes to the metrics."""
+    bad = ~np.isfinite(returns)
+    if not bad.any():
+        return returns, 0
+    r = returns.copy()
+    r[bad] = r[~bad].min() if (~bad).any() else 0.0
+    return r, int(bad.sum())
+
+
+def _jsonish(x):
+    import json
+    return json.loads(json.dumps(x, sort_keys=True))
+
+
+def _progress(enabled: bool, start: int, total: int, name: str):
+    if not enabled:
+        return None
+    import sys
+
+    from tqdm import tqdm
+    # in a log file (a background run) a line every 30 s, on a terminal a live bar
+    return tqdm(total=total, initial=start, desc=name, unit="epoch", dynamic_ncols=True,
+                mininterval=0.5 if sys.stderr.isatty() else 30.0)

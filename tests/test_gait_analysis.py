@@ -1,0 +1,56 @@
+"""Gait measures (sensecpg_mj.analysis.gait) on synthetic and simulated episodes."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sensecpg_mj import gaits
+from sensecpg_mj.analysis import gait
+from sensecpg_mj.engine import Engine
+from sensecpg_mj.suite import task_spec
+
+
+def test_frequency_from_phases():
+    t = np.arange(0, 100.01, 0.01)
+    phases = np.stack([3.14 * t, 3.14 * t + 0.3, 2 * 3.14 * t], axis=1)  # two RTTS, one gripper
+    assert gait.gait_frequency(phases, t, n_rtts=2) == pytest.approx(3.14 / (2 * math.pi))
+    # a transient in the first half does not count
+    phases[:2000, 0] += 5.0
+    assert gait.gait_frequency(phases, t, n_rtts=2) == pytest.approx(3.14 / (2 * math.pi))
+
+
+def test_body_lengths_per_cycle_as_the_paper_computes():
+    assert gait.body_lengths_per_cycle(4.67, 100.0, 0.446, 0.35) == pytest.approx(0.300, abs=1e-3)  # the paper rounds
+    assert gait.body_lengths_per_cycle(8.13, 100.0, 0.485, 2.8) == pytest.approx(0.0599, abs=1e-4)
+    assert math.isnan(gait.body_lengths_per_cycle(1.0, 100.0, 0.0, 0.35))
+
+
+def test_inching_and_crawling_patterns():
+    t = np.arange(200)
+    n = 5
+    inch = np.ones((200, n), bool)
+    inch[t % 40 < 15, 1:4] = False  # the middle arches off the ground while both ends touch
+    crawl = np.ones((200, n), bool)
+    for i in range(n):  # one segment at a time lifts: a wave
+        crawl[(t - 8 * i) % 40 < 8, i] = False
+    assert gait.gait_type(inch, 1.0, 0.35) == "inching"
+    assert gait.gait_type(crawl, 1.0, 0.35) == "crawling"
+    assert gait.gait_type(inch, 0.001, 0.35) == "none"
+    assert gait.omega_fraction(crawl) == 0.0
+
+
+def test_the_simulated_wave_is_measured():
+    spec = task_spec("crawl", time_limit=20.0)
+    r = Engine(spec, 1, 1).run(np.zeros(16), phases=gaits.travelling_wave(spec.config.body), record=True)
+    f = gait.gait_frequency(r.record["phases"][:, 0], r.record["time"], n_rtts=3)
+    assert f == pytest.approx(3.14 / (2 * math.pi), rel=1e-9)  # no feedback: every oscillator at omega
+    assert gait.gait_type(r.record["touching"][:, 0], r.returns[0], 0.35) in ("inching", "crawling")
+
+
+def test_climbed_step():
+    on_top = np.array([[0.36 + 0.07 * i, 0.115] for i in range(5)])
+    assert gait.climbed_step(on_top, 0.35, 0.08, 0.035)
+    below = on_top.copy()
+    below[0] = [0.30, 0.035]
+    assert not gait.climbed_step(below, 0.35, 0.08, 0.035)

@@ -1,0 +1,146 @@
+"""Training: learning on a small budget, exact resume, Ctrl-C, reports, figures, bad input."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from sensecpg_mj import cli
+from sensecpg_mj.training import trainer
+from sensecpg_mj.training.run import RunError, RunFolder
+from sensecpg_mj.training.trainer import Interrupted, TrainSettings, train
+
+SMALL = dict(episode_seconds=0.5, pairs=2, evaluate=False, threads=2)
+
+
+def metrics(path, drop=("seconds",)):
+    with open(path / "metrics.csv") as f:
+        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
+
+
+def test_learning_on_a_small_budget(tmp_path):
+    """25 epochs of 5-s episodes: the population's mean reward grows severalfold."""
+    run = train(TrainSettings("crawl-sense", epochs=25, episode_seconds=5.0, out=str(tmp_path / "r"), seed=0,
+                              evaluate=False), progress=False)
+    mean = [float(r["mean"]) for r in metrics(run.path)]
+    assert np.mean(mean[-5:]) > 3 * max(np.mean(mean[:5]), 0.01)
+    assert float(metrics(run.path)[-1]["best"]) > 0.1
+
+
+def test_resume_gives_the_same_metrics_as_an_uninterrupted_run(tmp_path):
+    full = train(TrainSettings("crawl-sense", epochs=4, out=str(tmp_path / "full"), **SMALL), progress=False)
+    part = train(TrainSettings("crawl-sense", epochs=2, out=str(tmp_path / "part"), **SMALL), progress=False)
+    train(TrainSettings("crawl-sense", epochs=4, out=str(tmp_path / "part"), resume=True, **SMALL), progress=False)
+    assert metrics(full.path) == metrics(part.path)
+    assert len(metrics(full.path)) == 4
+    a, b = RunFolder(full.path).load_checkpoint(), RunFolder(part.path).load_checkpoint()
+    np.testing.assert_array_equal(a["pgpe"]["mu"], b["pgpe"]["mu"])
+    assert a["epoch"] == b["epoch"] == 4
+
+
+def test_ctrl_c_saves_and_resume_finishes_identically(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    real_run = trainer.Engine.run
+    calls = {"n": 0}
+
+    def flaky(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real_run(self, *args, **kwargs)
+
+    monkeypatch.setattr(trainer.Engine, "run", flaky)
+    with pytest.raises(Interrupted, match="interrupted after epoch 2"):
+        train(TrainSettings("crawl-sense", epochs=4, out=str(out), **SMALL), progress=False)
+    assert RunFolder(out).load_checkpoint()["epoch"] == 2 and len(metrics(out)) == 2
+    monkeypatch.setattr(trainer.Engine, "run", real_run)
+    train(TrainSettings("crawl-sense", epochs=4, out=str(out), resume=True, **SMALL), progress=False)
+    ref = train(TrainSettings("crawl-sense", epochs=4, out=str(tmp_path / "ref"), **SMALL), progress=False)
+    assert metrics(out) == metrics(ref.path)
+
+
+def test_a_killed_run_with_an_extra_metrics_row_resumes_cleanly(tmp_path):
+    out = tmp_path / "run"
+    train(TrainSettings("crawl-sense", epochs=2, out=str(out), **SMALL), progress=False)
+    run = RunFolder(out)
+    run.append_metrics({"epoch": 3, "mean": 9, "max": 9, "best": 9, "sigma_mean": 9, "seconds": 0, "diverged": 0})
+    train(TrainSettings("crawl-sense", epochs=3, out=str(out), resume=True, **SMALL), progress=False)
+    rows = metrics(out)
+    assert [r["epoch"] for r in rows] == ["1", "2", "3"] and rows[-1]["mean"] != "9"
+
+
+def test_run_folder_contents_report_and_figures(tmp_path):
+    out = tmp_path / "run"
+    assert cli.main(["train", "step-sense", "--epochs", "2", "--pairs", "2", "--episode-seconds", "0.5",
+                     "--eval-seconds", "3", "--out", str(out), "--quiet", "--video"]) == 0
+    for name in ("config.json", "metrics.csv", "checkpoint.npz", "best.npz", "report.json", "evaluation.npz",
+                 "video.mp4"):
+        assert (out / name).exists(), name
+    config = json.loads((out / "config.json").read_text())
+    assert config["preset"]["name"] == "step-sense" and config["seed"] == 0 and config["pgpe"]["pairs"] == 2
+    report = json.loads((out / "report.json").read_text())
+    for key in ("displacement_m", "gait_frequency_hz", "body_lengths_per_cycle", "gait_type", "climbed_step"):
+        assert key in report
+    assert report["seconds"] == 3.0 and report["gait_type"] in ("inching", "crawling", "none")
+    with np.load(out / "best.npz") as z:
+        assert z["theta"].shape == (240,) and "part_W_cos" in z.files
+    figs = tmp_path / "figs"
+    assert cli.main(["plot", str(tmp_path), "--out", str(figs)]) == 0
+    names = sorted(p.name for p in figs.iterdir())
+    assert "learning_curves.png" in names and len(names) == 5
+    assert all((figs / n).stat().st_size > 5000 for n in names)
+
+
+def test_ceiling_report_says_whether_it_fell(tmp_path):
+    out = tmp_path / "run"
+    train(TrainSettings("ceiling", epochs=1, out=str(out), **SMALL), progress=False)
+    from sensecpg_mj.training.evaluate import evaluate
+    report = evaluate(RunFolder(out), seconds=3.0)
+    assert isinstance(report["fell"], bool) and 0 < report["time_on_substrate_s"] <= 3.0
+
+
+def test_bad_input_is_refused_and_nothing_is_lost(tmp_path, capsys):
+    assert cli.main(["train", "crawl-fast"]) == 2
+    assert "unknown experiment 'crawl-fast'; the presets are: crawl-sense" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        cli.main(["train", "crawl-sense", "--epochs", "-3"])
+    assert e.value.code == 2
+    with pytest.raises(SystemExit):
+        cli.main(["train", "crawl-sense", "--pairs", "0"])
+    out = tmp_path / "run"
+    assert cli.main(["train", "crawl-sense", "--resume", "--out", str(out), "--quiet"]) == 2
+    assert "holds no run to resume" in capsys.readouterr().err
+    args = ["train", "crawl-sense", "--epochs", "1", "--pairs", "2", "--episode-seconds", "0.5", "--out", str(out),
+            "--quiet", "--no-evaluate"]
+    assert cli.main(args) == 0
+    before = (out / "metrics.csv").read_text()
+    assert cli.main(args) == 2  # the folder already holds a run
+    assert "already holds a run; continue it with --resume, or overwrite it with --force" in capsys.readouterr().err
+    assert (out / "metrics.csv").read_text() == before
+    assert cli.main(args + ["--resume", "--seed", "7"]) == 2  # a mismatched checkpoint
+    assert "seed differ" in capsys.readouterr().err
+    (out / "checkpoint.npz").write_bytes(b"not a checkpoint")
+    assert cli.main(args[:3] + ["2"] + args[4:] + ["--resume"]) == 2
+    assert "is corrupt" in capsys.readouterr().err
+    assert (out / "metrics.csv").read_text() == before
+    assert cli.main(args + ["--force"]) == 0  # --force starts over
+    assert cli.main(["evaluate", str(tmp_path / "nothing")]) == 2
+    assert "holds no run" in capsys.readouterr().err
+
+
+def test_list_and_module_entry_point(capsys):
+    assert cli.main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("crawl-sense", "crawl80-sense", "step-kuramoto", "condition-b", "ceiling"):
+        assert name in out
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "sensecpg_mj", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "train" in r.stdout
+
+
+def test_diverged_episodes_get_the_worst_reward():
+    r, n = trainer._finite(np.array([0.5, np.nan, -0.2, np.nan]))
+    assert n == 2 and list(r) == [0.5, -0.2, -0.2, -0.2]
+    assert list(trainer._finite(np.array([np.nan, np.nan]))[0]) == [0.0, 0.0]
