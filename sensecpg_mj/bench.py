@@ -116,6 +116,57 @@ def batch_overhead(n: int, population: int, threads: int, seconds: float, repeat
             "batch_s_all": [round(x, 3) for x in batch_s], "floor_s_all": [round(x, 3) for x in floor_s]}
 
 
+def training_epochs(epochs: int = 3, threads: int = 2, seed: int = 0, log=print, seconds: float | None = None) -> dict:
+    """Time whole crawl-sense epochs as the trainer runs them (ask, the batched rollout of
+    20 episodes of 50 s, tell, the metrics row and the atomic checkpoint), against the
+    replay floor of the same epoch's inputs."""
+    import tempfile
+
+    from sensecpg_mj.controllers import SenseCPG
+    from sensecpg_mj.pgpe import PGPE
+    from sensecpg_mj.training.run import RunFolder
+
+    spec = task_spec("crawl", time_limit=seconds)
+    ctrl = SenseCPG(spec)
+    pgpe = PGPE(ctrl.num_params, pairs=10, seed=seed)
+    engine = Engine(spec, pgpe.population, threads=threads)
+    rows = []
+    log(f"{'epoch':>5} {'epoch_s':>8} {'rollout_s':>9} {'pgpe_s':>8} {'bookkeeping_s':>13} {'floor_s':>8} {'ratio':>6}")
+    with tempfile.TemporaryDirectory() as tmp:
+        run = RunFolder(tmp)
+        for e in range(1, epochs + 1):
+            t0 = time.perf_counter()
+            thetas = pgpe.ask()
+            policy = ctrl.policy(thetas)
+            t1 = time.perf_counter()
+            rollout = engine.run(policy)
+            t2 = time.perf_counter()
+            summary = pgpe.tell(rollout.returns)
+            t3 = time.perf_counter()
+            k = int(np.argmax(rollout.returns))
+            run.save_best(thetas[k], float(rollout.returns[k]), e, ctrl.unflatten(thetas[k]))
+            run.append_metrics({"epoch": e, "mean": summary["mean"], "max": summary["max"], "best": summary["best"],
+                                "sigma_mean": summary["sigma_mean"], "seconds": t3 - t0, "diverged": 0})
+            run.save_checkpoint(pgpe.state_dict(), e, thetas[k], float(rollout.returns[k]))
+            t4 = time.perf_counter()
+            inputs = engine.run(policy, record_inputs=True).inputs  # the same episodes, recorded
+            t5 = time.perf_counter()
+            engine.replay(inputs)
+            floor = time.perf_counter() - t5
+            row = {"epoch": e, "epoch_s": t4 - t0, "rollout_s": t2 - t1, "pgpe_s": (t1 - t0) + (t3 - t2),
+                   "bookkeeping_s": t4 - t3, "floor_s": floor, "ratio": (t4 - t0) / floor}
+            rows.append(row)
+            log(f"{e:>5} {row['epoch_s']:>8.3f} {row['rollout_s']:>9.3f} {row['pgpe_s']:>8.4f} "
+                f"{row['bookkeeping_s']:>13.4f} {row['floor_s']:>8.3f} {row['ratio']:>6.3f}")
+    engine.close()
+    best = min(rows, key=lambda r: r["ratio"])
+    share = {k: float(np.mean([r[k] / r["epoch_s"] for r in rows])) for k in ("pgpe_s", "bookkeeping_s")}
+    log(f"best epoch: {best['epoch_s']:.3f} s against a floor of {best['floor_s']:.3f} s ({best['ratio']:.3f} x); "
+        f"PGPE {100 * share['pgpe_s']:.2f} % and bookkeeping {100 * share['bookkeeping_s']:.2f} % of an epoch")
+    return {"training": rows, "pgpe_share": share["pgpe_s"], "bookkeeping_share": share["bookkeeping_s"],
+            "best_ratio": best["ratio"]}
+
+
 def measure(segments=DEFAULT_SEGMENTS, population: int = 20, threads: int = 2, repeat: int = 3,
             physics_seconds: float | None = None, batch_seconds: float | None = None, seed: int = 0,
             log=print, sim: dict | None = None) -> dict:
@@ -165,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--physics-seconds", type=float, default=None,
                         help="simulated seconds of the one-core physics measurement (default 20, 10 above N = 20)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--training", type=int, metavar="EPOCHS", default=0,
+                        help="instead, time EPOCHS whole crawl-sense training epochs against their replay floor")
     parser.add_argument("--sim", action="append", default=[], metavar="FIELD=VALUE",
                         help="override a SimOptions field, e.g. --sim solver=CG (repeatable)")
     args = parser.parse_args(argv)
@@ -194,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
         v = getattr(args, name)
         if v is not None and not v > 0:
             parser.error(f"--{name.replace('_', '-')} must be positive")
+    if args.training:
+        print(json.dumps(training_epochs(args.training, args.threads, args.seed)))
+        return 0
     result = measure(segments, args.population, args.threads, args.repeat, args.physics_seconds,
                      args.batch_seconds, args.seed, sim=sim)
     print(json.dumps(result))

@@ -54,6 +54,9 @@ def _positive_float(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     from sensecpg_mj.training.presets import PRESETS
+    from sensecpg_mj.training.trainer import TrainSettings
+
+    d = TrainSettings("defaults")
 
     p = argparse.ArgumentParser(prog="sensecpg", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -69,9 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "Ctrl-C stops after saving; --resume continues exactly.")
     t.add_argument("experiment", metavar="EXPERIMENT", help=f"one of: {', '.join(PRESETS)}")
     t.add_argument("--epochs", type=_nonneg_int, help="epochs in all (default: the paper's, see `sensecpg list`)")
-    t.add_argument("--pairs", type=_positive_int, default=10,
-                   help="PGPE perturbation pairs K; 2K episodes an epoch (default 10, the paper's 20 episodes)")
-    t.add_argument("--seed", type=_nonneg_int, default=0, help="seed of PGPE's sampling (default 0)")
+    t.add_argument("--pairs", type=_positive_int, default=d.pairs,
+                   help=f"PGPE perturbation pairs K; 2K episodes an epoch (default {d.pairs}, the paper's 20 episodes)")
+    t.add_argument("--seed", type=_nonneg_int, default=d.seed, help=f"seed of PGPE's sampling (default {d.seed})")
     t.add_argument("--out", help="run folder (default runs/EXPERIMENT/seedSEED)")
     t.add_argument("--threads", type=_positive_int, help=f"simulation threads (default: all CPUs, {os.cpu_count()})")
     t.add_argument("--resume", action="store_true", help="continue the run in the folder from its checkpoint")
@@ -82,12 +85,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-seconds", type=_positive_float,
                    help="length of the final evaluation episode (default: the preset's, 100 s)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
-    g = t.add_argument_group("PGPE (defaults: the paper's update with the authors' rates)")
-    g.add_argument("--sigma-init", type=_positive_float, default=2.0, help="initial sigma (default 2.0)")
-    g.add_argument("--mu-lr", type=_positive_float, default=0.1, help="learning rate of mu (default 0.1)")
-    g.add_argument("--sigma-lr", type=_positive_float, default=0.07, help="learning rate of sigma (default 0.07)")
+    g = t.add_argument_group("PGPE (defaults: the paper's update, Eqs. 9-10)")
+    g.add_argument("--sigma-init", type=_positive_float, default=d.sigma_init, help=f"initial sigma (default {d.sigma_init})")
+    g.add_argument("--mu-lr", type=_positive_float, default=d.mu_lr, help=f"learning rate of mu (default {d.mu_lr})")
+    g.add_argument("--sigma-lr", type=_positive_float, default=d.sigma_lr,
+                   help=f"learning rate of sigma (default {d.sigma_lr})")
     g.add_argument("--ranking", action="store_true", help="centred-rank fitness shaping (not the paper's method)")
-    g.add_argument("--optimizer", choices=["sgd", "clipup"], default="sgd",
+    g.add_argument("--optimizer", choices=["sgd", "clipup"], default=d.optimizer,
                    help="step of mu: sgd (the paper's) or clipup (not the paper's)")
 
     e = sub.add_parser("evaluate", help="evaluate a run's final mu: report.json")

@@ -45,7 +45,14 @@ import numpy as np
 
 __all__ = ["PGPE", "centered_ranks"]
 
-# authors' values (the shared notes): mu clipped to [-10, 10], sigma to [1e-5, 10]
+# The defaults, written once. The paper: 2K = 20 episodes an epoch, sigma_init 2.0,
+# gamma 0.01. The authors' code: the learning rates, and mu clipped to [-10, 10],
+# sigma to [1e-5, 10] (the shared notes).
+PAIRS = 10
+SIGMA_INIT = 2.0
+MU_LR = 0.1
+SIGMA_LR = 0.07
+BASELINE_GAMMA = 0.01
 MU_BOUNDS = (-10.0, 10.0)
 SIGMA_BOUNDS = (1e-5, 10.0)
 _TINY = 1e-12
@@ -62,8 +69,8 @@ def centered_ranks(x: np.ndarray) -> np.ndarray:
 class PGPE:
     """Symmetric-sampling PGPE over a flat parameter vector."""
 
-    def __init__(self, num_params: int, *, pairs: int = 10, sigma_init: float = 2.0, mu_lr: float = 0.1,
-                 sigma_lr: float = 0.07, baseline_gamma: float = 0.01, seed: int | None = None,
+    def __init__(self, num_params: int, *, pairs: int = PAIRS, sigma_init: float = SIGMA_INIT, mu_lr: float = MU_LR,
+                 sigma_lr: float = SIGMA_LR, baseline_gamma: float = BASELINE_GAMMA, seed: int | None = None,
                  mu_init: np.ndarray | float = 0.0, mu_bounds: tuple[float, float] = MU_BOUNDS,
                  sigma_bounds: tuple[float, float] = SIGMA_BOUNDS, ranking: bool = False,
                  optimizer: str = "sgd", clipup_momentum: float = 0.9, clipup_max_speed: float | None = None):

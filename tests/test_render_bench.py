@@ -72,3 +72,11 @@ def test_stability_check_separates_stable_from_unstable():
     assert ok["diverged"] == 0 and ok["copies"] == 6
     bad = stability.check("ground", 0.01, seconds=1.0, n_random=2, threads=1)
     assert bad["diverged"] > 0 and bad["first_divergence_s"] is not None
+
+
+def test_training_benchmark_times_whole_epochs():
+    out = bench.training_epochs(epochs=2, threads=1, seconds=0.3, log=lambda s: None)
+    assert len(out["training"]) == 2
+    for row in out["training"]:
+        assert row["epoch_s"] >= row["rollout_s"] > 0 and row["floor_s"] > 0
+    assert 0 <= out["pgpe_share"] < 1 and 0 <= out["bookkeeping_share"] < 1

@@ -46,7 +46,7 @@ def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, ke
     for run in runs:
         rows = run.read_metrics()
         if rows:
-            groups[run.read_config()["preset"]["name"]].append(np.array([r[key] for r in rows]))
+            groups[_label(run.read_config())].append(np.array([r[key] for r in rows]))
     if not groups:
         raise ValueError("no run has any metrics yet")
     fig, ax = plt.subplots(figsize=(7, 4.2))
@@ -65,6 +65,15 @@ def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, ke
     return _save(fig, path)
 
 
+def _label(config: dict) -> str:
+    """The experiment, and the PGPE settings that differ from the defaults."""
+    from sensecpg_mj.training.trainer import TrainSettings
+
+    defaults = TrainSettings("x")
+    changed = [f"{k}={v}" for k, v in sorted(config["pgpe"].items()) if getattr(defaults, k, v) != v]
+    return config["preset"]["name"] + (f" ({', '.join(changed)})" if changed else "")
+
+
 def phase_heatmap(run: RunFolder, path) -> pathlib.Path:
     ev, spec = run.load_arrays("evaluation.npz"), _spec(run)
     nr = spec.config.body.n_rtts
@@ -72,6 +81,8 @@ def phase_heatmap(run: RunFolder, path) -> pathlib.Path:
     fig, ax = plt.subplots(figsize=(8, 3.5))
     im = ax.imshow(v.T, aspect="auto", origin="lower", cmap="Greens", vmin=0, vmax=2,
                    extent=[ev["time"][0], ev["time"][-1], 0.5, nr + 0.5])
+    if nr <= 20:
+        ax.set_yticks(range(1, nr + 1))
     ax.set_xlabel("time (s)")
     ax.set_ylabel("RTTS of segment")
     ax.set_title(r"$1 - \cos\phi_{seg,i}$ (dark: bending, white: warping)")

@@ -22,6 +22,7 @@ import numpy as np
 from sensecpg_mj import __version__
 from sensecpg_mj.controllers import make_controller
 from sensecpg_mj.engine import Engine
+from sensecpg_mj import pgpe as pgpe_lib
 from sensecpg_mj.pgpe import PGPE
 from sensecpg_mj.suite.caterpillar import TaskSpec, task_spec
 from sensecpg_mj.training.presets import Preset, get_preset
@@ -45,7 +46,7 @@ class TrainSettings:
 
     experiment: str
     epochs: int | None = None
-    pairs: int = 10
+    pairs: int = pgpe_lib.PAIRS
     seed: int = 0
     out: str | None = None
     threads: int | None = None
@@ -53,10 +54,10 @@ class TrainSettings:
     force: bool = False
     video: bool = False
     evaluate: bool = True
-    sigma_init: float = 2.0
-    mu_lr: float = 0.1
-    sigma_lr: float = 0.07
-    baseline_gamma: float = 0.01
+    sigma_init: float = pgpe_lib.SIGMA_INIT
+    mu_lr: float = pgpe_lib.MU_LR
+    sigma_lr: float = pgpe_lib.SIGMA_LR
+    baseline_gamma: float = pgpe_lib.BASELINE_GAMMA
     ranking: bool = False
     optimizer: str = "sgd"
     episode_seconds: float | None = None
@@ -118,7 +119,8 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         if mismatch:
             raise RunError(f"--resume: the run in {run.path} was trained with other settings ({', '.join(mismatch)} "
                            f"differ); resume it with the same ones, or start a new run with --force")
-        state = run.load_checkpoint()
+        # a run stopped before its first epoch finished has no checkpoint yet: start it over
+        state = run.load_checkpoint() if run.file("checkpoint.npz").exists() else None
         old["epochs"] = max(epochs, old["epochs"])
         config = old
     elif run.exists() or run.file("checkpoint.npz").exists():
@@ -134,8 +136,9 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
     if state is not None:
         pgpe.load_state_dict(state["pgpe"])
         start, best_theta, best_reward = state["epoch"], state["best_theta"], state["best_reward"]
-        run.truncate_metrics(start)
         log(f"resuming {run.path} at epoch {start} of {epochs}")
+    if s.resume:
+        run.truncate_metrics(start)
     run.write_config(config)
     engine = Engine(spec, pgpe.population, threads=s.threads or os.cpu_count() or 1)
     bar = _progress(progress, start, epochs, preset.name)
