@@ -159,12 +159,14 @@ def training_epochs(epochs: int = 3, threads: int = 2, seed: int = 0, log=print,
             log(f"{e:>5} {row['epoch_s']:>8.3f} {row['rollout_s']:>9.3f} {row['pgpe_s']:>8.4f} "
                 f"{row['bookkeeping_s']:>13.4f} {row['floor_s']:>8.3f} {row['ratio']:>6.3f}")
     engine.close()
-    best = min(rows, key=lambda r: r["ratio"])
+    ratios = np.array([r["ratio"] for r in rows])
     share = {k: float(np.mean([r[k] / r["epoch_s"] for r in rows])) for k in ("pgpe_s", "bookkeeping_s")}
-    log(f"best epoch: {best['epoch_s']:.3f} s against a floor of {best['floor_s']:.3f} s ({best['ratio']:.3f} x); "
-        f"PGPE {100 * share['pgpe_s']:.2f} % and bookkeeping {100 * share['bookkeeping_s']:.2f} % of an epoch")
+    log(f"epoch / floor: median {np.median(ratios):.3f} x (min {ratios.min():.3f}, max {ratios.max():.3f}) over "
+        f"{len(rows)} epochs, each against the floor measured right after it; PGPE "
+        f"{100 * share['pgpe_s']:.2f} % and bookkeeping {100 * share['bookkeeping_s']:.2f} % of an epoch")
     return {"training": rows, "pgpe_share": share["pgpe_s"], "bookkeeping_share": share["bookkeeping_s"],
-            "best_ratio": best["ratio"]}
+            "median_ratio": float(np.median(ratios)), "min_ratio": float(ratios.min()),
+            "max_ratio": float(ratios.max())}
 
 
 def measure(segments=DEFAULT_SEGMENTS, population: int = 20, threads: int = 2, repeat: int = 3,

@@ -6,6 +6,10 @@
     sensecpg evaluate runs/crawl-sense/seed0   report.json of the final mu
     sensecpg render runs/crawl-sense/seed0     video.mp4 of the evaluation episode
     sensecpg plot runs/crawl-sense --out figs  the paper's kinds of figures
+    sensecpg baseline ppo --seed 0             Fig. 3's step-based RL baselines (extra: .[baselines])
+    sensecpg reproduce --seeds 0-2             train every experiment into results/ (resumable)
+    sensecpg sweep-step results/step-sense     Fig. 7: step-trained runs on steps of 7 to 9.5 cm
+    sensecpg report results/ --out docs/       every table and figure of the reproduction
 
 `python -m sensecpg_mj` is the same command.
 """
@@ -53,6 +57,7 @@ def _positive_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from sensecpg_mj.baselines import sb3 as sb3_lib
     from sensecpg_mj.training.presets import PRESETS
     from sensecpg_mj.training.trainer import TrainSettings
 
@@ -98,15 +103,71 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("run", metavar="RUN", help="a run folder")
     e.add_argument("--seconds", type=_positive_float, help="episode length (default: the preset's, 100 s)")
     e.add_argument("--video", action="store_true", help="also write video.mp4")
+    e.add_argument("--params", choices=["mu", "best"], default="mu",
+                   help="mu: the final mean of PGPE (default; from checkpoint.npz, else mu.npz); "
+                        "best: best.npz, the best sample seen in training")
 
     r = sub.add_parser("render", help="render a run's evaluation episode: video.mp4")
     r.add_argument("run", metavar="RUN", help="a run folder (evaluated; evaluates it first if needed)")
     r.add_argument("--out", help="the MP4 to write (default RUN/video.mp4)")
     r.add_argument("--fps", type=_positive_float, default=30.0)
+    r.add_argument("--seconds", type=_positive_float, help="only the first SECONDS of the episode (default: all)")
+    r.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed x real time (default 1)")
 
     pl = sub.add_parser("plot", help="figures of runs: learning curves, phases, weights, PCA")
     pl.add_argument("runs", metavar="RUN", nargs="+", help="run folders, or folders that contain runs")
     pl.add_argument("--out", default="figures", help="folder for the PNG files (default ./figures)")
+
+    bl = sub.add_parser("baseline", help="train a step-based RL baseline (PPO, TRPO, DDPG) as in Fig. 3",
+                        description="Train DDPG, TRPO or PPO (stable-baselines3 / sb3-contrib through shimmy's "
+                                    "gymnasium adapter) with the paper's linear policy tanh(W F + b) on the 13 "
+                                    "mechanosensors; one epoch is one 50 s episode. Writes the same run folder as "
+                                    "`sensecpg train`, so `sensecpg plot` draws both. Needs the optional extra: "
+                                    "pip install -e \".[baselines]\".")
+    bl.add_argument("algo", choices=sb3_lib.ALGOS, metavar="ALGO", help=", ".join(sb3_lib.ALGOS))
+    bl.add_argument("--epochs", type=_positive_int, default=sb3_lib.EPISODES,
+                    help=f"episodes of 50 s (default {sb3_lib.EPISODES}, the paper's)")
+    bl.add_argument("--seed", type=_nonneg_int, default=0, help="seed (default 0)")
+    bl.add_argument("--out", help="run folder (default runs/crawl-ALGO/seedSEED)")
+    bl.add_argument("--resume", action="store_true", help="continue from the last checkpoint in the folder")
+    bl.add_argument("--force", action="store_true", help="overwrite a run that is already in the folder")
+    bl.add_argument("--checkpoint-every", type=_positive_int, default=sb3_lib.BaselineSettings.checkpoint_every,
+                    help=f"episodes between checkpoints (default {sb3_lib.BaselineSettings.checkpoint_every})")
+    bl.add_argument("--episode-seconds", type=_positive_float, help="episode length (default: the task's, 50 s)")
+    bl.add_argument("--no-evaluate", dest="evaluate", action="store_false", help="skip the final evaluation")
+    bl.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    rp = sub.add_parser("reproduce", help="train every experiment of the paper into results/, resumably",
+                        description="Walk the reproduction plan: for each seed, every 5-segment experiment with "
+                                    "its paper budget, then the 40- and 80-segment runs; each run goes to "
+                                    "RESULTS/PRESET/seedSEED and is evaluated at the end. A run already there is "
+                                    "resumed (a finished one is skipped), so the same command continues a "
+                                    "stopped reproduction.")
+    rp.add_argument("--seeds", default="0-2", help="seeds of the 5-segment experiments, e.g. 0-2 or 0,3 (default 0-2)")
+    rp.add_argument("--only", help="comma-separated presets to run (default: all of them)")
+    rp.add_argument("--many-seeds", default="0", help="seeds of crawl40-sense and crawl80-sense (default 0)")
+    rp.add_argument("--epochs-many", type=_positive_int,
+                    help="cap the epochs of the 40- and 80-segment runs (default: the paper's 2000)")
+    rp.add_argument("--results", default="results", help="folder of the run folders (default results/)")
+    rp.add_argument("--threads", type=_positive_int, help="simulation threads (default: all CPUs)")
+    rp.add_argument("--list", action="store_true", help="only show the plan and how far each run is")
+    rp.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    sw = sub.add_parser("sweep-step", help="Fig. 7: evaluate step-trained runs on other step heights",
+                        description="Evaluate the final mu of each step-trained run (step-sense, step-local, "
+                                    "step-kuramoto) for one episode on each step height; writes "
+                                    "step_sweep.json into each run folder.")
+    sw.add_argument("runs", metavar="RUN", nargs="+", help="run folders, or folders that contain runs")
+    sw.add_argument("--heights", default="0.07:0.095:0.005",
+                    help="step heights in metres, START:STOP:STEP or H1,H2,... (default 0.07:0.095:0.005)")
+    sw.add_argument("--seconds", type=_positive_float, default=100.0, help="episode length (default 100 s)")
+
+    rr = sub.add_parser("report", help="every table and figure of the reproduction, from run folders",
+                        description="Read the run folders under RESULTS and write OUT/results.md (the paper's "
+                                    "numbers beside this project's, mean +- std over seeds), OUT/results.json, "
+                                    "OUT/figures/*.png, and refresh the tables in OUT/REPRODUCTION.md.")
+    rr.add_argument("results", metavar="RESULTS", help="folder of run folders, e.g. results/")
+    rr.add_argument("--out", default="docs", help="output folder (default docs/)")
     return p
 
 
@@ -122,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
             return _train(args)
         if args.command == "evaluate":
             from sensecpg_mj.training.evaluate import evaluate
-            report = evaluate(RunFolder(args.run), seconds=args.seconds, video=args.video)
+            report = evaluate(RunFolder(args.run), seconds=args.seconds, video=args.video, params=args.params)
             print(json.dumps(report, indent=2))
             return 0
         if args.command == "render":
@@ -130,13 +191,34 @@ def main(argv: list[str] | None = None) -> int:
             run = RunFolder(args.run)
             if not run.file("evaluation.npz").exists():
                 evaluate(run)
-            print(render_run(run, fps=args.fps, out=args.out))
+            print(render_run(run, fps=args.fps, out=args.out, seconds=args.seconds, speed=args.speed))
             return 0
         if args.command == "plot":
             from sensecpg_mj.analysis.figures import plot_runs
             for f in plot_runs(args.runs, args.out):
                 print(f)
             return 0
+        if args.command == "baseline":
+            return _baseline(args)
+        if args.command == "reproduce":
+            return _reproduce(args)
+        if args.command == "sweep-step":
+            from sensecpg_mj.reproduction.sweep import parse_heights, sweep_step
+            from sensecpg_mj.training.run import iter_runs
+            heights = parse_heights(args.heights)
+            runs = iter_runs(args.runs)
+            if not runs:
+                raise ValueError(f"no run folders (with a config.json) in {', '.join(args.runs)}")
+            for run in runs:
+                sweep_step(run, heights, seconds=args.seconds, log=print)
+            return 0
+        if args.command == "report":
+            from sensecpg_mj.reproduction.report import write_report
+            write_report(args.results, args.out)
+            return 0
+    except KeyboardInterrupt:
+        print(f"sensecpg {args.command}: interrupted; what was saved is kept", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except (ValueError, RunError) as e:
         print(f"sensecpg {args.command}: error: {e}", file=sys.stderr)
         return EXIT_USAGE
@@ -152,19 +234,53 @@ def _list() -> int:
 
 
 def _train(args) -> int:
-    from sensecpg_mj.training.trainer import Interrupted, TrainSettings, train
+    from sensecpg_mj.training.trainer import TrainSettings, train
     settings = TrainSettings(experiment=args.experiment, epochs=args.epochs, pairs=args.pairs, seed=args.seed,
                              out=args.out, threads=args.threads, resume=args.resume, force=args.force,
                              video=args.video, evaluate=args.evaluate, sigma_init=args.sigma_init,
                              mu_lr=args.mu_lr, sigma_lr=args.sigma_lr, ranking=args.ranking,
                              optimizer=args.optimizer, episode_seconds=args.episode_seconds,
                              eval_seconds=args.eval_seconds)
+    return _run_training("train", train, settings, args.quiet)
+
+
+def _baseline(args) -> int:
+    from sensecpg_mj.baselines.sb3 import BaselineSettings, train_baseline
+    settings = BaselineSettings(args.algo, epochs=args.epochs, seed=args.seed, out=args.out, resume=args.resume,
+                                force=args.force, evaluate=args.evaluate, checkpoint_every=args.checkpoint_every,
+                                episode_seconds=args.episode_seconds)
+    return _run_training("baseline", train_baseline, settings, args.quiet)
+
+
+def _run_training(command: str, fn, settings, quiet: bool) -> int:
+    """Run a trainer; Ctrl-C (saved) and a missing optional extra get their own exits."""
+    from sensecpg_mj.training.trainer import Interrupted
     try:
-        run = train(settings, progress=not args.quiet)
+        run = fn(settings, progress=not quiet)
+    except ImportError as e:
+        print(f"sensecpg {command}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
     except Interrupted as e:
-        print(f"sensecpg train: {e}", file=sys.stderr)
+        print(f"sensecpg {command}: {e}", file=sys.stderr)
         return EXIT_INTERRUPTED
     print(run.path)
+    return 0
+
+
+def _reproduce(args) -> int:
+    from sensecpg_mj.reproduction import plan as plan_lib
+    items = plan_lib.plan(seeds=plan_lib.parse_seeds(args.seeds),
+                          presets=args.only.split(",") if args.only else None,
+                          many_seeds=plan_lib.parse_seeds(args.many_seeds), epochs_many=args.epochs_many)
+    if args.list:
+        print(f"{'preset':<16} {'seed':>4} {'epochs':>11} {'s/epoch':>8}  evaluated")
+        for item in items:
+            st = plan_lib.status(item, args.results)
+            spe = "—" if st["seconds_per_epoch"] is None else f"{st['seconds_per_epoch']:.1f}"
+            print(f"{item.preset:<16} {item.seed:>4} {st['done']:>5}/{item.epochs:<5} {spe:>8}  "
+                  f"{'yes' if st['evaluated'] else 'no'}")
+        return 0
+    plan_lib.run_plan(items, results=args.results, threads=args.threads, progress=not args.quiet)
     return 0
 
 

@@ -19,6 +19,8 @@ engine: `controller.policy(params)(obs)` gives the actions of the copies in
   f_cos cos(phi_i) + f_sin sin(phi_i) = sum_j kappa_ij sin(phi_i - phi_j - rho_ij).
   The task clips f to [-f_max, f_max] as for any controller, which bounds the
   summed coupling (the paper does not say whether its Kuramoto was clipped).
+* TanhLinear: f = f_max tanh(W F + b), the policy the paper gives DDPG, TRPO and PPO;
+  it runs the trained baselines on the engine (`sensecpg_mj.baselines`).
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ import numpy as np
 
 from sensecpg_mj.suite.caterpillar import TaskSpec
 
-__all__ = ["Controller", "SenseCPG", "LocalSenseCPG", "Kuramoto", "CONTROLLERS", "make_controller", "local_mask"]
+__all__ = ["Controller", "SenseCPG", "LocalSenseCPG", "Kuramoto", "TanhLinear", "CONTROLLERS", "make_controller",
+           "local_mask"]
 
 
 def _rows(copies: np.ndarray):
@@ -201,7 +204,40 @@ class Kuramoto(Controller):
         return policy
 
 
-CONTROLLERS = {"sense": SenseCPG, "local": LocalSenseCPG, "kuramoto": Kuramoto}
+class TanhLinear(Controller):
+    """The step-based RL baselines' policy (Fig. 3): f = f_max tanh(W F + b), W of
+    2 n_osc x M and b of 2 n_osc, rows in the action order (f_cos, then f_sin). The RL
+    agents act in [-1, 1], which the gymnasium adapter rescales to [-f_max, f_max]; this
+    is the same map, so a trained agent's weights run on the engine for evaluation."""
+
+    name = "tanh-linear"
+
+    @property
+    def num_params(self) -> int:
+        return 2 * self.n_osc * (self.n_sensors + 1)
+
+    def unflatten(self, theta: np.ndarray) -> dict[str, np.ndarray]:
+        theta = self._check(theta)[0]
+        a = 2 * self.n_osc
+        return {"W": theta[:a * self.n_sensors].reshape(a, self.n_sensors).copy(), "b": theta[a * self.n_sensors:].copy()}
+
+    def flatten(self, parts: dict[str, np.ndarray]) -> np.ndarray:
+        return np.concatenate([np.asarray(parts["W"], dtype=float).ravel(), np.asarray(parts["b"], dtype=float).ravel()])
+
+    def policy(self, params: np.ndarray) -> Callable:
+        params = self._check(params)
+        a, m = 2 * self.n_osc, self.n_sensors
+        w = params[:, :a * m].reshape(len(params), a, m)
+        b = params[:, a * m:].copy()
+        f_max = self.spec.config.body.f_max
+
+        def policy(obs):
+            rows = _rows(obs.copies)
+            return f_max * np.tanh(np.einsum("pam,pm->pa", w[rows], obs.mechanosensors) + b[rows])
+        return policy
+
+
+CONTROLLERS = {"sense": SenseCPG, "local": LocalSenseCPG, "kuramoto": Kuramoto, "tanh-linear": TanhLinear}
 
 
 def make_controller(name: str, spec: TaskSpec) -> Controller:

@@ -46,12 +46,12 @@ import numpy as np
 __all__ = ["PGPE", "centered_ranks"]
 
 # The defaults, written once. The paper: 2K = 20 episodes an epoch, sigma_init 2.0,
-# gamma 0.01. The authors' code: the learning rates, and mu clipped to [-10, 10],
-# sigma to [1e-5, 10] (the shared notes).
+# gamma 0.01. The authors' code: sigma's learning rate, and mu clipped to [-10, 10],
+# sigma to [1e-5, 10] (the shared notes). mu's rate: measured (docs/DECISIONS.md).
 PAIRS = 10
 SIGMA_INIT = 2.0
-MU_LR = 0.1
-SIGMA_LR = 0.07
+MU_LR = 0.2  # measured: train/learning_rates.py, docs/measurements/learning_rates.txt (the authors' 0.1)
+SIGMA_LR = 0.07  # the authors'; also the measured best with mu_lr 0.2
 BASELINE_GAMMA = 0.01
 MU_BOUNDS = (-10.0, 10.0)
 SIGMA_BOUNDS = (1e-5, 10.0)

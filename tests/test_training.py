@@ -85,6 +85,11 @@ def test_run_folder_contents_report_and_figures(tmp_path):
     assert report["seconds"] == 3.0 and report["gait_type"] in ("inching", "crawling", "none")
     with np.load(out / "best.npz") as z:
         assert z["theta"].shape == (240,) and "part_W_cos" in z.files
+    assert "best_sample" in report and (out / "mu.npz").exists() and config["eval_seconds"] == 3.0
+    clip = tmp_path / "clip.mp4"
+    assert cli.main(["render", str(out), "--seconds", "1", "--speed", "2", "--fps", "10", "--out", str(clip)]) == 0
+    import imageio_ffmpeg
+    assert imageio_ffmpeg.count_frames_and_secs(str(clip))[0] == 6  # 1 s at 2 x real time, 10 frames a second
     figs = tmp_path / "figs"
     assert cli.main(["plot", str(tmp_path), "--out", str(figs)]) == 0
     names = sorted(p.name for p in figs.iterdir())

@@ -5,7 +5,9 @@
 
 Each setting trains crawl-sense (the paper's 20 episodes of 50 s an epoch) from the
 same seeds; the table gives the mean reward of the last 10 epochs, averaged over the
-seeds, and the best reward seen. Runs go to runs/lr-study/. The last line is JSON.
+seeds, and the best reward seen. Runs go to runs/lr-study/; a setting whose folder already
+holds a run is resumed (a finished one is only read), so a killed study continues where it
+stopped. The last line is JSON.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import pathlib
 
 import numpy as np
 
@@ -33,9 +36,10 @@ def main(argv=None) -> int:
                                              [float(x) for x in args.sigma_lrs.split(",")]):
         last, best = [], []
         for seed in range(args.seeds):
+            out = pathlib.Path(f"{args.out}/mu{mu_lr}_sigma{sigma_lr}/seed{seed}")
             run = train(TrainSettings("crawl-sense", epochs=args.epochs, seed=seed, mu_lr=mu_lr, sigma_lr=sigma_lr,
-                                      out=f"{args.out}/mu{mu_lr}_sigma{sigma_lr}/seed{seed}", force=True,
-                                      evaluate=False), progress=False, log=lambda s: None)
+                                      out=str(out), resume=(out / "config.json").exists(), evaluate=False),
+                        progress=False, log=lambda s: None)
             m = run.read_metrics()
             last.append(np.mean([r["mean"] for r in m[-10:]]))
             best.append(m[-1]["best"])

@@ -23,7 +23,7 @@ from sensecpg_mj.suite.caterpillar import TaskSpec  # noqa: E402
 from sensecpg_mj.training.run import RunFolder  # noqa: E402
 
 __all__ = ["learning_curves", "phase_heatmap", "weight_heatmap", "phase_differences", "pca_trajectory",
-           "body_state", "plot_runs", "SMOOTH_EPOCHS"]
+           "body_state", "step_sweep", "plot_runs", "SMOOTH_EPOCHS"]
 
 SMOOTH_EPOCHS = 20  # "Curves are smoothed over every 20 epochs" (Fig. 3)
 
@@ -40,7 +40,8 @@ def _smooth(y: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, key: str = "mean") -> pathlib.Path:
+def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, key: str = "mean",
+                    title: str | None = None) -> pathlib.Path:
     """Mean +- std over runs of each experiment of the per-epoch `key` reward."""
     groups = collections.defaultdict(list)
     for run in runs:
@@ -59,7 +60,7 @@ def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, ke
         ax.fill_between(x, m - s, m + s, color=line.get_color(), alpha=0.2, lw=0)
     ax.set_xlabel("epoch")
     ax.set_ylabel(f"{key} episodic reward (m)")
-    ax.set_title(f"learning curves, smoothed over {smooth} epochs; band = +- std over runs")
+    ax.set_title(title or f"learning curves, smoothed over {smooth} epochs; band = +- std over runs", fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return _save(fig, path)
@@ -70,7 +71,7 @@ def _label(config: dict) -> str:
     from sensecpg_mj.training.trainer import TrainSettings
 
     defaults = TrainSettings("x")
-    changed = [f"{k}={v}" for k, v in sorted(config["pgpe"].items()) if getattr(defaults, k, v) != v]
+    changed = [f"{k}={v}" for k, v in sorted(config.get("pgpe", {}).items()) if getattr(defaults, k, v) != v]
     return config["preset"]["name"] + (f" ({', '.join(changed)})" if changed else "")
 
 
@@ -95,14 +96,19 @@ def weight_heatmap(run: RunFolder, path, theta: np.ndarray | None = None) -> pat
     config, spec = run.read_config(), _spec(run)
     ctrl = make_controller(config["controller"], spec)
     if theta is None:
+        from sensecpg_mj.training.evaluate import final_mu
         theta = run.load_arrays("evaluation.npz")["theta"] if run.file("evaluation.npz").exists() else \
-            run.load_checkpoint()["pgpe"]["mu"]
+            final_mu(run)[0]
     parts = ctrl.unflatten(theta)
     b = spec.config.body
     rows = [f"seg{i}" for i in range(1, b.n_segments - 1)] + [f"grip{j}" for j in range(b.n_segments)]
     if "W_cos" in parts:
         mag = np.hypot(parts["W_cos"], parts["W_sin"])
         cols, title = spec.sensor_names, r"$\sqrt{W_{cos}^2 + W_{sin}^2}$"
+    elif "W" in parts:  # the RL baselines' tanh(W F + b): rows f_cos of every oscillator, then f_sin
+        n = len(rows)
+        mag = np.hypot(parts["W"][:n], parts["W"][n:])
+        cols, title = spec.sensor_names, r"$\sqrt{W_{cos}^2 + W_{sin}^2}$ (inside tanh)"
     else:
         mag, cols, title = np.abs(parts["kappa"]), rows, r"$|\kappa_{ij}|$"
     big = len(rows) > 20
@@ -111,7 +117,7 @@ def weight_heatmap(run: RunFolder, path, theta: np.ndarray | None = None) -> pat
     if not big:
         ax.set_xticks(range(len(cols)), cols, rotation=90, fontsize=7)
         ax.set_yticks(range(len(rows)), [rf"$\phi_{{{r}}}$" for r in rows], fontsize=7)
-    ax.set_xlabel("sensor" if "W_cos" in parts else "oscillator j")
+    ax.set_xlabel("oscillator j" if "kappa" in parts else "sensor")
     ax.set_ylabel("oscillator")
     ax.set_title(f"{title}: {config['preset']['name']}")
     fig.colorbar(im, ax=ax)
@@ -136,6 +142,28 @@ def phase_differences(run: RunFolder, path) -> pathlib.Path:
     ax.set_ylabel("phase difference (rad)")
     ax.legend(fontsize=7, ncol=3)
     ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def step_sweep(sweeps: dict[str, list[dict]], path, trained_height: float, step_x: float) -> pathlib.Path:
+    """Fig. 7: distance in 100 s against step height, mean +- std over runs, per method.
+    sweeps: method label -> the step_sweep.json contents of its runs."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    labels = sorted(sweeps)
+    heights = sorted({r["step_height_m"] for v in sweeps.values() for s in v for r in s["rows"]})
+    width = 0.8 / max(1, len(labels))
+    for k, label in enumerate(labels):
+        d = np.array([[next((r["displacement_m"] for r in s["rows"] if r["step_height_m"] == h), np.nan)
+                       for h in heights] for s in sweeps[label]])
+        x = np.arange(len(heights)) + (k - (len(labels) - 1) / 2) * width
+        ax.bar(x, np.nanmean(d, axis=0), width, yerr=np.nanstd(d, axis=0), capsize=2,
+               label=f"{label} ({len(d)} run{'s' if len(d) > 1 else ''})")
+    ax.set_xticks(range(len(heights)), [f"{h * 100:.1f}" for h in heights])
+    ax.axhline(step_x, color="k", ls="--", lw=1, label=f"position of the step ({step_x:g} m)")
+    ax.set_xlabel(f"step height (cm); trained on {trained_height * 100:g} cm")
+    ax.set_ylabel("distance in 100 s (m)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
     return _save(fig, path)
 
 

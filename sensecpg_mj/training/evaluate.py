@@ -2,7 +2,9 @@
 
 report.json holds the displacement, the gait frequency (from the RTTS phases), the
 body lengths per cycle, the gait type (inching or crawling, `analysis.gait`), and
-where they apply whether the body climbed the step or fell off the ceiling.
+where they apply whether the body climbed the step or fell off the ceiling; under
+`best_sample`, the same for best.npz. mu.npz keeps the evaluated mu, so that a run
+folder without its checkpoint (committed results) can be evaluated again.
 evaluation.npz holds the episode (phases, positions, grips, sensors, qpos) for
 figures and videos.
 """
@@ -10,52 +12,127 @@ figures and videos.
 from __future__ import annotations
 
 import math
+import pathlib
 
 import numpy as np
 
 from sensecpg_mj.analysis import gait
 from sensecpg_mj.engine import Engine
 from sensecpg_mj.suite.caterpillar import TaskSpec
-from sensecpg_mj.training.run import RunFolder
+from sensecpg_mj.training.run import RunError, RunFolder
 
-__all__ = ["evaluate", "evaluation_spec", "final_mu"]
+__all__ = ["evaluate", "evaluation_spec", "final_mu", "PARAMS"]
 
 
-def evaluation_spec(config: dict, seconds: float | None = None) -> TaskSpec:
-    spec = TaskSpec.from_dict(config["task"])
-    length = seconds if seconds is not None else config["preset"]["eval_seconds"]
-    d = spec.to_dict()
-    d["time_limit"] = float(length)
+def evaluation_spec(config: dict, seconds: float | None = None, terrain: dict | None = None) -> TaskSpec:
+    """The run's task with the evaluation length (default: the run's) and, optionally,
+    other terrain fields (for example {"step_height": 0.09})."""
+    d = TaskSpec.from_dict(config["task"]).to_dict()
+    if seconds is None:  # the run's own evaluation length (older runs: the preset's)
+        seconds = config.get("eval_seconds", config["preset"]["eval_seconds"])
+    d["time_limit"] = float(seconds)
+    if terrain:
+        d["config"]["terrain"] = {**d["config"]["terrain"], **terrain}
     return TaskSpec.from_dict(d)
 
 
-def final_mu(run: RunFolder) -> tuple[np.ndarray, int]:
-    state = run.load_checkpoint()
-    return np.asarray(state["pgpe"]["mu"]), state["epoch"]
+def final_mu(run: RunFolder) -> tuple[np.ndarray, int | None]:
+    """The run's last mu: from the checkpoint, or from mu.npz where the checkpoint is not
+    kept (committed results keep mu.npz and best.npz, not the checkpoint)."""
+    if run.file("checkpoint.npz").exists():
+        state = run.load_checkpoint()
+        return np.asarray(state["pgpe"]["mu"]), state["epoch"]
+    if run.file("mu.npz").exists():
+        return run.load_params("mu.npz")
+    raise RunError(f"{run.path} holds neither checkpoint.npz nor mu.npz: there is no trained mu to evaluate")
+
+
+PARAMS = ("mu", "best")
 
 
 def evaluate(run: RunFolder, seconds: float | None = None, threads: int = 1, video: bool = False,
-             theta: np.ndarray | None = None) -> dict:
-    """Run the evaluation episode of `theta` (default: the final mu) and write the report."""
+             theta: np.ndarray | None = None, params: str = "mu", best_sample: bool = True,
+             terrain: dict | None = None, write: bool | str = True) -> dict:
+    """Run the evaluation episode of the final mu and write report.json, evaluation.npz and
+    mu.npz; or of best.npz with params="best", or of a given theta (report_best.json,
+    report_given.json).
+
+    With best_sample, the report also holds `best_sample`: the same episode for best.npz,
+    the best parameter sample seen in training. `terrain` overrides the task's terrain (the
+    step sweep); `write=False` returns the report without touching the folder, and
+    `write="record"` writes only evaluation.npz (what the figures read).
+    """
     from sensecpg_mj.controllers import make_controller
 
+    if params not in PARAMS:
+        raise ValueError(f"params must be one of {PARAMS}, got {params!r}")
     config = run.read_config()
-    spec = evaluation_spec(config, seconds)
+    spec = evaluation_spec(config, seconds, terrain)
     controller = make_controller(config["controller"], spec)
-    if theta is None:
+    if theta is not None:
+        epoch, which = None, "given"
+    elif params == "mu":
         theta, epoch = final_mu(run)
         which = "mu"
     else:
-        epoch, which = None, "given"
+        theta, epoch = run.load_params("best.npz")
+        which = "best"
+    theta = np.asarray(theta, dtype=float)
+    if theta.shape != (controller.num_params,):
+        raise RunError(f"{run.path}: the {which} parameters have shape {theta.shape}, but the "
+                       f"{config['controller']} controller of this task takes ({controller.num_params},)")
+    summary, rec, touching = _episode(spec, controller, theta, threads)
+    report = {
+        "run": _portable(run.path), "preset": config["preset"]["name"], "task": spec.name,
+        "controller": config["controller"], "seed": config["seed"], "epochs_trained": epoch, "parameters": which,
+        **summary,
+    }
+    if best_sample and theta is not None and which == "mu" and run.file("best.npz").exists():
+        best, best_epoch = run.load_params("best.npz")
+        report["best_sample"] = {"epoch": best_epoch, **_episode(spec, controller, best, threads)[0]}
+    if not write:
+        return report
+    if write == "record":  # only evaluation.npz, for figures: the committed report stays as it is
+        _save_record(run, rec, touching, theta)
+        return report
+    if which != "mu":  # the run's report stays the one of mu
+        run.write_json(f"report_{which}.json", report)
+        return report
+    run.write_json("report.json", report)
+    run.save_params("mu.npz", theta, epoch, controller.unflatten(theta))
+    _save_record(run, rec, touching, theta)
+    if video:
+        render_run(run)
+    return report
+
+
+def _save_record(run: RunFolder, rec: dict, touching: np.ndarray, theta: np.ndarray) -> None:
+    run.save_arrays("evaluation.npz", {
+        "time": rec["time"], "phases": rec["phases"][:, 0].astype(np.float32),
+        "positions": rec["positions"][:, 0].astype(np.float32), "gripping": rec["gripping"][:, 0],
+        "touching": touching, "mechanosensors": rec["mechanosensors"][:, 0].astype(np.float32),
+        "middle_x": rec["middle_x"][:, 0], "qpos": rec["qpos"][:, 0], "theta": theta})
+
+
+def _portable(path) -> str:
+    """The run folder as reports store it: relative to the working folder when inside it,
+    so that a committed report names no path of the machine it ran on."""
+    path = pathlib.Path(path)
+    try:
+        return path.resolve().relative_to(pathlib.Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return path.as_posix() if not path.is_absolute() else "/".join(path.parts[-3:])
+
+
+def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int):
+    """One episode of theta: (summary dict, record, touching)."""
     rollout = Engine(spec, 1, threads=threads).run(controller.policy(theta), record=True)
     rec = rollout.record
     body, terrain = spec.config.body, spec.config.terrain
     disp = float(rollout.returns[0]) if not spec.fall_penalty else float(rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
     freq = gait.gait_frequency(rec["phases"][:, 0], rec["time"], body.n_rtts)
     touching = rec["touching"][:, 0]
-    report = {
-        "run": str(run.path), "preset": config["preset"]["name"], "task": spec.name,
-        "controller": config["controller"], "seed": config["seed"], "epochs_trained": epoch, "parameters": which,
+    out = {
         "seconds": spec.time_limit, "displacement_m": disp, "episode_reward": float(rollout.returns[0]),
         "diverged": bool(rollout.diverged[0]),
         "gait_frequency_hz": freq,
@@ -67,33 +144,29 @@ def evaluate(run: RunFolder, seconds: float | None = None, threads: int = 1, vid
     }
     if terrain.kind == "step":
         final = rec["positions"][-1, 0]
-        report["climbed_step"] = gait.climbed_step(final, terrain.step_x, terrain.step_height, body.r_seg)
-        report["step_height_m"] = terrain.step_height
-        report["segments_past_step"] = int((final[:, 0] >= terrain.step_x).sum())
+        out["climbed_step"] = gait.climbed_step(final, terrain.step_x, terrain.step_height, body.r_seg)
+        out["step_height_m"] = terrain.step_height
+        out["segments_past_step"] = int((final[:, 0] >= terrain.step_x).sum())
     if spec.fall_penalty:
         fell = bool(rollout.fell[0])
-        report["fell"] = fell
-        report["time_on_substrate_s"] = float((rollout.fell_at[0] + 1) * spec.config.sim.control_dt) if fell \
+        out["fell"] = fell
+        out["time_on_substrate_s"] = float((rollout.fell_at[0] + 1) * spec.config.sim.control_dt) if fell \
             else spec.time_limit
-    if not math.isfinite(report["body_lengths_per_cycle"]):
-        report["body_lengths_per_cycle"] = None
-    run.write_json("report.json", report)
-    run.save_arrays("evaluation.npz", {
-        "time": rec["time"], "phases": rec["phases"][:, 0].astype(np.float32),
-        "positions": rec["positions"][:, 0].astype(np.float32), "gripping": rec["gripping"][:, 0],
-        "touching": touching, "mechanosensors": rec["mechanosensors"][:, 0].astype(np.float32),
-        "middle_x": rec["middle_x"][:, 0], "qpos": rec["qpos"][:, 0], "theta": np.asarray(theta, dtype=float)})
-    if video:
-        render_run(run)
-    return report
+    if not math.isfinite(out["body_lengths_per_cycle"]):
+        out["body_lengths_per_cycle"] = None
+    return out, rec, touching
 
 
-def render_run(run: RunFolder, fps: float = 30.0, width: int = 640, height: int = 360, out=None):
-    """The evaluation episode as an MP4 (video.mp4 in the run folder unless `out`)."""
+def render_run(run: RunFolder, fps: float = 30.0, width: int = 640, height: int = 360, out=None,
+               seconds: float | None = None, speed: float = 1.0):
+    """The evaluation episode as an MP4 (video.mp4 in the run folder unless `out`), or its
+    first `seconds`, at `speed` x real time."""
     from sensecpg_mj.render import render_rollout
 
     config = run.read_config()
     ev = run.load_arrays("evaluation.npz")
-    spec = evaluation_spec(config, float(ev["time"][-1]))
-    record = {"time": ev["time"], "qpos": ev["qpos"][:, None], "gripping": ev["gripping"][:, None]}
-    return render_rollout(spec, record, out or run.file("video.mp4"), fps=fps, width=width, height=height)
+    keep = slice(None) if seconds is None else ev["time"] <= seconds + 1e-9
+    spec = evaluation_spec(config, float(ev["time"][keep][-1]))
+    record = {"time": ev["time"][keep], "qpos": ev["qpos"][keep][:, None], "gripping": ev["gripping"][keep][:, None]}
+    return render_rollout(spec, record, out or run.file("video.mp4"), fps=fps, width=width, height=height,
+                          speed=speed)

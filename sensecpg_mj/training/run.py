@@ -4,7 +4,9 @@
     metrics.csv       one row per epoch
     checkpoint.npz    the PGPE state (RNG included) and the epoch, written atomically every epoch
     best.npz          the best parameters sampled so far, and their reward
-    report.json       the evaluation of the final mu (sensecpg evaluate)
+    mu.npz            the evaluated final mu (kept where the checkpoint is not: committed results)
+    report.json       the evaluation of the final mu (sensecpg evaluate), and of best.npz
+    step_sweep.json   step-trained runs: the step-height sweep of Fig. 7 (sensecpg sweep-step)
     evaluation.npz    the evaluation episode, for figures and videos
     video.mp4         the evaluation episode as a video (--video, sensecpg render)
 """
@@ -23,8 +25,8 @@ import numpy as np
 __all__ = ["RunFolder", "RunError", "METRIC_FIELDS", "RUN_FILES"]
 
 METRIC_FIELDS = ["epoch", "mean", "max", "best", "sigma_mean", "seconds", "diverged"]
-RUN_FILES = ["config.json", "metrics.csv", "checkpoint.npz", "best.npz", "report.json", "evaluation.npz",
-             "video.mp4"]
+RUN_FILES = ["config.json", "metrics.csv", "checkpoint.npz", "best.npz", "mu.npz", "report.json",
+             "step_sweep.json", "evaluation.npz", "video.mp4"]
 
 
 class RunError(RuntimeError):
@@ -137,9 +139,26 @@ class RunFolder:
             raise RunError(f"{path} is corrupt ({type(e).__name__}: {e}); start again with --force") from None
 
     def save_best(self, theta: np.ndarray, reward: float, epoch: int, parts: dict[str, np.ndarray]) -> None:
-        payload = {"theta": theta, "reward": np.array(reward), "epoch": np.array(epoch),
-                   **{f"part_{k}": v for k, v in parts.items()}}
-        _atomic_write(self.file("best.npz"), lambda tmp: _savez(tmp, payload))
+        """best.npz: the best parameter sample seen in training, with its reward and epoch."""
+        self.save_params("best.npz", theta, epoch, parts, reward=reward)
+
+    def save_params(self, name: str, theta: np.ndarray, epoch: int | None, parts: dict[str, np.ndarray],
+                    **scalars: float) -> None:
+        payload = {"theta": np.asarray(theta, dtype=float), "epoch": np.array(-1 if epoch is None else epoch),
+                   **{k: np.array(v) for k, v in scalars.items()}, **{f"part_{k}": v for k, v in parts.items()}}
+        _atomic_write(self.file(name), lambda tmp: _savez(tmp, payload))
+
+    def load_params(self, name: str) -> tuple[np.ndarray, int | None]:
+        """(theta, epoch) from best.npz or mu.npz."""
+        path = self.file(name)
+        if not path.exists():
+            raise RunError(f"{path} does not exist: the run has not saved these parameters yet")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                epoch = int(z["epoch"])
+                return z["theta"].copy(), (None if epoch < 0 else epoch)
+        except (OSError, ValueError, KeyError) as e:
+            raise RunError(f"{path} is corrupt ({type(e).__name__}: {e})") from None
 
     def write_json(self, name: str, data: dict) -> None:
         text = json.dumps(data, indent=2, sort_keys=True, default=_json_default)

@@ -34,9 +34,9 @@ __all__ = ["TrainSettings", "train", "Interrupted", "default_out", "build"]
 class Interrupted(KeyboardInterrupt):
     """Training was stopped with Ctrl-C; the last completed epoch is saved."""
 
-    def __init__(self, run: RunFolder, epoch: int):
+    def __init__(self, run: RunFolder, epoch: int, command: str = "train"):
         super().__init__(f"interrupted after epoch {epoch}; the checkpoint in {run.path} is saved: continue with "
-                         f"`sensecpg train ... --out {run.path} --resume`")
+                         f"`sensecpg {command} ... --out {run.path} --resume`")
         self.run, self.epoch = run, epoch
 
 
@@ -72,6 +72,7 @@ def _config(s: TrainSettings, preset: Preset, spec: TaskSpec, epochs: int) -> di
     return {
         "preset": preset.to_dict(), "task": spec.to_dict(), "controller": preset.controller,
         "epochs": epochs, "seed": s.seed,
+        "eval_seconds": float(s.eval_seconds if s.eval_seconds is not None else preset.eval_seconds),
         "pgpe": {"pairs": s.pairs, "sigma_init": s.sigma_init, "mu_lr": s.mu_lr, "sigma_lr": s.sigma_lr,
                  "baseline_gamma": s.baseline_gamma, "ranking": s.ranking, "optimizer": s.optimizer},
         "versions": {"sensecpg_mj": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,

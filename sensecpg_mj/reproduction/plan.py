@@ -1,0 +1,129 @@
+"""The reproduction plan: which presets, how many seeds, how many epochs, in what order.
+
+`sensecpg reproduce` walks the plan and trains every (preset, seed) into
+results/<preset>/seed<k>/, resuming any run that is already there, so the plan
+continues across sittings: stop it at any time (Ctrl-C, or the machine going away)
+and run the same command again. A finished run is only read.
+
+The RL baselines of Fig. 3 (`crawl-ppo`, `crawl-trpo`, `crawl-ddpg`, 500 episodes)
+are items too, run with `sensecpg baseline`'s code when the baselines extra is
+installed and skipped with a message when it is not.
+
+The order puts breadth first: seed 0 of every experiment, then seed 1, and so on,
+so that a partial reproduction covers every experiment before it adds seeds. The
+many-segment runs come last, since one of their epochs costs as much as dozens of
+5-segment epochs; their epochs can be capped (`--epochs-many N`) to "the longest run
+that fits", and the report projects the full budget from the measured cost.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Callable, Iterable
+
+from sensecpg_mj.baselines.sb3 import EPISODES as BASELINE_EPISODES
+from sensecpg_mj.training.presets import PRESETS, get_preset
+from sensecpg_mj.training.run import RunFolder
+
+__all__ = ["Item", "plan", "status", "run_plan", "parse_seeds", "FIVE_SEGMENT", "MANY_SEGMENT", "BASELINES",
+           "RESULTS"]
+
+RESULTS = pathlib.Path("results")
+FIVE_SEGMENT = ("crawl-sense", "crawl-local", "crawl-kuramoto", "step-sense", "step-local", "step-kuramoto",
+                "condition-a", "condition-b", "ground", "ceiling")
+MANY_SEGMENT = ("crawl40-sense", "crawl80-sense")
+BASELINES = ("crawl-ppo", "crawl-trpo", "crawl-ddpg")  # Fig. 3's step-based RL; need the baselines extra
+# For each seed: Fig. 3's methods (PGPE's three, then the RL baselines), then the rest.
+PER_SEED = FIVE_SEGMENT[:3] + BASELINES + FIVE_SEGMENT[3:]
+
+
+@dataclasses.dataclass(frozen=True)
+class Item:
+    preset: str
+    seed: int
+    epochs: int
+
+    def folder(self, results: pathlib.Path = RESULTS) -> pathlib.Path:
+        return pathlib.Path(results) / self.preset / f"seed{self.seed}"
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'0-2' -> [0, 1, 2]; '0,3,5' -> [0, 3, 5]; '4' -> [4]."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                a, b = (int(x) for x in part.split("-", 1))
+                if b < a:
+                    raise ValueError
+                seeds.extend(range(a, b + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise ValueError(f"seeds must look like '0-2' or '0,3,5' (non-negative integers), got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f"seeds must be non-negative integers, got {text!r}")
+    return list(dict.fromkeys(seeds))
+
+
+def plan(seeds: Iterable[int] = (0, 1, 2), presets: Iterable[str] | None = None,
+         many_seeds: Iterable[int] = (0,), epochs_many: int | None = None) -> list[Item]:
+    """The (preset, seed, epochs) items in the order they run: for each seed, Fig. 3's
+    methods (PGPE's, then the RL baselines), then the other 5-segment experiments; the
+    many-segment runs last."""
+    chosen = list(presets) if presets is not None else list(FIVE_SEGMENT + BASELINES + MANY_SEGMENT)
+    for name in chosen:
+        if name not in BASELINES:
+            get_preset(name)  # a clear error for an unknown one
+    items = [Item(p, s, BASELINE_EPISODES if p in BASELINES else PRESETS[p].epochs)
+             for s in seeds for p in PER_SEED if p in chosen]
+    for p in (p for p in chosen if p in MANY_SEGMENT):
+        e = PRESETS[p].epochs if epochs_many is None else min(epochs_many, PRESETS[p].epochs)
+        items += [Item(p, s, e) for s in many_seeds]
+    return items
+
+
+def status(item: Item, results: pathlib.Path = RESULTS) -> dict:
+    """Epochs done, whether evaluated, and the measured seconds an epoch."""
+    run = RunFolder(item.folder(results))
+    rows = run.read_metrics() if run.file("metrics.csv").exists() else []
+    secs = [float(r["seconds"]) for r in rows]
+    return {"preset": item.preset, "seed": item.seed, "epochs": item.epochs, "done": len(rows),
+            "evaluated": run.file("report.json").exists() and len(rows) >= item.epochs,
+            "seconds_per_epoch": (sum(secs) / len(secs)) if secs else None}
+
+
+def run_plan(items: list[Item], results: pathlib.Path = RESULTS, threads: int | None = None,
+             video: bool = False, progress: bool = True, log: Callable[[str], None] = print) -> None:
+    """Train every item that is not finished (resuming it), then evaluate it."""
+    from sensecpg_mj.training.evaluate import evaluate
+    from sensecpg_mj.training.trainer import TrainSettings, train
+
+    for i, item in enumerate(items, 1):
+        st = status(item, results)
+        if st["evaluated"]:
+            continue
+        folder = item.folder(results)
+        if item.preset in BASELINES:
+            try:
+                from sensecpg_mj.baselines.sb3 import MODEL_FILE, BaselineSettings, train_baseline
+            except ImportError as e:
+                log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: skipped ({e})")
+                continue
+            log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: episode {st['done']} of {item.epochs}")
+            algo = item.preset.split("-", 1)[1]
+            try:
+                train_baseline(BaselineSettings(algo, epochs=item.epochs, seed=item.seed, out=str(folder),
+                                                resume=(folder / MODEL_FILE).exists(), force=True),
+                               progress=progress, log=log)
+            except ImportError as e:
+                log(f"  skipped: {e}")
+            continue
+        log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: epoch {st['done']} of {item.epochs}")
+        run = train(TrainSettings(item.preset, epochs=item.epochs, seed=item.seed, out=str(folder),
+                                  resume=(folder / "config.json").exists(), threads=threads, evaluate=False),
+                    progress=progress, log=log)
+        report = evaluate(run, video=video)
+        log(f"  {run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
+            f"{report['gait_frequency_hz']:.3f} Hz, {report['gait_type']}")

@@ -1,0 +1,305 @@
+"""`sensecpg report RESULTS --out DOCS`: every table and figure of the reproduction.
+
+It reads the run folders under RESULTS (config.json, metrics.csv, report.json,
+step_sweep.json, and mu.npz / best.npz for the figures) and writes
+
+    DOCS/results.md        one table per experiment: the paper's value beside this project's
+                           (mean +- std over seeds), the ranking of the methods, the figures
+    DOCS/results.json      the same numbers, machine-readable
+    DOCS/figures/*.png     Figs. 3, 5, 7, 10, 11-15 in this project's version
+
+and refreshes the tables inside DOCS/REPRODUCTION.md between the markers
+`<!-- report:GROUP -->` and `<!-- /report:GROUP -->`, so the hand-written account there
+always sits beside the current numbers. Nothing is trained; a run without evaluation.npz
+is evaluated again from its mu (deterministic) only to draw its figures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+import re
+from typing import Callable
+
+import numpy as np
+
+from sensecpg_mj.reproduction.paper import PAPER, PAPER_TRIALS
+from sensecpg_mj.reproduction.sweep import SWEEP_FILE
+from sensecpg_mj.training.run import RunFolder, iter_runs
+
+__all__ = ["GROUPS", "collect", "summarize", "write_report", "FINAL_EPOCHS"]
+
+FINAL_EPOCHS = 20  # the training reward is the mean over the last 20 epochs (Fig. 3 smooths over 20)
+
+# (key, title, presets, ranked by): the experiments of the paper, in its order.
+GROUPS = [
+    ("methods", "Fig. 3: the methods on 5 segments, flat ground (crawl)",
+     ["crawl-sense", "crawl-local", "crawl-kuramoto", "crawl-ppo", "crawl-trpo", "crawl-ddpg"], "train_reward"),
+    ("many", "Figs. 4-5: 40 and 80 segments", ["crawl40-sense", "crawl80-sense"], None),
+    ("step", "Figs. 6-7: the 8 cm step", ["step-sense", "step-local", "step-kuramoto"], "displacement_m"),
+    ("bodies", "Fig. 8: body conditions A (weak) and B (strong)", ["condition-a", "condition-b"], None),
+    ("gravity", "Fig. 9: ground and ceiling", ["ground", "ceiling"], None),
+]
+
+
+@dataclasses.dataclass
+class RunInfo:
+    run: RunFolder
+    config: dict
+    metrics: list[dict]
+    report: dict | None
+    sweep: dict | None
+
+    @property
+    def preset(self) -> str:
+        return self.config["preset"]["name"]
+
+
+def collect(results) -> dict[str, list[RunInfo]]:
+    """preset name -> its runs (sorted by seed)."""
+    out: dict[str, list[RunInfo]] = {}
+    for run in iter_runs([results]):
+        cfg = run.read_config()
+        rep = json.loads(run.file("report.json").read_text()) if run.file("report.json").exists() else None
+        sw = json.loads(run.file(SWEEP_FILE).read_text()) if run.file(SWEEP_FILE).exists() else None
+        out.setdefault(cfg["preset"]["name"], []).append(RunInfo(run, cfg, run.read_metrics(), rep, sw))
+    for v in out.values():
+        v.sort(key=lambda r: r.config["seed"])
+    return out
+
+
+def _values(infos: list[RunInfo], key: str) -> list:
+    vals = []
+    for r in infos:
+        if key == "train_reward":
+            if r.metrics:
+                vals.append(float(np.mean([m["mean"] for m in r.metrics[-FINAL_EPOCHS:]])))
+        elif key == "epochs_done":
+            vals.append(len(r.metrics))
+        elif key == "seconds_per_epoch":
+            if r.metrics:
+                vals.append(float(np.mean([m["seconds"] for m in r.metrics])))
+        elif key == "highest_step_m":
+            if r.sweep:
+                climbed = [row["step_height_m"] for row in r.sweep["rows"] if row["climbed_step"]]
+                vals.append(max(climbed) if climbed else 0.0)
+        elif r.report is not None and r.report.get(key) is not None:
+            vals.append(r.report[key])
+    return vals
+
+
+def _stats(vals: list) -> dict | None:
+    vals = [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    if not vals:
+        return None
+    if isinstance(vals[0], bool):
+        return {"count": int(sum(vals)), "n": len(vals)}
+    if isinstance(vals[0], str):
+        return {"counts": {k: vals.count(k) for k in sorted(set(vals))}, "n": len(vals)}
+    a = np.asarray(vals, dtype=float)
+    return {"mean": float(a.mean()), "std": float(a.std()), "n": len(a), "values": [float(x) for x in a]}
+
+
+# (key in the summary, label, paper key, format)
+_ROWS = [
+    ("epochs_done", "epochs trained", None, "{:.0f}"),
+    ("train_reward", f"training reward, mean of the last {FINAL_EPOCHS} epochs (m per training episode)", None,
+     "{:.3f}"),
+    ("displacement_m", "distance in the 100 s evaluation episode (m)", "displacement_m", "{:.3f}"),
+    ("gait_frequency_hz", "gait frequency (Hz)", "gait_frequency_hz", "{:.3f}"),
+    ("body_lengths_per_cycle", "body lengths per cycle", "bl_per_cycle", "{:.4f}"),
+    ("gait_type", "gait type", "gait_type", None),
+    ("seconds_per_epoch", "seconds an epoch, measured here (2 cores)", None, "{:.1f}"),
+    ("training_hours", "training wall time, all seeds together (h)", None, "{:.2f}"),
+]
+_EXTRA_ROWS = {
+    "step": [("climbed_step", "climbed the 8 cm step", "climbed_step", None),
+             ("highest_step_m", "highest step climbed in the sweep (cm)", "highest_step_m", "{:.2f}")],
+    "gravity": [("fell", "fell off", "fell", None),
+                ("time_on_substrate_s", "time on the substrate (s)", None, "{:.1f}")],
+    "many": [("projected_hours", "projected hours for the paper's 2000 epochs (from the measured cost)", None,
+              "{:.1f}")],
+}
+
+
+def summarize(runs: dict[str, list[RunInfo]]) -> dict:
+    """The numbers of every group: {group: {"presets": {preset: {row: stats}}, "ranking": ...}}."""
+    from sensecpg_mj.reproduction.paper import STEP_HIGHEST_CLIMBED_M
+
+    out = {}
+    for key, title, presets, rank_by in GROUPS:
+        g = {"title": title, "presets": {}}
+        for p in presets:
+            infos = runs.get(p, [])
+            if not infos:
+                continue
+            rows = {}
+            for rkey, *_ in _ROWS + _EXTRA_ROWS.get(key, []):
+                if rkey == "training_hours":
+                    total = sum(m["seconds"] for r in infos for m in r.metrics) / 3600.0
+                    rows[rkey] = {"mean": total, "std": 0.0, "n": 1, "total": True}
+                elif rkey == "projected_hours":
+                    sec = _stats(_values(infos, "seconds_per_epoch"))
+                    rows[rkey] = None if sec is None else {
+                        "mean": sec["mean"] * infos[0].config["preset"]["epochs"] / 3600.0, "std": 0.0, "n": sec["n"],
+                        "projection": True}
+                else:
+                    rows[rkey] = _stats(_values(infos, rkey))
+            paper = dict(PAPER.get(p, {}))
+            ctrl = infos[0].config.get("controller")
+            if key == "step" and STEP_HIGHEST_CLIMBED_M.get(ctrl) is not None:
+                paper["highest_step_m"] = STEP_HIGHEST_CLIMBED_M[ctrl] * 100
+            g["presets"][p] = {"rows": rows, "paper": paper, "paper_trials": PAPER_TRIALS.get(p),
+                               "seeds": [r.config["seed"] for r in infos],
+                               "epochs_planned": infos[0].config.get("epochs")}
+        if rank_by:
+            scored = [(p, v["rows"][rank_by]["mean"]) for p, v in g["presets"].items() if v["rows"].get(rank_by)]
+            g["ranking"] = {"by": rank_by, "order": [p for p, _ in sorted(scored, key=lambda t: -t[1])],
+                            "values": dict(scored)}
+        out[key] = g
+    return out
+
+
+def _fmt(stats: dict | None, fmt: str | None, scale: float = 1.0) -> str:
+    if stats is None:
+        return "—"
+    if "count" in stats:
+        return f"{stats['count']}/{stats['n']}"
+    if "counts" in stats:
+        return ", ".join(f"{k} {v}/{stats['n']}" for k, v in stats["counts"].items())
+    m, s = stats["mean"] * scale, stats["std"] * scale
+    if stats["n"] == 1:
+        return fmt.format(m) + (" (projection)" if stats.get("projection") else "")
+    return f"{fmt.format(m)} ± {fmt.format(s)}" + (" (projection)" if stats.get("projection") else "")
+
+
+def _fmt_paper(paper: dict, pkey: str | None, fmt: str | None) -> str:
+    if pkey is None or paper.get(pkey) is None:
+        return "—"
+    v = paper[pkey]
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, str):
+        return v
+    std = paper.get(pkey.replace("_hz", "") + "_std") if pkey == "gait_frequency_hz" else None
+    return fmt.format(v) + (f" ± {fmt.format(std)}" if std is not None else "")
+
+
+def group_table(key: str, g: dict) -> str:
+    """The markdown of one group: a table per preset (paper | this project) and the ranking."""
+    lines = [f"**{g['title']}**", ""]
+    if not g["presets"]:
+        return "\n".join(lines + ["No runs of these experiments are in the results yet.", ""])
+    lines += ["| experiment | quantity | paper | this project (mean ± std over seeds) |", "|---|---|---|---|"]
+    for p, v in g["presets"].items():
+        seeds = v["seeds"]
+        trials = v["paper_trials"]
+        lines.append(f"| `{p}` | runs (seeds) | {trials if trials else '1 (described)'} | "
+                     f"{len(seeds)} ({', '.join(map(str, seeds))}), {v['epochs_planned']} epochs planned |")
+        for rkey, label, pkey, fmt in _ROWS + _EXTRA_ROWS.get(key, []):
+            scale = 100.0 if rkey == "highest_step_m" else 1.0
+            ours = _fmt(v["rows"].get(rkey), fmt, scale)
+            paper = _fmt_paper(v["paper"], pkey, fmt or "{}")
+            if rkey in ("fell", "climbed_step") and v["rows"].get(rkey):
+                ours = f"{v['rows'][rkey]['count']} of {v['rows'][rkey]['n']} runs"
+            lines.append(f"| `{p}` | {label} | {paper} | {ours} |")
+    if g.get("ranking"):
+        r = g["ranking"]
+        by = "the training reward" if r["by"] == "train_reward" else "the evaluation distance"
+        lines += ["", f"Ranking by {by}: " + " > ".join(f"`{p}` ({r['values'][p]:.3f})" for p in r["order"]) + "."]
+        if key == "methods":
+            lines.append("The paper's (Fig. 3): SenseCPG ≈ LocalSenseCPG > Kuramoto ≫ DDPG, TRPO, PPO.")
+        if key == "step":
+            lines.append("The paper's (Fig. 7): SenseCPG fastest up to 8.5 cm; Kuramoto barely climbs.")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _best(infos: list[RunInfo], k: int = 1) -> list[RunInfo]:
+    """The k runs with the largest evaluation reward (the ones the paper's figures show)."""
+    scored = [r for r in infos if r.report is not None]
+    return sorted(scored, key=lambda r: -r.report["episode_reward"])[:k]
+
+
+def _ensure_record(info: RunInfo) -> bool:
+    if info.run.file("evaluation.npz").exists():
+        return True
+    from sensecpg_mj.training.evaluate import evaluate
+    try:
+        evaluate(info.run, write="record", best_sample=False)
+    except Exception:  # noqa: BLE001 - a run without parameters simply gets no figures
+        return False
+    return True
+
+
+def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[str], None]) -> list[pathlib.Path]:
+    from sensecpg_mj.analysis import figures as F
+    from sensecpg_mj.config import Terrain
+
+    out.mkdir(parents=True, exist_ok=True)
+    files: list[pathlib.Path] = []
+
+    def runs_of(*presets):
+        return [i.run for p in presets for i in runs.get(p, []) if i.metrics]
+
+    for key, title, presets, _ in GROUPS:
+        rr = runs_of(*presets)
+        if rr:
+            files.append(F.learning_curves(rr, out / f"learning_curves_{key}.png",
+                                           title=f"{title}\nsmoothed over {F.SMOOTH_EPOCHS} epochs; band: ± std over seeds"))
+    single = [("phases", F.phase_heatmap, ["crawl-sense", "crawl40-sense", "crawl80-sense"], 1),
+              ("pca", F.pca_trajectory, ["crawl-sense"], 1),
+              ("weights", F.weight_heatmap, ["crawl-sense", "crawl-local", "condition-a", "condition-b", "ground",
+                                             "ceiling"], 1),
+              ("weights", F.weight_heatmap, ["step-sense"], 3),
+              ("phase_differences", F.phase_differences, ["step-sense", "step-kuramoto"], 1)]
+    for kind, fn, presets, k in single:
+        for p in presets:
+            for info in _best(runs.get(p, []), k):
+                if _ensure_record(info):
+                    files.append(fn(info.run, out / f"{kind}_{p}_seed{info.config['seed']}.png"))
+                    log(f"  {files[-1]}")
+    sweeps = {}
+    for p in ("step-sense", "step-local", "step-kuramoto"):
+        sw = [i.sweep for i in runs.get(p, []) if i.sweep]
+        if sw:
+            sweeps[p] = sw
+    if sweeps:
+        t = Terrain(kind="step")
+        files.append(F.step_sweep(sweeps, out / "step_sweep.png", trained_height=t.step_height, step_x=t.step_x))
+    return files
+
+
+def write_report(results, out, log: Callable[[str], None] = print) -> dict:
+    """Tables and figures from the runs under `results`, into `out`; returns the summary."""
+    results, out = pathlib.Path(results), pathlib.Path(out)
+    runs = collect(results)
+    if not runs:
+        raise ValueError(f"no run folders (with a config.json) under {results}; train some with "
+                         f"`sensecpg reproduce` or `sensecpg train`")
+    summary = summarize(runs)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = figures(runs, out / "figures", log)
+    tables = {key: group_table(key, g) for key, g in summary.items()}
+    md = ["# Reproduction results (generated)", "",
+          f"Written by `sensecpg report {results.as_posix()} --out {out.as_posix()}` from the run folders in "
+          f"`{results.as_posix()}/`; do not edit by hand. The account of what these numbers mean, and of every "
+          f"difference from the paper, is in REPRODUCTION.md.", ""]
+    for key in summary:
+        md += [tables[key], ""]
+    md += ["## Figures", ""]
+    md += [f"![{f.stem}](figures/{f.name})" for f in figs]
+    (out / "results.md").write_text("\n".join(md) + "\n")
+    (out / "results.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    repro = out / "REPRODUCTION.md"
+    if repro.exists():
+        text = repro.read_text()
+        for key, table in tables.items():
+            text = re.sub(rf"(<!-- report:{key} -->\n).*?(<!-- /report:{key} -->)",
+                          lambda m: m.group(1) + table + "\n" + m.group(2), text, flags=re.S)
+        repro.write_text(text)
+    log(f"{out / 'results.md'}: {sum(len(v) for v in runs.values())} runs of {len(runs)} experiments, "
+        f"{len(figs)} figures")
+    return summary

@@ -1,0 +1,196 @@
+"""The reproduction: the plan, re-evaluating saved parameters, the step sweep, the report."""
+
+import json
+import pathlib
+import shutil
+
+import numpy as np
+import pytest
+
+from sensecpg_mj import cli
+from sensecpg_mj.controllers import TanhLinear, make_controller
+from sensecpg_mj.cpg import Observation
+from sensecpg_mj.reproduction import plan as plan_lib
+from sensecpg_mj.reproduction.report import collect, summarize, write_report
+from sensecpg_mj.reproduction.sweep import parse_heights, sweep_step
+from sensecpg_mj.suite.caterpillar import task_spec
+from sensecpg_mj.training.evaluate import evaluate
+from sensecpg_mj.training.run import RunError, RunFolder
+from sensecpg_mj.training.trainer import TrainSettings, train
+
+SMALL = dict(episode_seconds=0.5, pairs=2, threads=2, eval_seconds=2.0)
+REPO = pathlib.Path(__file__).resolve().parents[1]
+
+
+# -- plan and parsing -------------------------------------------------------------------
+def test_seeds_and_heights_parse_and_bad_ones_are_refused():
+    assert plan_lib.parse_seeds("0-2") == [0, 1, 2]
+    assert plan_lib.parse_seeds("0,3,5,3") == [0, 3, 5]
+    assert parse_heights("0.07:0.095:0.005") == (0.07, 0.075, 0.08, 0.085, 0.09, 0.095)
+    assert parse_heights("0.08,0.09") == (0.08, 0.09)
+    for bad in ("", "a", "3-1", "-1", "1-x"):
+        with pytest.raises(ValueError, match="seeds"):
+            plan_lib.parse_seeds(bad)
+    for bad in ("x", "0.09:0.07:0.005", "0.07:0.09:0", "-0.01"):
+        with pytest.raises(ValueError, match="height"):
+            parse_heights(bad)
+
+
+def test_the_plan_is_breadth_first_and_caps_the_many_segment_runs():
+    items = plan_lib.plan(seeds=[0, 1], epochs_many=50)
+    five = [i for i in items if i.preset in plan_lib.FIVE_SEGMENT]
+    assert [i.seed for i in five] == [0] * 10 + [1] * 10
+    assert five[0].preset == "crawl-sense" and five[0].epochs == 500
+    many = [i for i in items if i.preset in plan_lib.MANY_SEGMENT]
+    assert [(i.preset, i.epochs) for i in many] == [("crawl40-sense", 50), ("crawl80-sense", 50)]
+    assert items[-1].preset == "crawl80-sense"
+    with pytest.raises(ValueError, match="unknown experiment"):
+        plan_lib.plan(presets=["crawl-nope"])
+
+
+def test_run_plan_resumes_and_skips_what_is_finished(tmp_path, monkeypatch):
+    """The plan trains into RESULTS/PRESET/seedK; walked again, it trains nothing."""
+    from sensecpg_mj.training import presets
+    import sensecpg_mj.training.trainer as trainer
+    monkeypatch.setitem(presets.PRESETS, "crawl-sense",
+                        presets.Preset("crawl-sense", "crawl", "sense", 2, "test", eval_seconds=1.0))
+    items = plan_lib.plan(seeds=[0], presets=["crawl-sense"])
+    real_train, calls = trainer.train, []
+
+    def small(settings, **kw):
+        calls.append(settings.resume)
+        settings.episode_seconds, settings.pairs = 0.5, 2
+        return real_train(settings, **kw)
+
+    monkeypatch.setattr(trainer, "train", small)
+    plan_lib.run_plan(items, results=tmp_path, progress=False, log=lambda s: None)
+    st = plan_lib.status(items[0], tmp_path)
+    assert st["done"] == 2 and st["evaluated"] and (tmp_path / "crawl-sense" / "seed0" / "mu.npz").exists()
+    plan_lib.run_plan(items, results=tmp_path, progress=False, log=lambda s: None)
+    assert calls == [False]
+
+
+# -- the baselines' policy on the engine --------------------------------------------------
+def test_tanh_linear_is_f_max_tanh_of_w_f_plus_b(crawl_spec):
+    c = TanhLinear(crawl_spec)
+    a, m = 2 * crawl_spec.config.body.n_oscillators, crawl_spec.n_mechanosensors
+    assert (a, m) == (16, 13) and c.num_params == 16 * 14
+    rng = np.random.default_rng(0)
+    w, b = rng.normal(size=(a, m)), rng.normal(size=a)
+    theta = c.flatten({"W": w, "b": b})
+    parts = c.unflatten(theta)
+    np.testing.assert_array_equal(parts["W"], w)
+    np.testing.assert_array_equal(parts["b"], b)
+    f = rng.normal(size=(2, m))
+    obs = Observation(mechanosensors=f, phases=np.zeros((2, 8)), positions=np.zeros((2, 5, 2)),
+                      gripping=np.zeros((2, 5), bool), touching=np.zeros((2, 5), bool), hampered=np.zeros(2, bool),
+                      copies=np.arange(2))
+    out = c.policy(np.stack([theta, 0 * theta]))(obs)
+    np.testing.assert_allclose(out[0], crawl_spec.config.body.f_max * np.tanh(w @ f[0] + b))
+    np.testing.assert_array_equal(out[1], 0.0)
+    with pytest.raises(ValueError, match="parameters"):
+        c.policy(np.zeros(5))
+
+
+# -- evaluation from saved parameters ------------------------------------------------------
+@pytest.fixture(scope="module")
+def step_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("step") / "step-sense" / "seed0"
+    return train(TrainSettings("step-sense", epochs=2, out=str(out), **SMALL), progress=False)
+
+
+def test_a_run_without_its_checkpoint_evaluates_from_mu_npz_to_the_same_report(step_run, tmp_path):
+    copy = RunFolder(tmp_path / "copy")
+    shutil.copytree(step_run.path, copy.path)
+    copy.file("checkpoint.npz").unlink()
+    copy.file("evaluation.npz").unlink()
+    first = json.loads(step_run.file("report.json").read_text())
+    again = evaluate(copy)
+    for k in ("displacement_m", "gait_frequency_hz", "gait_type", "climbed_step", "epochs_trained"):
+        assert again[k] == first[k], k
+    best = evaluate(copy, params="best")
+    assert best["parameters"] == "best"
+    assert best["displacement_m"] == first["best_sample"]["displacement_m"]
+    assert json.loads(copy.file("report.json").read_text())["parameters"] == "mu"  # the run's report stays mu's
+    (tmp_path / "empty").mkdir()
+    shutil.copy(step_run.file("config.json"), tmp_path / "empty" / "config.json")
+    with pytest.raises(RunError, match="neither checkpoint.npz nor mu.npz"):
+        evaluate(RunFolder(tmp_path / "empty"))
+
+
+def test_the_step_sweep_writes_one_row_per_height(step_run):
+    out = sweep_step(step_run, heights=(0.03, 0.09), seconds=1.0)
+    assert [r["step_height_m"] for r in out["rows"]] == [0.03, 0.09]
+    assert json.loads(step_run.file("step_sweep.json").read_text()) == json.loads(json.dumps(out))
+    for r in out["rows"]:
+        assert r["climbed_step"] is False  # 1 s is not enough to climb anything
+        assert abs(r["displacement_m"]) < 0.35
+
+
+def test_the_step_sweep_refuses_a_run_that_is_not_on_a_step(tmp_path, capsys):
+    run = train(TrainSettings("crawl-sense", epochs=1, out=str(tmp_path / "c"), **SMALL), progress=False)
+    with pytest.raises(RunError, match="not on a step"):
+        sweep_step(run)
+    assert cli.main(["sweep-step", str(run.path)]) == 2
+    assert "not on a step" in capsys.readouterr().err
+    assert cli.main(["sweep-step", str(tmp_path / "nothing")]) == 2
+
+
+# -- the report -----------------------------------------------------------------------------
+def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
+    results = tmp_path / "results"
+    for seed in (0, 1):
+        train(TrainSettings("crawl-sense", epochs=2, seed=seed, out=str(results / "crawl-sense" / f"seed{seed}"),
+                            **SMALL), progress=False)
+    shutil.copytree(step_run.path, results / "step-sense" / "seed0")
+    for f in ("checkpoint.npz", "evaluation.npz"):  # as committed: the report evaluates mu.npz again for figures
+        (results / "step-sense" / "seed0" / f).unlink()
+    sweep_step(RunFolder(results / "step-sense" / "seed0"), heights=(0.05, 0.08), seconds=1.0)
+    committed_report = (results / "step-sense" / "seed0" / "report.json").read_text()
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    (docs / "REPRODUCTION.md").write_text("# R\n\nprose\n\n<!-- report:methods -->\nold\n<!-- /report:methods -->\n\nend\n")
+    summary = write_report(results, docs, log=lambda s: None)
+    m = summary["methods"]["presets"]["crawl-sense"]
+    assert m["seeds"] == [0, 1] and m["rows"]["epochs_done"]["mean"] == 2
+    assert m["paper"]["gait_frequency_hz"] == 0.521
+    assert summary["step"]["presets"]["step-sense"]["rows"]["highest_step_m"]["mean"] == 0.0
+    md = (docs / "results.md").read_text()
+    assert "0.521 ± 0.082" in md and "`crawl-sense` | runs (seeds) | 10 | 2 (0, 1)" in md
+    assert "| `step-sense` | highest step climbed in the sweep (cm) | 8.50 | 0.00 |" in md
+    repro = (docs / "REPRODUCTION.md").read_text()
+    assert "old" not in repro and "0.521 ± 0.082" in repro and repro.startswith("# R\n\nprose") and "end" in repro
+    assert json.loads((docs / "results.json").read_text())["methods"]["ranking"]["order"] == ["crawl-sense"]
+    figs = {p.name.rsplit("_seed", 1)[0] for p in (docs / "figures").iterdir()}
+    assert {"learning_curves_methods.png", "learning_curves_step.png", "step_sweep.png", "phases_crawl-sense",
+            "pca_crawl-sense", "weights_crawl-sense", "weights_step-sense", "phase_differences_step-sense"} <= figs
+    # figures of the committed run came from a fresh evaluation; its report was not rewritten
+    assert (results / "step-sense" / "seed0" / "report.json").read_text() == committed_report
+
+
+def test_report_of_an_empty_folder_is_a_clear_error(tmp_path, capsys):
+    assert cli.main(["report", str(tmp_path), "--out", str(tmp_path / "docs")]) == 2
+    assert "no run folders" in capsys.readouterr().err
+
+
+# -- the committed results ------------------------------------------------------------------
+def _committed_runs():
+    return sorted(p.parent for p in (REPO / "results").glob("*/seed*/report.json")
+                  if (p.parent / "best.npz").exists() and (p.parent / "mu.npz").exists()
+                  and p.parent.parent.name.startswith("crawl-") and "ppo" not in p.parent.parent.name)
+
+
+@pytest.mark.skipif(not _committed_runs(), reason="no committed 5-segment crawl results yet")
+def test_a_committed_best_npz_evaluates_to_the_number_in_its_report(tmp_path):
+    """Re-running the evaluation of committed parameters gives the committed report."""
+    src = _committed_runs()[0]
+    run = RunFolder(tmp_path / "run")
+    run.path.mkdir()
+    for f in ("config.json", "best.npz", "mu.npz", "report.json"):
+        shutil.copy(src / f, run.path / f)
+    report = json.loads(run.file("report.json").read_text())
+    best = evaluate(run, params="best", write=False)
+    assert best["displacement_m"] == pytest.approx(report["best_sample"]["displacement_m"], rel=1e-6, abs=1e-9)
+    mu = evaluate(run, write=False, best_sample=False)
+    assert mu["displacement_m"] == pytest.approx(report["displacement_m"], rel=1e-6, abs=1e-9)
+    assert mu["gait_type"] == report["gait_type"]
