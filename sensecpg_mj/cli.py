@@ -7,6 +7,7 @@
     sensecpg render runs/crawl-sense/seed0     video.mp4 of the evaluation episode
     sensecpg plot runs/crawl-sense --out figs  the paper's kinds of figures
     sensecpg baseline ppo --seed 0             Fig. 3's step-based RL baselines (extra: .[baselines])
+    sensecpg sweep crawl-sense --seeds 0-9 --backend ray   several runs as one (Ray) job
     sensecpg reproduce --seeds 0-2             train every experiment into results/ (resumable)
     sensecpg sweep-step results/step-sense     Fig. 7: step-trained runs on steps of 7 to 9.5 cm
     sensecpg report results/ --out docs/       every table and figure of the reproduction
@@ -90,6 +91,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-seconds", type=_positive_float,
                    help="length of the final evaluation episode (default: the preset's, 100 s)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+    b = t.add_argument_group("where the episodes run (same results on either; docs/CLUSTER.md)")
+    b.add_argument("--backend", choices=["local", "ray"], default=d.backend,
+                   help="local: the engine in this process (default); ray: Ray workers (extra: .[ray])")
+    b.add_argument("--address", help="Ray cluster address, HOST:PORT, ray://HOST:PORT or auto "
+                                     "(default: start a local Ray instance)")
+    b.add_argument("--workers", type=_positive_int,
+                   help="Ray workers, each with an engine for one slice of the population (default: one per CPU)")
     g = t.add_argument_group("PGPE (defaults: the paper's update, Eqs. 9-10)")
     g.add_argument("--sigma-init", type=_positive_float, default=d.sigma_init, help=f"initial sigma (default {d.sigma_init})")
     g.add_argument("--mu-lr", type=_positive_float, default=d.mu_lr, help=f"learning rate of mu (default {d.mu_lr})")
@@ -137,15 +145,37 @@ def build_parser() -> argparse.ArgumentParser:
     bl.add_argument("--no-evaluate", dest="evaluate", action="store_false", help="skip the final evaluation")
     bl.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    sp = sub.add_parser("sweep", help="several seeds or presets as one job, locally or on Ray",
+                        description="Train every PRESET x seed into OUT/PRESET/seedSEED, resuming what is there and "
+                                    "skipping what is finished. With --backend ray the runs go side by side, each "
+                                    "spreading its population over its own Ray workers; this process keeps PGPE and "
+                                    "writes every file (docs/CLUSTER.md).")
+    sp.add_argument("presets", metavar="PRESET", nargs="+", help=f"one or more of: {', '.join(PRESETS)}")
+    sp.add_argument("--seeds", default="0", help="e.g. 0-9 or 0,3,5 (default 0)")
+    sp.add_argument("--epochs", type=_nonneg_int, help="epochs of every run (default: each preset's)")
+    sp.add_argument("--out", default="runs", help="folder of the run folders (default runs/)")
+    sp.add_argument("--backend", choices=["local", "ray"], default="local", help="local (default) or ray")
+    sp.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
+    sp.add_argument("--workers", type=_positive_int, default=1, help="Ray workers a run (default 1)")
+    sp.add_argument("--parallel", type=_positive_int, help="at most this many runs at a time on Ray")
+    sp.add_argument("--threads", type=_positive_int, help="local backend: simulation threads (default: all CPUs)")
+    sp.add_argument("--episode-seconds", type=_positive_float, help="training episode length (default: the task's)")
+    sp.add_argument("--no-evaluate", dest="evaluate", action="store_false", help="skip the final evaluations")
+    sp.add_argument("--quiet", action="store_true", help="no progress bar")
+
     rp = sub.add_parser("reproduce", help="train every experiment of the paper into results/, resumably",
                         description="Walk the reproduction plan: for each seed, every 5-segment experiment with "
-                                    "its paper budget, then the 40- and 80-segment runs; each run goes to "
+                                    "its paper budget (the first seed of the RL baselines right after seed 0's "
+                                    "crawl runs), then the 40- and 80-segment runs, then the other baseline seeds; "
+                                    "each run goes to "
                                     "RESULTS/PRESET/seedSEED and is evaluated at the end. A run already there is "
                                     "resumed (a finished one is skipped), so the same command continues a "
                                     "stopped reproduction.")
     rp.add_argument("--seeds", default="0-2", help="seeds of the 5-segment experiments, e.g. 0-2 or 0,3 (default 0-2)")
     rp.add_argument("--only", help="comma-separated presets to run (default: all of them)")
     rp.add_argument("--many-seeds", default="0", help="seeds of crawl40-sense and crawl80-sense (default 0)")
+    rp.add_argument("--baseline-seeds", default="0-2",
+                    help="seeds of the RL baselines (default 0-2; the first runs early, the rest last)")
     rp.add_argument("--epochs-many", type=_positive_int,
                     help="cap the epochs of the 40- and 80-segment runs (default: the paper's 2000)")
     rp.add_argument("--results", default="results", help="folder of the run folders (default results/)")
@@ -200,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "baseline":
             return _baseline(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "reproduce":
             return _reproduce(args)
         if args.command == "sweep-step":
@@ -240,7 +272,8 @@ def _train(args) -> int:
                              video=args.video, evaluate=args.evaluate, sigma_init=args.sigma_init,
                              mu_lr=args.mu_lr, sigma_lr=args.sigma_lr, ranking=args.ranking,
                              optimizer=args.optimizer, episode_seconds=args.episode_seconds,
-                             eval_seconds=args.eval_seconds)
+                             eval_seconds=args.eval_seconds, backend=args.backend, address=args.address,
+                             workers=args.workers)
     return _run_training("train", train, settings, args.quiet)
 
 
@@ -257,7 +290,7 @@ def _run_training(command: str, fn, settings, quiet: bool) -> int:
     from sensecpg_mj.training.trainer import Interrupted
     try:
         run = fn(settings, progress=not quiet)
-    except ImportError as e:
+    except (ImportError, ConnectionError) as e:
         print(f"sensecpg {command}: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except Interrupted as e:
@@ -267,11 +300,29 @@ def _run_training(command: str, fn, settings, quiet: bool) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from sensecpg_mj.reproduction.plan import parse_seeds
+    from sensecpg_mj.training.sweep import run_sweep, sweep_items
+    items = sweep_items(args.presets, parse_seeds(args.seeds), args.epochs)
+    extra = {} if args.episode_seconds is None else {"episode_seconds": args.episode_seconds}
+    try:
+        runs = run_sweep(items, args.out, backend=args.backend, address=args.address, workers=args.workers,
+                         parallel=args.parallel, threads=args.threads, evaluate=args.evaluate,
+                         progress=not args.quiet, **extra)
+    except (ImportError, ConnectionError) as e:
+        print(f"sensecpg sweep: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    for run in runs:
+        print(run.path)
+    return 0
+
+
 def _reproduce(args) -> int:
     from sensecpg_mj.reproduction import plan as plan_lib
     items = plan_lib.plan(seeds=plan_lib.parse_seeds(args.seeds),
                           presets=args.only.split(",") if args.only else None,
-                          many_seeds=plan_lib.parse_seeds(args.many_seeds), epochs_many=args.epochs_many)
+                          many_seeds=plan_lib.parse_seeds(args.many_seeds), epochs_many=args.epochs_many,
+                          baseline_seeds=plan_lib.parse_seeds(args.baseline_seeds))
     if args.list:
         print(f"{'preset':<16} {'seed':>4} {'epochs':>11} {'s/epoch':>8}  evaluated")
         for item in items:

@@ -40,10 +40,15 @@ def test_the_plan_is_breadth_first_and_caps_the_many_segment_runs():
     items = plan_lib.plan(seeds=[0, 1], epochs_many=50)
     five = [i for i in items if i.preset in plan_lib.FIVE_SEGMENT]
     assert [i.seed for i in five] == [0] * 10 + [1] * 10
+    assert [i.epochs for i in items if i.preset.startswith("crawl-ppo")] == [500, 500, 500]
     assert five[0].preset == "crawl-sense" and five[0].epochs == 500
     many = [i for i in items if i.preset in plan_lib.MANY_SEGMENT]
     assert [(i.preset, i.epochs) for i in many] == [("crawl40-sense", 50), ("crawl80-sense", 50)]
-    assert items[-1].preset == "crawl80-sense"
+    names = [(i.preset, i.seed) for i in items]
+    assert names[3:6] == [("crawl-ppo", 0), ("crawl-trpo", 0), ("crawl-ddpg", 0)]  # Fig. 3 complete early
+    assert names.index(("crawl80-sense", 0)) < names.index(("crawl-ppo", 1)) and names[-1] == ("crawl-ddpg", 2)
+    assert plan_lib.plan(seeds=[0], presets=["crawl-sense"], baseline_seeds=[0]) == [
+        plan_lib.Item("crawl-sense", 0, 500)]
     with pytest.raises(ValueError, match="unknown experiment"):
         plan_lib.plan(presets=["crawl-nope"])
 

@@ -41,7 +41,8 @@ def test_resume_gives_the_same_metrics_as_an_uninterrupted_run(tmp_path):
 
 def test_ctrl_c_saves_and_resume_finishes_identically(tmp_path, monkeypatch):
     out = tmp_path / "run"
-    real_run = trainer.Engine.run
+    from sensecpg_mj.engine import Engine
+    real_run = Engine.run
     calls = {"n": 0}
 
     def flaky(self, *args, **kwargs):
@@ -50,11 +51,11 @@ def test_ctrl_c_saves_and_resume_finishes_identically(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real_run(self, *args, **kwargs)
 
-    monkeypatch.setattr(trainer.Engine, "run", flaky)
+    monkeypatch.setattr(Engine, "run", flaky)
     with pytest.raises(Interrupted, match="interrupted after epoch 2"):
         train(TrainSettings("crawl-sense", epochs=4, out=str(out), **SMALL), progress=False)
     assert RunFolder(out).load_checkpoint()["epoch"] == 2 and len(metrics(out)) == 2
-    monkeypatch.setattr(trainer.Engine, "run", real_run)
+    monkeypatch.setattr(Engine, "run", real_run)
     train(TrainSettings("crawl-sense", epochs=4, out=str(out), resume=True, **SMALL), progress=False)
     ref = train(TrainSettings("crawl-sense", epochs=4, out=str(tmp_path / "ref"), **SMALL), progress=False)
     assert metrics(out) == metrics(ref.path)

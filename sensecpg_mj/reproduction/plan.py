@@ -7,7 +7,9 @@ and run the same command again. A finished run is only read.
 
 The RL baselines of Fig. 3 (`crawl-ppo`, `crawl-trpo`, `crawl-ddpg`, 500 episodes)
 are items too, run with `sensecpg baseline`'s code when the baselines extra is
-installed and skipped with a message when it is not.
+installed and skipped with a message when it is not. Their first seed runs right after
+seed 0's crawl runs, their other seeds at the very end: one DDPG run costs about as
+much as all the PGPE runs of one seed.
 
 The order puts breadth first: seed 0 of every experiment, then seed 1, and so on,
 so that a partial reproduction covers every experiment before it adds seeds. The
@@ -34,8 +36,6 @@ FIVE_SEGMENT = ("crawl-sense", "crawl-local", "crawl-kuramoto", "step-sense", "s
                 "condition-a", "condition-b", "ground", "ceiling")
 MANY_SEGMENT = ("crawl40-sense", "crawl80-sense")
 BASELINES = ("crawl-ppo", "crawl-trpo", "crawl-ddpg")  # Fig. 3's step-based RL; need the baselines extra
-# For each seed: Fig. 3's methods (PGPE's three, then the RL baselines), then the rest.
-PER_SEED = FIVE_SEGMENT[:3] + BASELINES + FIVE_SEGMENT[3:]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,19 +68,34 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def plan(seeds: Iterable[int] = (0, 1, 2), presets: Iterable[str] | None = None,
-         many_seeds: Iterable[int] = (0,), epochs_many: int | None = None) -> list[Item]:
-    """The (preset, seed, epochs) items in the order they run: for each seed, Fig. 3's
-    methods (PGPE's, then the RL baselines), then the other 5-segment experiments; the
-    many-segment runs last."""
+         many_seeds: Iterable[int] = (0,), epochs_many: int | None = None,
+         baseline_seeds: Iterable[int] = (0, 1, 2)) -> list[Item]:
+    """The (preset, seed, epochs) items in the order they run.
+
+    For each seed, the 5-segment PGPE experiments, with the RL baselines of the first
+    baseline seed right after Fig. 3's PGPE runs of the first seed (one seed of every
+    method of Fig. 3 comes early); then the many-segment runs; then the other baseline
+    seeds (DDPG alone costs about as much as all of one seed's PGPE runs).
+    """
     chosen = list(presets) if presets is not None else list(FIVE_SEGMENT + BASELINES + MANY_SEGMENT)
     for name in chosen:
         if name not in BASELINES:
             get_preset(name)  # a clear error for an unknown one
-    items = [Item(p, s, BASELINE_EPISODES if p in BASELINES else PRESETS[p].epochs)
-             for s in seeds for p in PER_SEED if p in chosen]
+    seeds, baseline_seeds = list(seeds), list(baseline_seeds)
+    early = baseline_seeds[:1]
+
+    def block(s: int) -> list[Item]:
+        out = [Item(p, s, PRESETS[p].epochs) for p in FIVE_SEGMENT[:3] if p in chosen]
+        if s in early:
+            out += [Item(p, s, BASELINE_EPISODES) for p in BASELINES if p in chosen]
+        return out + [Item(p, s, PRESETS[p].epochs) for p in FIVE_SEGMENT[3:] if p in chosen]
+
+    items = [i for s in seeds for i in block(s)]
+    items += [Item(p, s, BASELINE_EPISODES) for s in early if s not in seeds for p in BASELINES if p in chosen]
     for p in (p for p in chosen if p in MANY_SEGMENT):
         e = PRESETS[p].epochs if epochs_many is None else min(epochs_many, PRESETS[p].epochs)
         items += [Item(p, s, e) for s in many_seeds]
+    items += [Item(p, s, BASELINE_EPISODES) for s in baseline_seeds[1:] for p in BASELINES if p in chosen]
     return items
 
 

@@ -21,10 +21,10 @@ import numpy as np
 
 from sensecpg_mj import __version__
 from sensecpg_mj.controllers import make_controller
-from sensecpg_mj.engine import Engine
 from sensecpg_mj import pgpe as pgpe_lib
 from sensecpg_mj.pgpe import PGPE
 from sensecpg_mj.suite.caterpillar import TaskSpec, task_spec
+from sensecpg_mj.training.backends import BACKENDS, make_backend
 from sensecpg_mj.training.presets import Preset, get_preset
 from sensecpg_mj.training.run import RunError, RunFolder
 
@@ -62,6 +62,9 @@ class TrainSettings:
     optimizer: str = "sgd"
     episode_seconds: float | None = None
     eval_seconds: float | None = None
+    backend: str = "local"
+    address: str | None = None
+    workers: int | None = None
 
 
 def default_out(experiment: str, seed: int) -> pathlib.Path:
@@ -107,6 +110,8 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         raise ValueError(f"--epochs must be a non-negative integer, got {s.epochs!r}")
     if s.threads is not None and s.threads < 1:
         raise ValueError(f"--threads must be a positive integer, got {s.threads!r}")
+    if s.backend not in BACKENDS:
+        raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {s.backend!r}")
     epochs = preset.epochs if s.epochs is None else s.epochs
     spec = task_spec(preset.task, time_limit=s.episode_seconds)
     run = RunFolder(s.out or default_out(s.experiment, s.seed))
@@ -127,11 +132,16 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
     elif run.exists() or run.file("checkpoint.npz").exists():
         if not s.force:
             raise RunError(f"{run.path} already holds a run; continue it with --resume, or overwrite it with --force")
-        run.clear()
         state = None
     else:
         state = None
     spec, controller, pgpe = build(config)
+    # the backend starts before anything is written, so a missing extra or an unreachable
+    # cluster leaves the folder as it was
+    backend = make_backend(s.backend, spec, config["controller"], pgpe.population,
+                           threads=s.threads or os.cpu_count() or 1, workers=s.workers, address=s.address, log=log)
+    if s.force and not s.resume:
+        run.clear()
     epochs = config["epochs"]
     start, best_theta, best_reward = 0, None, -math.inf
     if state is not None:
@@ -141,15 +151,13 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
     if s.resume:
         run.truncate_metrics(start)
     run.write_config(config)
-    engine = Engine(spec, pgpe.population, threads=s.threads or os.cpu_count() or 1)
     bar = _progress(progress, start, epochs, preset.name)
     epoch = start
     try:
         for epoch in range(start + 1, epochs + 1):
             t0 = time.perf_counter()
             thetas = pgpe.ask()
-            rollout = engine.run(controller.policy(thetas))
-            rewards, diverged = _finite(rollout.returns)
+            rewards, diverged = _finite(backend.evaluate(thetas))
             summary = pgpe.tell(rewards)
             k = int(np.argmax(rewards))
             if rewards[k] > best_reward:
@@ -164,13 +172,11 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
                                 sigma=f"{summary['sigma_mean']:.3f}", refresh=False)
                 bar.update(1)
     except KeyboardInterrupt:
+        raise Interrupted(run, epoch - 1 if epoch > start else start) from None
+    finally:
         if bar is not None:
             bar.close()
-        engine.close()
-        raise Interrupted(run, epoch - 1 if epoch > start else start) from None
-    if bar is not None:
-        bar.close()
-    engine.close()
+        backend.close()
     if s.evaluate:
         from sensecpg_mj.training.evaluate import evaluate
         report = evaluate(run, seconds=s.eval_seconds, threads=1, video=s.video)
