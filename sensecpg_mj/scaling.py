@@ -1,7 +1,7 @@
 """How training scales: epoch time against workers, population and segments, and what
 the paper's full budgets would cost on a cluster.
 
-    python -m sensecpg_mj.scaling                 # everything, about 5 minutes on 2 cores
+    python -m sensecpg_mj.scaling                 # everything, about 6 minutes on 2 cores
     python -m sensecpg_mj.scaling --only workers  # one part
 
 An epoch here is what the trainer's backend does in one epoch: the episodes of 2K
@@ -13,8 +13,10 @@ their model in it), because the machine is shared.
 * workers: 1 and 2 worker processes, local and Ray, 20 episodes of 50 s on 5 segments:
   the parallel efficiency t(1) / (W t(W)), and Ray's overhead t_ray(W) / t_local(W) - 1;
 * population: 20, 40 and 80 episodes (local, all workers);
+* segments: 20 episodes of 10 s at 5, 40 and 80 segments (local, all workers);
 * segments / tasks: the cost of a simulated second of every task's body (5, 40 and 80
-  segments, and the stiffer bodies with their smaller timesteps), from short episodes;
+  segments, and the stiffer bodies with their smaller timesteps), from short episodes
+  (on the ceiling, a body that falls stops: only what was simulated counts);
 * the projection: the paper's full budgets (`reproduction.plan`, 10 seeds of every
   5-segment experiment, 1 of 40 and of 80 segments at 2000 epochs) on a 64-core
   cluster, from the measured core-seconds per simulated second and the measured
@@ -36,9 +38,10 @@ from sensecpg_mj.suite.caterpillar import TASK_NAMES, task_spec
 from sensecpg_mj.training.backends import make_backend
 from sensecpg_mj.training.presets import PRESETS
 
-__all__ = ["epoch_time", "workers_scaling", "population_scaling", "task_costs", "projection", "main"]
+__all__ = ["epoch_time", "workers_scaling", "population_scaling", "segments_scaling", "task_costs", "projection",
+           "main"]
 
-PARTS = ("workers", "population", "tasks", "projection")
+PARTS = ("workers", "population", "segments", "tasks", "projection")
 # short episodes for the per-simulated-second cost of the big bodies
 TASK_SECONDS = {"crawl_40": 2.0, "crawl_80": 1.0}
 
@@ -65,10 +68,14 @@ def epoch_time(backend: str = "local", workers: int = 2, population: int = 20, t
     finally:
         b.close()
     sim = population * spec.time_limit
+    if backend == "local":  # a copy that fell off the ceiling stops early: count what was simulated
+        r = b.last_rollout
+        steps = np.where(r.fell, r.fell_at + 1, r.n_steps)
+        sim = float(steps.sum()) * spec.config.sim.control_dt
     return {"backend": backend, "workers": workers, "population": population, "task": task,
-            "segments": spec.config.body.n_segments, "timestep": spec.config.sim.timestep,
+            "segments": spec.config.body.n_segments, "timestep": spec.config.timestep,
             "episode_s": spec.time_limit, "epoch_s": min(times), "epoch_s_all": [round(t, 3) for t in times],
-            "sim_s_per_wall_s": sim / min(times)}
+            "simulated_s": sim, "sim_s_per_wall_s": sim / min(times)}
 
 
 def workers_scaling(counts=(1, 2), repeat: int = 2, log=print) -> dict:
@@ -91,6 +98,19 @@ def population_scaling(sizes=(20, 40, 80), workers: int = 2, repeat: int = 2, lo
     return {"rows": rows}
 
 
+def segments_scaling(sizes=(5, 40, 80), seconds: float = 10.0, workers: int = 2, repeat: int = 2,
+                     log=print) -> dict:
+    """Measured epochs of 20 episodes of the same length at N = 5, 40, 80 (Table 1 body)."""
+    rows = []
+    for n in sizes:
+        task = {5: "crawl", 40: "crawl_40", 80: "crawl_80"}.get(n)
+        if task is None:
+            raise ValueError(f"segments must be among 5, 40, 80, got {n}")
+        rows.append(epoch_time("local", workers, population=20, task=task, seconds=seconds, repeat=repeat))
+        log(f"  N={n:<3}: {rows[-1]['epoch_s']:.3f} s an epoch of 20 x {seconds:g} s")
+    return {"rows": rows, "episode_s": seconds}
+
+
 def task_costs(workers: int = 2, repeat: int = 2, seconds: float = 10.0, log=print) -> dict:
     """Core-seconds per simulated second of each task's body (20 episodes, short)."""
     rows = []
@@ -99,8 +119,11 @@ def task_costs(workers: int = 2, repeat: int = 2, seconds: float = 10.0, log=pri
                        repeat=repeat)
         r["core_s_per_sim_s"] = workers / r["sim_s_per_wall_s"]
         rows.append(r)
+        full = 20 * task_spec(task).time_limit * r["core_s_per_sim_s"] / workers
+        r["full_epoch_s_projected"] = full
         log(f"  {task:<12} N={r['segments']:<3} dt={r['timestep'] * 1e3:g} ms: "
-            f"{r['core_s_per_sim_s'] * 1e3:.2f} core-ms per simulated second")
+            f"{r['core_s_per_sim_s'] * 1e3:.2f} core-ms per simulated second; an epoch of 20 x "
+            f"{task_spec(task).time_limit:g} s on {workers} workers: {full:.1f} s (projected)")
     return {"rows": rows}
 
 
@@ -141,6 +164,9 @@ def main(argv=None) -> int:
     if "population" in parts:
         print("epoch time against population (local, 2 workers, 50 s, 5 segments):")
         out["population"] = population_scaling(repeat=args.repeat)
+    if "segments" in parts:
+        print("epoch time against segments (local, 2 workers, 20 episodes of 10 s):")
+        out["segments"] = segments_scaling(repeat=args.repeat)
     if "tasks" in parts or "projection" in parts:
         print("cost of a simulated second, by task (local, 2 workers, 20 short episodes):")
         out["tasks"] = task_costs(repeat=args.repeat)

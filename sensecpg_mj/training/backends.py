@@ -46,7 +46,8 @@ class LocalBackend:
         self.workers = 1
 
     def evaluate(self, thetas: np.ndarray) -> np.ndarray:
-        return self.engine.run(self.controller.policy(thetas)).returns
+        self.last_rollout = self.engine.run(self.controller.policy(thetas))
+        return self.last_rollout.returns
 
     def close(self) -> None:
         self.engine.close()
