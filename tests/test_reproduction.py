@@ -147,6 +147,8 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     for seed in (0, 1):
         train(TrainSettings("crawl-sense", epochs=2, seed=seed, out=str(results / "crawl-sense" / f"seed{seed}"),
                             **SMALL), progress=False)
+    train(TrainSettings("crawl-local", epochs=1, out=str(results / "crawl-local" / "seed0"), evaluate=False,
+                        **SMALL), progress=False)  # still training: not in the report
     shutil.copytree(step_run.path, results / "step-sense" / "seed0")
     for f in ("checkpoint.npz", "evaluation.npz"):  # as committed: the report evaluates mu.npz again for figures
         (results / "step-sense" / "seed0" / f).unlink()
@@ -156,6 +158,7 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     docs.mkdir()
     (docs / "REPRODUCTION.md").write_text("# R\n\nprose\n\n<!-- report:methods -->\nold\n<!-- /report:methods -->\n\nend\n")
     summary = write_report(results, docs, log=lambda s: None)
+    assert "crawl-local" not in summary["methods"]["presets"]
     m = summary["methods"]["presets"]["crawl-sense"]
     assert m["seeds"] == [0, 1] and m["rows"]["epochs_done"]["mean"] == 2
     assert m["paper"]["gait_frequency_hz"] == 0.521

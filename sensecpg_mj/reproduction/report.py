@@ -57,12 +57,16 @@ class RunInfo:
         return self.config["preset"]["name"]
 
 
-def collect(results) -> dict[str, list[RunInfo]]:
-    """preset name -> its runs (sorted by seed)."""
+def collect(results, log: Callable[[str], None] = lambda s: None) -> dict[str, list[RunInfo]]:
+    """preset name -> its evaluated runs (sorted by seed). A run still in training (no
+    report.json yet) is left out, so the report shows what the committed results hold."""
     out: dict[str, list[RunInfo]] = {}
     for run in iter_runs([results]):
+        if not run.file("report.json").exists():
+            log(f"  {run.path}: not evaluated yet (still training?), left out")
+            continue
         cfg = run.read_config()
-        rep = json.loads(run.file("report.json").read_text()) if run.file("report.json").exists() else None
+        rep = json.loads(run.file("report.json").read_text())
         sw = json.loads(run.file(SWEEP_FILE).read_text()) if run.file(SWEEP_FILE).exists() else None
         out.setdefault(cfg["preset"]["name"], []).append(RunInfo(run, cfg, run.read_metrics(), rep, sw))
     for v in out.values():
@@ -275,7 +279,7 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
 def write_report(results, out, log: Callable[[str], None] = print) -> dict:
     """Tables and figures from the runs under `results`, into `out`; returns the summary."""
     results, out = pathlib.Path(results), pathlib.Path(out)
-    runs = collect(results)
+    runs = collect(results, log)
     if not runs:
         raise ValueError(f"no run folders (with a config.json) under {results}; train some with "
                          f"`sensecpg reproduce` or `sensecpg train`")
