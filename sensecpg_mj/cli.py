@@ -262,6 +262,7 @@ def _list() -> int:
     print(f"{'experiment':<16} {'task':<12} {'controller':<10} {'epochs':>6}  description")
     for p in PRESETS.values():
         print(f"{p.name:<16} {p.task:<12} {p.controller:<10} {p.epochs:>6}  {p.description}")
+    print("\nFig. 3's step-based RL baselines: sensecpg baseline ppo|trpo|ddpg (extra: .[baselines])")
     return 0
 
 

@@ -172,6 +172,8 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     figs = {p.name.rsplit("_seed", 1)[0] for p in (docs / "figures").iterdir()}
     assert {"learning_curves_methods.png", "learning_curves_step.png", "step_sweep.png", "phases_crawl-sense",
             "pca_crawl-sense", "weights_crawl-sense", "weights_step-sense", "phase_differences_step-sense"} <= figs
+    for run in ("crawl-sense/seed0", "crawl-sense/seed1", "step-sense/seed0"):
+        assert (results / run / "figures" / "learning_curves.png").exists(), run
     # figures of the committed run came from a fresh evaluation; its report was not rewritten
     assert (results / "step-sense" / "seed0" / "report.json").read_text() == committed_report
 

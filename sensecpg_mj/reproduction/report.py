@@ -7,6 +7,7 @@ step_sweep.json, and mu.npz / best.npz for the figures) and writes
                            (mean +- std over seeds), the ranking of the methods, the figures
     DOCS/results.json      the same numbers, machine-readable
     DOCS/figures/*.png     Figs. 3, 5, 7, 10, 11-15 in this project's version
+    RUN/figures/*.png      each run's own figures (`sensecpg plot RUN`), where missing
 
 and refreshes the tables inside DOCS/REPRODUCTION.md between the markers
 `<!-- report:GROUP -->` and `<!-- /report:GROUP -->`, so the hand-written account there
@@ -265,6 +266,10 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
                 if _ensure_record(info):
                     files.append(fn(info.run, out / f"{kind}_{p}_seed{info.config['seed']}.png"))
                     log(f"  {files[-1]}")
+    for infos in runs.values():  # each run folder gets its own figures, committed beside its results
+        for info in infos:
+            if not info.run.file("figures").exists() and _ensure_record(info):
+                F.plot_runs([info.run.path], info.run.file("figures"))
     sweeps = {}
     for p in ("step-sense", "step-local", "step-kuramoto"):
         sw = [i.sweep for i in runs.get(p, []) if i.sweep]
