@@ -59,6 +59,7 @@ def _positive_float(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     from sensecpg_mj.baselines import sb3 as sb3_lib
+    from sensecpg_mj.training.backends import BACKENDS
     from sensecpg_mj.training.presets import PRESETS
     from sensecpg_mj.training.trainer import TrainSettings
 
@@ -92,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="length of the final evaluation episode (default: the preset's, 100 s)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     b = t.add_argument_group("where the episodes run (same results on either; docs/CLUSTER.md)")
-    b.add_argument("--backend", choices=["local", "ray"], default=d.backend,
+    b.add_argument("--backend", choices=BACKENDS, default=d.backend,
                    help="local: the engine in this process (default); ray: Ray workers (extra: .[ray])")
     b.add_argument("--address", help="Ray cluster address, HOST:PORT, ray://HOST:PORT or auto "
                                      "(default: start a local Ray instance)")
@@ -154,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--seeds", default="0", help="e.g. 0-9 or 0,3,5 (default 0)")
     sp.add_argument("--epochs", type=_nonneg_int, help="epochs of every run (default: each preset's)")
     sp.add_argument("--out", default="runs", help="folder of the run folders (default runs/)")
-    sp.add_argument("--backend", choices=["local", "ray"], default="local", help="local (default) or ray")
+    sp.add_argument("--backend", choices=BACKENDS, default=d.backend, help="local (default) or ray")
     sp.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
     sp.add_argument("--workers", type=_positive_int, default=1, help="Ray workers a run (default 1)")
     sp.add_argument("--parallel", type=_positive_int, help="at most this many runs at a time on Ray")
