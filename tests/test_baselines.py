@@ -18,7 +18,7 @@ from sensecpg_mj.baselines.env import make_env  # noqa: E402
 from sensecpg_mj.controllers import make_controller  # noqa: E402
 from sensecpg_mj.cpg import Observation  # noqa: E402
 from sensecpg_mj.suite.caterpillar import task_spec  # noqa: E402
-from sensecpg_mj.training.run import RunError, RunFolder  # noqa: E402
+from sensecpg_mj.training.run import RunError  # noqa: E402
 
 
 def test_the_env_sees_the_13_mechanosensors_and_acts_in_minus_one_to_one():

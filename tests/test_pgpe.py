@@ -47,7 +47,8 @@ def test_mu_starts_at_zero_and_sigma_at_sigma_init():
 @pytest.mark.parametrize("offset", [0.0, 10.0])
 def test_it_maximizes_a_quadratic(options, tol, offset):
     """At the authors' mu rate, 0.1. (At the default 0.2, sigma collapses before mu
-    arrives on this function, and mu stops 0.12 short: docs/DECISIONS.md.)"""
+    arrives on this function, and mu stops 0.12 short: docs/DECISIONS.md,
+    `python train/learning_rates.py --quadratic`.)"""
     c = np.array([1.5, -2.0, 0.5, 3.0, -1.0])
     p = PGPE(5, pairs=10, seed=1, mu_lr=0.1, **options)
     for _ in range(300):

@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 
 from sensecpg_mj import cli
-from sensecpg_mj.controllers import TanhLinear, make_controller
+from sensecpg_mj.controllers import TanhLinear
 from sensecpg_mj.cpg import Observation
 from sensecpg_mj.reproduction import plan as plan_lib
-from sensecpg_mj.reproduction.report import collect, summarize, write_report
+from sensecpg_mj.reproduction.report import write_report
 from sensecpg_mj.reproduction.sweep import parse_heights, sweep_step
-from sensecpg_mj.suite.caterpillar import task_spec
 from sensecpg_mj.training.evaluate import evaluate
 from sensecpg_mj.training.run import RunError, RunFolder
 from sensecpg_mj.training.trainer import TrainSettings, train

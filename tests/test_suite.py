@@ -1,6 +1,5 @@
 """The dm_control task suite: loading, specs, rewards, termination and bad input."""
 
-import math
 
 import numpy as np
 import pytest

@@ -8,7 +8,7 @@ import pytest
 
 from sensecpg_mj import cli
 from sensecpg_mj.training import trainer
-from sensecpg_mj.training.run import RunError, RunFolder
+from sensecpg_mj.training.run import RunFolder
 from sensecpg_mj.training.trainer import Interrupted, TrainSettings, train
 
 SMALL = dict(episode_seconds=0.5, pairs=2, evaluate=False, threads=2)

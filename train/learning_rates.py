@@ -29,7 +29,12 @@ def main(argv=None) -> int:
     p.add_argument("--mu-lrs", default="0.05,0.1,0.2,0.4")
     p.add_argument("--sigma-lrs", default="0.07,0.2")
     p.add_argument("--out", default="runs/lr-study")
+    p.add_argument("--quadratic", action="store_true",
+                   help="instead, the same update on the 5-D quadratic of tests/test_pgpe.py, 300 epochs, "
+                        "for mu_lr 0.1 and 0.2: how far mu ends from the optimum, and sigma")
     args = p.parse_args(argv)
+    if args.quadratic:
+        return quadratic()
     rows = []
     print(f"{'mu_lr':>6} {'sigma_lr':>8}  last-10 mean (m)  best (m)")
     for mu_lr, sigma_lr in itertools.product([float(x) for x in args.mu_lrs.split(",")],
@@ -47,6 +52,18 @@ def main(argv=None) -> int:
                      "last10_mean_per_seed": [float(x) for x in last], "best": float(np.mean(best))})
         print(f"{mu_lr:>6g} {sigma_lr:>8g}  {rows[-1]['last10_mean']:>16.3f}  {rows[-1]['best']:>8.3f}", flush=True)
     print(json.dumps({"epochs": args.epochs, "seeds": args.seeds, "rows": rows}))
+    return 0
+
+
+def quadratic(epochs: int = 300) -> int:
+    from sensecpg_mj.pgpe import PGPE
+    c = np.array([1.5, -2.0, 0.5, 3.0, -1.0])
+    for mu_lr in (0.1, 0.2):
+        pg = PGPE(5, pairs=10, seed=1, mu_lr=mu_lr)
+        for _ in range(epochs):
+            th = pg.ask()
+            pg.tell(-np.sum((th - c) ** 2, axis=1))
+        print(f"mu_lr {mu_lr:g}: max |mu - optimum| {np.abs(pg.mu - c).max():.4f}, mean sigma {pg.sigma.mean():.2e}")
     return 0
 
 

@@ -27,6 +27,7 @@ from typing import Callable, Iterable
 from sensecpg_mj.baselines.sb3 import EPISODES as BASELINE_EPISODES
 from sensecpg_mj.training.presets import PRESETS, get_preset
 from sensecpg_mj.training.run import RunFolder
+from sensecpg_mj.training.sweep import run_folder_done
 
 __all__ = ["Item", "plan", "status", "run_plan", "parse_seeds", "FIVE_SEGMENT", "MANY_SEGMENT", "BASELINES",
            "RESULTS"]
@@ -105,7 +106,7 @@ def status(item: Item, results: pathlib.Path = RESULTS) -> dict:
     rows = run.read_metrics() if run.file("metrics.csv").exists() else []
     secs = [float(r["seconds"]) for r in rows]
     return {"preset": item.preset, "seed": item.seed, "epochs": item.epochs, "done": len(rows),
-            "evaluated": run.file("report.json").exists() and len(rows) >= item.epochs,
+            "evaluated": run_folder_done(run.path, item.epochs),
             "seconds_per_epoch": (sum(secs) / len(secs)) if secs else None}
 
 

@@ -45,6 +45,8 @@ def sweep_items(presets: Iterable[str], seeds: Iterable[int], epochs: int | None
 
 
 def run_folder_done(folder, epochs: int, evaluated: bool = True) -> bool:
+    """Whether the run in `folder` has trained `epochs` epochs (and, if `evaluated`, has
+    its report): the one rule by which sweeps and the reproduction plan skip a run."""
     run = RunFolder(folder)
     done = len(run.read_metrics()) >= epochs if run.file("metrics.csv").exists() else False
     return done and (run.file("report.json").exists() or not evaluated)
