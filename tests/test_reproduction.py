@@ -184,15 +184,17 @@ def test_report_of_an_empty_folder_is_a_clear_error(tmp_path, capsys):
 
 # -- the committed results ------------------------------------------------------------------
 def _committed_runs():
-    return sorted(p.parent for p in (REPO / "results").glob("*/seed*/report.json")
+    """Every committed 5-segment run (the 40- and 80-segment ones take minutes to evaluate)."""
+    return sorted(p.parent.relative_to(REPO).as_posix() for p in (REPO / "results").glob("*/seed*/report.json")
                   if (p.parent / "best.npz").exists() and (p.parent / "mu.npz").exists()
-                  and p.parent.parent.name.startswith("crawl-") and "ppo" not in p.parent.parent.name)
+                  and not p.parent.parent.name.startswith(("crawl40", "crawl80")))
 
 
-@pytest.mark.skipif(not _committed_runs(), reason="no committed 5-segment crawl results yet")
-def test_a_committed_best_npz_evaluates_to_the_number_in_its_report(tmp_path):
+@pytest.mark.skipif(not _committed_runs(), reason="no committed 5-segment results yet")
+@pytest.mark.parametrize("committed", _committed_runs() or ["none"])
+def test_a_committed_best_npz_evaluates_to_the_number_in_its_report(committed, tmp_path):
     """Re-running the evaluation of committed parameters gives the committed report."""
-    src = _committed_runs()[0]
+    src = REPO / committed
     run = RunFolder(tmp_path / "run")
     run.path.mkdir()
     for f in ("config.json", "best.npz", "mu.npz", "report.json"):
@@ -203,3 +205,4 @@ def test_a_committed_best_npz_evaluates_to_the_number_in_its_report(tmp_path):
     mu = evaluate(run, write=False, best_sample=False)
     assert mu["displacement_m"] == pytest.approx(report["displacement_m"], rel=1e-6, abs=1e-9)
     assert mu["gait_type"] == report["gait_type"]
+    assert mu.get("climbed_step") == report.get("climbed_step")
