@@ -116,7 +116,7 @@ _ROWS = [
     ("gait_frequency_hz", "gait frequency (Hz)", "gait_frequency_hz", "{:.3f}"),
     ("body_lengths_per_cycle", "body lengths per cycle", "bl_per_cycle", "{:.4f}"),
     ("gait_type", "gait type", "gait_type", None),
-    ("seconds_per_epoch", "seconds an epoch, measured here (2 cores)", None, "{:.1f}"),
+    ("seconds_per_epoch", "mean seconds an epoch on this 2-core machine (shared at times: see the status)", None, "{:.1f}"),
     ("training_hours", "training wall time, all seeds together (h)", None, "{:.2f}"),
 ]
 _EXTRA_ROWS = {
