@@ -206,3 +206,19 @@ def test_a_committed_best_npz_evaluates_to_the_number_in_its_report(committed, t
     assert mu["displacement_m"] == pytest.approx(report["displacement_m"], rel=1e-6, abs=1e-9)
     assert mu["gait_type"] == report["gait_type"]
     assert mu.get("climbed_step") == report.get("climbed_step")
+
+
+def test_learning_summary_of_a_known_curve():
+    """The learning table's numbers on a ramp whose milestones are known by hand."""
+    from sensecpg_mj.reproduction.report import learning
+    metrics = [{"mean": min(e, 100) / 100, "max": min(e, 100) / 100 + 0.1, "seconds": 2.0}
+               for e in range(1, 201)]
+    d = learning(metrics)
+    assert d["final"] == pytest.approx(1.0) and d["epochs"] == 200
+    assert d["epoch_50"] == 50 and d["epoch_95"] == 95
+    assert d["first_mean"] == pytest.approx(np.mean(np.arange(1, 51)) / 100)
+    assert d["last_mean"] == pytest.approx(1.0)
+    assert d["best_reward"] == pytest.approx(1.1) and d["best_epoch"] == 100
+    assert d["minutes"] == pytest.approx(200 * 2.0 / 60) and d["median_seconds"] == 2.0
+    falling = learning([{"mean": -1.0, "max": 0.0, "seconds": 1.0}] * 30)
+    assert falling["epoch_50"] is None and falling["epoch_95"] is None

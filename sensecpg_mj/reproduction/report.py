@@ -281,6 +281,53 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
     return files
 
 
+EARLY_EPOCHS = 50  # the learning table compares the first and the last 50 epochs
+
+
+def learning(metrics: list[dict]) -> dict:
+    """How one run learned, from its metrics.csv: the population's mean reward over the
+    first and the last EARLY_EPOCHS epochs, the first epoch (1-based) whose mean reaches
+    50 % and 95 % of the final value (the mean of the last FINAL_EPOCHS), the best
+    sample's reward and epoch, and the epochs' summed and median seconds."""
+    mean = np.array([m["mean"] for m in metrics], dtype=float)
+    best = np.array([m["max"] for m in metrics], dtype=float)
+    secs = np.array([m["seconds"] for m in metrics], dtype=float)
+    final = float(mean[-FINAL_EPOCHS:].mean())
+
+    def first(frac):
+        hit = np.nonzero(mean >= frac * final)[0] if final > 0 else []
+        return int(hit[0]) + 1 if len(hit) else None
+
+    return {"epochs": len(mean), "first_mean": float(mean[:EARLY_EPOCHS].mean()),
+            "last_mean": float(mean[-EARLY_EPOCHS:].mean()), "final": final,
+            "epoch_50": first(0.5), "epoch_95": first(0.95),
+            "best_reward": float(best.max()), "best_epoch": int(best.argmax()) + 1,
+            "minutes": float(secs.sum() / 60), "median_seconds": float(np.median(secs))}
+
+
+def learning_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
+    rows, data = [], {}
+    for infos in runs.values():
+        for i in infos:
+            if not i.metrics:
+                continue
+            d = learning(i.metrics)
+            name = f"{i.preset} seed {i.config['seed']}"
+            data[name] = d
+            f = lambda v, s="{:.3f}": "—" if v is None else s.format(v)  # noqa: E731
+            rows.append(f"| `{i.preset}` | {i.config['seed']} | {d['epochs']} | {f(d['first_mean'])} | "
+                        f"{f(d['last_mean'])} | {f(d['final'])} | {f(d['epoch_50'], '{}')} | "
+                        f"{f(d['epoch_95'], '{}')} | {f(d['best_reward'])} ({d['best_epoch']}) | "
+                        f"{d['minutes']:.1f} | {d['median_seconds']:.2f} |")
+    head = ["**Learning, per run** (from each metrics.csv; reward = the population's mean reward of an epoch, "
+            f"m per training episode; final = mean of the last {FINAL_EPOCHS} epochs; an RL baseline's epoch "
+            "is one episode)", "",
+            f"| experiment | seed | epochs | mean, first {EARLY_EPOCHS} | mean, last {EARLY_EPOCHS} | final | "
+            "first epoch at 50 % of final | at 95 % | best sample (epoch) | minutes of epochs | median s an epoch |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
+    return "\n".join(head + rows) + "\n", data
+
+
 def write_report(results, out, log: Callable[[str], None] = print) -> dict:
     """Tables and figures from the runs under `results`, into `out`; returns the summary."""
     results, out = pathlib.Path(results), pathlib.Path(out)
@@ -298,10 +345,12 @@ def write_report(results, out, log: Callable[[str], None] = print) -> dict:
           f"difference from the paper, is in REPRODUCTION.md.", ""]
     for key in summary:
         md += [tables[key], ""]
+    ltable, ldata = learning_table(runs)
+    md += [ltable, ""]
     md += ["## Figures", ""]
     md += [f"![{f.stem}](figures/{f.name})" for f in figs]
     (out / "results.md").write_text("\n".join(md) + "\n")
-    (out / "results.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    (out / "results.json").write_text(json.dumps({**summary, "learning": ldata}, indent=2, sort_keys=True) + "\n")
     repro = out / "REPRODUCTION.md"
     if repro.exists():
         text = repro.read_text()
