@@ -222,3 +222,14 @@ def test_learning_summary_of_a_known_curve():
     assert d["minutes"] == pytest.approx(200 * 2.0 / 60) and d["median_seconds"] == 2.0
     falling = learning([{"mean": -1.0, "max": 0.0, "seconds": 1.0}] * 30)
     assert falling["epoch_50"] is None and falling["epoch_95"] is None
+
+
+def test_seed_statistics_use_the_sample_standard_deviation():
+    """Three seeds 1, 2, 3: mean 2, sample std 1 (the population one would be 0.816)."""
+    from sensecpg_mj.reproduction.report import _stats
+    s = _stats([1.0, 2.0, 3.0])
+    assert s["mean"] == pytest.approx(2.0) and s["std"] == pytest.approx(1.0) and s["n"] == 3
+    assert _stats([4.0])["std"] == 0.0
+    assert _stats([None, float("nan")]) is None
+    assert _stats([True, False, True]) == {"count": 2, "n": 3}
+    assert _stats(["inching", "crawling", "inching"])["counts"] == {"crawling": 1, "inching": 2}

@@ -54,7 +54,8 @@ def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, ke
     for name, curves in sorted(groups.items()):
         n = min(len(c) for c in curves)
         y = np.stack([_smooth(c[:n], smooth) for c in curves])
-        m, s = y.mean(axis=0), y.std(axis=0)
+        m = y.mean(axis=0)
+        s = y.std(axis=0, ddof=1) if len(y) > 1 else np.zeros_like(m)  # sample std, as the tables
         x = np.arange(1, n + 1)
         line, = ax.plot(x, m, label=f"{name} ({len(curves)} run{'s' if len(curves) > 1 else ''})")
         ax.fill_between(x, m - s, m + s, color=line.get_color(), alpha=0.2, lw=0)
@@ -156,7 +157,7 @@ def step_sweep(sweeps: dict[str, list[dict]], path, trained_height: float, step_
         d = np.array([[next((r["displacement_m"] for r in s["rows"] if r["step_height_m"] == h), np.nan)
                        for h in heights] for s in sweeps[label]])
         x = np.arange(len(heights)) + (k - (len(labels) - 1) / 2) * width
-        ax.bar(x, np.nanmean(d, axis=0), width, yerr=np.nanstd(d, axis=0), capsize=2,
+        ax.bar(x, np.nanmean(d, axis=0), width, yerr=np.nanstd(d, axis=0, ddof=1) if len(d) > 1 else None, capsize=2,
                label=f"{label} ({len(d)} run{'s' if len(d) > 1 else ''})")
     ax.set_xticks(range(len(heights)), [f"{h * 100:.1f}" for h in heights])
     ax.axhline(step_x, color="k", ls="--", lw=1, label=f"position of the step ({step_x:g} m)")

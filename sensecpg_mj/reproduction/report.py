@@ -104,7 +104,9 @@ def _stats(vals: list) -> dict | None:
     if isinstance(vals[0], str):
         return {"counts": {k: vals.count(k) for k in sorted(set(vals))}, "n": len(vals)}
     a = np.asarray(vals, dtype=float)
-    return {"mean": float(a.mean()), "std": float(a.std()), "n": len(a), "values": [float(x) for x in a]}
+    # Sample standard deviation (n - 1): with 3 seeds the population one understates the spread.
+    std = float(a.std(ddof=1)) if len(a) > 1 else 0.0
+    return {"mean": float(a.mean()), "std": std, "n": len(a), "values": [float(x) for x in a]}
 
 
 # (key in the summary, label, paper key, format)
