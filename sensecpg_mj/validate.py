@@ -14,6 +14,13 @@ tests/test_validation.py asserts them.
 * gaits: open-loop travelling waves on flat ground for the Table 1, A and B
   bodies: the same gripping sequence, the same direction and a displacement ratio
   within [0.8, 1.25] (docs/DECISIONS.md explains the bound).
+
+`--run RUN` instead runs a trained controller (a run folder's mu.npz or best.npz)
+closed loop in both models, each reading its own mechanosensors, and reports what
+each body does (`closed_loop`). Closed-loop trajectories part ways within a few
+cycles, so this is a description, with no bound: it tells whether a behaviour seen
+in MuJoCo (for example a body that jumps and flips) also happens in the point-mass
+model under the same parameters.
 """
 
 from __future__ import annotations
@@ -34,7 +41,7 @@ from sensecpg_mj.reference.pointmass import PointMassModel
 from sensecpg_mj.suite.caterpillar import DataIO, task_spec
 
 __all__ = ["rest", "relaxation", "rtts_step", "grip_pull", "grip_lift", "gait", "GAITS", "GAITS_NO_GRIP", "RATIO_BOUNDS",
-           "PITFALLS", "pitfalls", "run_all", "main"]
+           "PITFALLS", "pitfalls", "closed_loop", "run_all", "main"]
 
 RATIO_BOUNDS = (0.8, 1.25)
 """Allowed ratio of MuJoCo's to the reference model's displacement in a gait. The
@@ -345,6 +352,48 @@ def pitfalls(seconds: float = 10.0, log=print) -> list[dict]:
     return rows
 
 
+class _Sensed:
+    """The reference model's observation as a controller's policy reads it (one copy)."""
+
+    def __init__(self, obs: dict):
+        self.copies = np.array([0])
+        self.mechanosensors = obs["mechanosensors"]
+        self.phases = obs["phases"]
+
+
+def closed_loop(run_path, params: str = "best", seconds: float = 20.0) -> dict:
+    """A run's trained controller (`params`: "mu" or "best") for `seconds` on its own task in
+    MuJoCo and in the point-mass model: per model the middle segment's displacement, the
+    highest a segment's centre rose above its rest height r_seg, the fraction of the time
+    the body was turned over, and the gait type (`sensecpg_mj.analysis.gait`)."""
+    from sensecpg_mj.analysis import gait as gait_lib
+    from sensecpg_mj.controllers import make_controller
+    from sensecpg_mj.training.evaluate import evaluation_spec, final_mu
+    from sensecpg_mj.training.run import RunFolder
+
+    if params not in ("mu", "best"):
+        raise ValueError(f"params must be 'mu' or 'best', got {params!r}")
+    run = RunFolder(run_path)
+    config = run.read_config()
+    theta = final_mu(run)[0] if params == "mu" else run.load_params("best.npz")[0]
+    spec = evaluation_spec(config, seconds)
+    if spec.config.terrain.kind != "flat":
+        raise ValueError(f"{run.path} is on {spec.config.terrain.kind!r} terrain; the closed-loop comparison "
+                         "reads heights above flat ground")
+    policy = make_controller(config["controller"], spec).policy(theta)
+    mj = Engine(spec, 1, threads=1).run(policy, record=True).record
+    ref = PointMassModel(spec.config, 1).run(lambda obs: policy(_Sensed(obs)), spec.n_control_steps)
+    body = spec.config.body
+    out = {"run": str(run_path), "params": params, "seconds": seconds}
+    for name, rec in (("mujoco", mj), ("reference", ref)):
+        pos = rec["positions"][:, 0]
+        dx = float(rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
+        out[name] = {"displacement_m": dx, "highest_rise_m": float(pos[:, :, 1].max() - body.r_seg),
+                     "turned_over_fraction": gait_lib.turned_over_fraction(pos),
+                     "gait_type": gait_lib.gait_type(rec["touching"][:, 0], dx, body.body_length, pos)}
+    return out
+
+
 def run_all(seconds: float = 10.0, log=print) -> list[dict]:
     results = []
     for f in (rest, relaxation, rtts_step, grip_pull, grip_lift):
@@ -384,9 +433,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="also print the results as one JSON line")
     parser.add_argument("--pitfalls", action="store_true",
                         help="instead, show how far each known fidelity pitfall moves the gait ratios")
+    parser.add_argument("--run", metavar="RUN",
+                        help="instead, run this run folder's trained controller closed loop in both models "
+                             "(flat-ground tasks; --seconds, default 10)")
+    parser.add_argument("--params", choices=["mu", "best"], default="best",
+                        help="with --run: the final mu (checkpoint, else mu.npz) or best.npz (default)")
     args = parser.parse_args(argv)
     if not args.seconds > 0:
         parser.error("--seconds must be positive")
+    if args.run:
+        from sensecpg_mj.training.run import RunError
+        try:
+            r = closed_loop(args.run, args.params, args.seconds)
+        except (RunError, ValueError, FileNotFoundError) as e:
+            parser.error(str(e))
+        for name in ("mujoco", "reference"):
+            m = r[name]
+            print(f"{name:<10} displacement {m['displacement_m']:+.3f} m in {args.seconds:g} s, highest rise "
+                  f"{m['highest_rise_m']:.3f} m, turned over {100 * m['turned_over_fraction']:.1f} % of the time, "
+                  f"{m['gait_type']}")
+        if args.json:
+            print(json.dumps(r))
+        return 0
     if args.pitfalls:
         rows = pitfalls(args.seconds)
         if args.json:

@@ -40,6 +40,26 @@ def test_inching_and_crawling_patterns():
     assert gait.omega_fraction(crawl) == 0.0
 
 
+def test_a_body_that_turns_over_is_flipping():
+    """Every link pointing backwards at any time is a flip, whatever the contacts say."""
+    t = np.arange(200)
+    n = 5
+    x = np.tile(0.07 * np.arange(n), (200, 1)) + 0.001 * t[:, None]  # in order, moving forward
+    positions = np.stack([x, np.full_like(x, 0.035)], axis=-1)
+    crawl = np.ones((200, n), bool)
+    assert gait.turned_over_fraction(positions) == 0.0
+    assert gait.gait_type(crawl, 1.0, 0.35, positions) == "crawling"
+    flipped = positions.copy()
+    flipped[100:150, :, 0] = flipped[100:150, ::-1, 0]  # end over end for 50 of 200 steps
+    assert gait.turned_over_fraction(flipped) == pytest.approx(0.25)
+    assert gait.gait_type(crawl, 1.0, 0.35, flipped) == "flipping"
+    assert gait.gait_type(crawl, 0.001, 0.35, flipped) == "none"  # too little displacement to be a gait
+    reared = positions.copy()  # at the foot of a step: the head curls back over the tail
+    reared[100:150, :, 0] = [0.296, 0.35, 0.359, 0.327, 0.295]
+    assert gait.turned_over_fraction(reared) == 0.0
+    assert gait.gait_type(crawl, 1.0, 0.35, reared) == "crawling"
+
+
 def test_the_simulated_wave_is_measured():
     spec = task_spec("crawl", time_limit=20.0)
     r = Engine(spec, 1, 1).run(np.zeros(16), phases=gaits.travelling_wave(spec.config.body), record=True)

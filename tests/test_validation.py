@@ -53,3 +53,30 @@ def test_the_ratio_bound_catches_known_pitfalls(variant):
     ratio = dx_mj / (rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
     lo, hi = validate.RATIO_BOUNDS
     assert not lo <= ratio <= hi
+
+
+REPO = __import__("pathlib").Path(__file__).resolve().parent.parent
+CRAWL_SENSE = REPO / "results" / "crawl-sense" / "seed0"
+
+
+@pytest.mark.skipif(not (CRAWL_SENSE / "mu.npz").exists(), reason="the committed crawl-sense run is not here")
+def test_a_trained_controller_inches_closed_loop_in_both_models():
+    """SenseCPG trained in MuJoCo, read by each model's own sensors: both bodies inch
+    forward, arch to about the same height and never turn over (5 s)."""
+    r = validate.closed_loop(CRAWL_SENSE, "mu", 5.0)
+    for name in ("mujoco", "reference"):
+        m = r[name]
+        assert m["displacement_m"] > 0.05 and m["gait_type"] == "inching" and m["turned_over_fraction"] == 0.0
+        assert 0.1 < m["highest_rise_m"] < 0.3  # an arch of a few segment radii, not a jump
+    assert r["mujoco"]["highest_rise_m"] == pytest.approx(r["reference"]["highest_rise_m"], rel=0.2)
+
+
+def test_the_closed_loop_comparison_refuses_bad_input(tmp_path):
+    with pytest.raises(ValueError, match="params"):
+        validate.closed_loop(CRAWL_SENSE, "worst")
+    step = REPO / "results" / "step-sense" / "seed0"
+    if step.exists():
+        with pytest.raises(ValueError, match="terrain"):
+            validate.closed_loop(step, "best", 1.0)
+    with pytest.raises(SystemExit):
+        validate.main(["--run", str(tmp_path / "nothing-here")])

@@ -1,4 +1,4 @@
-"""Gait measures of an episode: frequency, body lengths per cycle, inching or crawling.
+"""Gait measures of an episode: frequency, body lengths per cycle, inching, crawling or flipping.
 
 Each takes arrays recorded by `Engine.run(..., record=True)` for one copy.
 """
@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-__all__ = ["gait_frequency", "body_lengths_per_cycle", "omega_fraction", "gait_type", "climbed_step",
-           "INCHING_FRACTION"]
+__all__ = ["gait_frequency", "body_lengths_per_cycle", "omega_fraction", "turned_over_fraction", "gait_type",
+           "climbed_step", "INCHING_FRACTION"]
 
 INCHING_FRACTION = 0.05
 """A gait is inching when the body is arched off the substrate (see `omega_fraction`)
@@ -53,12 +53,27 @@ def omega_fraction(touching: np.ndarray) -> float:
     return float(arched.mean())
 
 
-def gait_type(touching: np.ndarray, displacement: float, body_length: float) -> str:
+def turned_over_fraction(positions: np.ndarray) -> float:
+    """Fraction of the time the body is turned over: every link points backwards (segment
+    i + 1, towards the head, is behind segment i along x), which no inching or crawling
+    gait does; the body has flipped end over end. A body that rears up and curls its
+    head back over its tail (as at the foot of a step) is not turned over: its links
+    near the tail still point forwards. positions: (T, N, 2)."""
+    positions = np.asarray(positions)
+    return float((np.diff(positions[:, :, 0], axis=1) < 0).all(axis=1).mean())
+
+
+def gait_type(touching: np.ndarray, displacement: float, body_length: float,
+              positions: np.ndarray | None = None) -> str:
     """'inching' (the paper's inchworm gait: the ends hold in turn while the middle
     arches off the substrate), 'crawling' (lifts travel along a body that keeps
-    touching down), or 'none' when the body moves less than 1 % of its length."""
+    touching down), 'none' when the body moves less than 1 % of its length, or, given
+    the (T, N, 2) positions, 'flipping' when the body was turned over at any time of the
+    episode (`turned_over_fraction` > 0), a gait the paper's caterpillars do not have."""
     if abs(displacement) < 0.01 * body_length:
         return "none"
+    if positions is not None and turned_over_fraction(positions) > 0:
+        return "flipping"
     return "inching" if omega_fraction(touching) >= INCHING_FRACTION else "crawling"
 
 

@@ -121,7 +121,7 @@ def _portable(path) -> str:
     try:
         return path.resolve().relative_to(pathlib.Path.cwd().resolve()).as_posix()
     except ValueError:
-        return path.as_posix() if not path.is_absolute() else "/".join(path.parts[-3:])
+        return path.as_posix() if not path.is_absolute() else "/".join(path.parts[1:][-3:])
 
 
 def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int):
@@ -137,8 +137,9 @@ def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int):
         "diverged": bool(rollout.diverged[0]),
         "gait_frequency_hz": freq,
         "body_lengths_per_cycle": gait.body_lengths_per_cycle(disp, spec.time_limit, freq, body.body_length),
-        "gait_type": gait.gait_type(touching, disp, body.body_length),
+        "gait_type": gait.gait_type(touching, disp, body.body_length, rec["positions"][:, 0]),
         "omega_fraction": gait.omega_fraction(touching),
+        "turned_over_fraction": gait.turned_over_fraction(rec["positions"][:, 0]),
         "grip_fraction": float(rec["gripping"][:, 0].mean()),
         "body_length_m": body.body_length,
     }
