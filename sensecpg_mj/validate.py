@@ -352,15 +352,6 @@ def pitfalls(seconds: float = 10.0, log=print) -> list[dict]:
     return rows
 
 
-class _Sensed:
-    """The reference model's observation as a controller's policy reads it (one copy)."""
-
-    def __init__(self, obs: dict):
-        self.copies = np.array([0])
-        self.mechanosensors = obs["mechanosensors"]
-        self.phases = obs["phases"]
-
-
 def closed_loop(run_path, params: str = "best", seconds: float = 20.0) -> dict:
     """A run's trained controller (`params`: "mu" or "best") for `seconds` on its own task in
     MuJoCo and in the point-mass model: per model the middle segment's displacement, the
@@ -382,7 +373,9 @@ def closed_loop(run_path, params: str = "best", seconds: float = 20.0) -> dict:
                          "reads heights above flat ground")
     policy = make_controller(config["controller"], spec).policy(theta)
     mj = Engine(spec, 1, threads=1).run(policy, record=True).record
-    ref = PointMassModel(spec.config, 1).run(lambda obs: policy(_Sensed(obs)), spec.n_control_steps)
+    # The reference's observation has the CPG's fields, so the policy reads it as it reads MuJoCo's.
+    ref = PointMassModel(spec.config, 1).run(lambda obs: policy(cpg_lib.Observation(**obs, copies=np.array([0]))),
+                                             spec.n_control_steps)
     body = spec.config.body
     out = {"run": str(run_path), "params": params, "seconds": seconds}
     for name, rec in (("mujoco", mj), ("reference", ref)):

@@ -233,3 +233,9 @@ def test_seed_statistics_use_the_sample_standard_deviation():
     assert _stats([None, float("nan")]) is None
     assert _stats([True, False, True]) == {"count": 2, "n": 3}
     assert _stats(["inching", "crawling", "inching"])["counts"] == {"crawling": 1, "inching": 2}
+
+
+def test_a_run_outside_the_working_folder_is_named_without_the_root():
+    from sensecpg_mj.training.evaluate import _portable
+    assert _portable("/somewhere/else/results/crawl-sense/seed0") == "results/crawl-sense/seed0"
+    assert _portable("/tmp/run") == "tmp/run"  # not "//tmp/run"
