@@ -3,6 +3,7 @@
     sensecpg list                              the experiments (presets)
     sensecpg train crawl-sense --epochs 20     train; writes runs/crawl-sense/seed0/
     sensecpg train crawl-sense --resume        continue a stopped run
+    sensecpg train condition-a --body m_seg=0.03 --out results/condition-a-m0.03/seed0   an ablation
     sensecpg evaluate runs/crawl-sense/seed0   report.json of the final mu
     sensecpg render runs/crawl-sense/seed0     video.mp4 of the evaluation episode
     sensecpg plot runs/crawl-sense --out figs  the paper's kinds of figures
@@ -80,6 +81,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-seconds", type=_positive_float,
                    help="length of the final evaluation episode (default: the preset's, 100 s)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+    o = t.add_argument_group("ablations: change the preset's body or terrain (the run is labelled with the "
+                             "change, and the report keeps it out of the paper's tables)")
+    o.add_argument("--body", action="append", default=[], metavar="KEY=VALUE",
+                   help="a body field (Table 1's symbols, see sensecpg_mj.config.BodyConfig), e.g. m_seg=0.03; "
+                        "repeat for more")
+    o.add_argument("--terrain", action="append", default=[], metavar="KEY=VALUE",
+                   help="a terrain field, e.g. step_height=0.09 (the kind cannot change)")
     b = t.add_argument_group("where the episodes run (same results on either; docs/CLUSTER.md)")
     b.add_argument("--backend", choices=BACKENDS, default=d.backend,
                    help="local: the engine in this process (default); ray: Ray workers (extra: .[ray])")
@@ -256,14 +264,17 @@ def _list() -> int:
 
 
 def _train(args) -> int:
+    from sensecpg_mj.config import BodyConfig, Terrain, parse_assignments
     from sensecpg_mj.training.trainer import TrainSettings, train
+    body = parse_assignments(BodyConfig, args.body, "--body")
+    terrain = parse_assignments(Terrain, args.terrain, "--terrain")
     settings = TrainSettings(experiment=args.experiment, epochs=args.epochs, pairs=args.pairs, seed=args.seed,
                              out=args.out, threads=args.threads, resume=args.resume, force=args.force,
                              video=args.video, evaluate=args.evaluate, sigma_init=args.sigma_init,
                              mu_lr=args.mu_lr, sigma_lr=args.sigma_lr, ranking=args.ranking,
                              optimizer=args.optimizer, episode_seconds=args.episode_seconds,
                              eval_seconds=args.eval_seconds, backend=args.backend, address=args.address,
-                             workers=args.workers)
+                             workers=args.workers, body=body or None, terrain=terrain or None)
     return _run_training("train", train, settings, args.quiet)
 
 

@@ -24,6 +24,7 @@ __all__ = [
     "CaterpillarConfig",
     "VARIANTS",
     "variant",
+    "parse_assignments",
     "condition_a",
     "condition_b",
     "ground_ceiling",
@@ -204,6 +205,40 @@ def variant(name: str, n_segments: int = 5) -> BodyConfig:
         return VARIANTS[name](n_segments)
     except KeyError:
         raise ValueError(f"unknown body variant {name!r}; choose one of {sorted(VARIANTS)}") from None
+
+
+def parse_assignments(cls: type, texts: list[str] | tuple[str, ...], what: str) -> dict[str, Any]:
+    """{"m_seg": 0.03} from ["m_seg=0.03"]: KEY=VALUE strings of fields of the dataclass
+    `cls`, each VALUE read as the type of the field's default (a float where that is None).
+    Raises ValueError naming the bad item and the valid keys; `what` names the option."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    out: dict[str, Any] = {}
+    for text in texts:
+        key, sep, value = text.partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep or not key or not value:
+            raise ValueError(f"{what} takes KEY=VALUE, got {text!r} (e.g. {what} {next(iter(fields))}=...)")
+        if key not in fields:
+            raise ValueError(f"{what}: unknown field {key!r}; valid: {', '.join(sorted(fields))}")
+        default = fields[key].default
+        try:
+            if isinstance(default, bool):
+                if value.lower() not in ("true", "false"):
+                    raise ValueError
+                v: Any = value.lower() == "true"
+            elif isinstance(default, int):
+                v = int(value)
+            elif isinstance(default, str):
+                v = value
+            else:
+                v = float(value)
+        except ValueError:
+            kind = type(default).__name__ if default is not None else "float"
+            raise ValueError(f"{what} {key}: {value!r} is not a {kind}") from None
+        if key in out:
+            raise ValueError(f"{what} {key} is given twice")
+        out[key] = v
+    return out
 
 
 TerrainKind = Literal["flat", "step", "ceiling"]

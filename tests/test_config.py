@@ -113,3 +113,15 @@ def test_overrides_and_round_trip():
     with pytest.raises(ValueError, match="k_seg"):
         CaterpillarConfig().with_overrides(body={"k_seg": -3})
     assert dataclasses.is_dataclass(cfg) and CaterpillarConfig().n_substeps == 5
+
+
+def test_key_value_assignments_take_the_fields_types_and_refuse_bad_items():
+    got = config.parse_assignments(BodyConfig, ["m_seg=0.03", "n_segments = 7"], "--body")
+    assert got == {"m_seg": 0.03, "n_segments": 7} and isinstance(got["n_segments"], int)
+    assert config.parse_assignments(SimOptions, ["timestep=0.0005"], "--sim") == {"timestep": 0.0005}
+    assert config.parse_assignments(Terrain, [], "--terrain") == {}
+    for items, match in [(["m_seg"], "takes KEY=VALUE"), (["=1"], "takes KEY=VALUE"), (["m_seg="], "KEY=VALUE"),
+                         (["mseg=1"], "unknown field 'mseg'; valid: .*m_seg"), (["m_seg=heavy"], "is not a float"),
+                         (["n_segments=5.5"], "is not a int"), (["m_seg=1", "m_seg=2"], "given twice")]:
+        with pytest.raises(ValueError, match=match):
+            config.parse_assignments(BodyConfig, items, "--body")

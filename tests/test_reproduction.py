@@ -17,7 +17,7 @@ from sensecpg_mj.training.evaluate import evaluate
 from sensecpg_mj.training.run import RunError, RunFolder
 from sensecpg_mj.training.trainer import TrainSettings, train
 
-SMALL = dict(episode_seconds=0.5, pairs=2, threads=2, eval_seconds=2.0)
+SMALL = dict(episode_seconds=0.5, threads=2, eval_seconds=2.0)  # the paper's PGPE settings: other ones are ablations
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -148,6 +148,8 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
                             **SMALL), progress=False)
     train(TrainSettings("crawl-local", epochs=1, out=str(results / "crawl-local" / "seed0"), evaluate=False,
                         **SMALL), progress=False)  # still training: not in the report
+    train(TrainSettings("crawl-sense", epochs=1, out=str(results / "crawl-sense-heavy" / "seed0"),
+                        body={"m_seg": 0.006}, **SMALL), progress=False)  # an ablation: its own table
     shutil.copytree(step_run.path, results / "step-sense" / "seed0")
     for f in ("checkpoint.npz", "evaluation.npz"):  # as committed: the report evaluates mu.npz again for figures
         (results / "step-sense" / "seed0" / f).unlink()
@@ -161,6 +163,9 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     m = summary["methods"]["presets"]["crawl-sense"]
     assert m["seeds"] == [0, 1] and m["rows"]["epochs_done"]["mean"] == 2
     assert m["paper"]["gait_frequency_hz"] == 0.521
+    a = summary["ablations"]["presets"]["crawl-sense [m_seg=0.006]"]
+    assert a["base"] == "crawl-sense" and a["seeds"] == [0] and a["rows"]["epochs_done"]["mean"] == 1
+    assert a["paper"] == m["paper"]  # beside the unchanged experiment's paper values
     assert summary["step"]["presets"]["step-sense"]["rows"]["highest_step_m"]["mean"] == 0.0
     md = (docs / "results.md").read_text()
     assert "0.521 ± 0.082" in md and "`crawl-sense` | runs (seeds) | 10 | 2 (0, 1)" in md
@@ -168,8 +173,9 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     repro = (docs / "REPRODUCTION.md").read_text()
     assert "old" not in repro and "0.521 ± 0.082" in repro and repro.startswith("# R\n\nprose") and "end" in repro
     assert json.loads((docs / "results.json").read_text())["methods"]["ranking"]["order"] == ["crawl-sense"]
+    assert "| `crawl-sense [m_seg=0.006]` | runs (seeds) | 10 | 1 (0), 1 epochs planned |" in md
     figs = {p.name.rsplit("_seed", 1)[0] for p in (docs / "figures").iterdir()}
-    assert {"learning_curves_methods.png", "learning_curves_step.png", "step_sweep.png", "phases_crawl-sense",
+    assert {"learning_curves_methods.png", "learning_curves_ablations.png", "learning_curves_step.png", "step_sweep.png", "phases_crawl-sense",
             "pca_crawl-sense", "weights_crawl-sense", "weights_step-sense", "phase_differences_step-sense"} <= figs
     for run in ("crawl-sense/seed0", "crawl-sense/seed1", "step-sense/seed0"):
         assert (results / run / "figures" / "learning_curves.png").exists(), run

@@ -150,3 +150,33 @@ def test_diverged_episodes_get_the_worst_reward():
     r, n = trainer._finite(np.array([0.5, np.nan, -0.2, np.nan]))
     assert n == 2 and list(r) == [0.5, -0.2, -0.2, -0.2]
     assert list(trainer._finite(np.array([np.nan, np.nan]))[0]) == [0.0, 0.0]
+
+
+def test_a_body_override_is_trained_recorded_labelled_and_kept_on_resume(tmp_path, capsys):
+    import mujoco
+
+    from sensecpg_mj.suite import TaskSpec
+
+    out = tmp_path / "heavy"
+    args = ["train", "condition-a", "--epochs", "1", "--pairs", "2", "--episode-seconds", "0.2", "--out", str(out),
+            "--quiet", "--no-evaluate", "--threads", "1"]
+    assert cli.main(args + ["--body", "m_seg=0.03", "--body", "k_seg=25"]) == 0
+    cfg = RunFolder(out).read_config()
+    assert cfg["overrides"] == {"body": {"m_seg": 0.03, "k_seg": 25.0}}
+    assert trainer.run_label(cfg) == "condition-a [k_seg=25, m_seg=0.03] (pairs=2)"
+    spec = TaskSpec.from_dict(cfg["task"])
+    assert spec.config.body.m_seg == 0.03 and spec.config.body.k_rtts == 0.7  # the rest is condition A's
+    model = mujoco.MjModel.from_xml_string(spec.xml())
+    seg = [i for i in range(model.nbody) if model.body(i).name.startswith("seg")]
+    assert len(seg) == 5 and all(model.body_mass[i] == pytest.approx(0.03) for i in seg)
+    # resuming without the same change is refused, with it continues
+    assert cli.main(args[:3] + ["2"] + args[4:] + ["--resume"]) == 2
+    assert "task differ" in capsys.readouterr().err
+    assert cli.main(args[:3] + ["2"] + args[4:] + ["--resume", "--body", "m_seg=0.03", "--body", "k_seg=25"]) == 0
+    assert len(RunFolder(out).read_metrics()) == 2
+    # a bad override writes nothing
+    bad = tmp_path / "bad"
+    assert cli.main(["train", "condition-a", "--out", str(bad), "--quiet", "--body", "mass=1"]) == 2
+    assert "unknown field 'mass'" in capsys.readouterr().err and not bad.exists()
+    assert trainer.run_label({"preset": {"name": "crawl-sense"}, "pgpe": {"ranking": True}}) == \
+        "crawl-sense (ranking=True)"

@@ -68,12 +68,9 @@ def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, ke
 
 
 def _label(config: dict) -> str:
-    """The experiment, and the PGPE settings that differ from the defaults."""
-    from sensecpg_mj.training.trainer import TrainSettings
+    from sensecpg_mj.training.trainer import run_label
 
-    defaults = TrainSettings("x")
-    changed = [f"{k}={v}" for k, v in sorted(config.get("pgpe", {}).items()) if getattr(defaults, k, v) != v]
-    return config["preset"]["name"] + (f" ({', '.join(changed)})" if changed else "")
+    return run_label(config)
 
 
 def phase_heatmap(run: RunFolder, path) -> pathlib.Path:

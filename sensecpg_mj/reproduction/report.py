@@ -29,6 +29,7 @@ import numpy as np
 from sensecpg_mj.reproduction.paper import PAPER, PAPER_TRIALS
 from sensecpg_mj.reproduction.sweep import SWEEP_FILE
 from sensecpg_mj.training.run import RunFolder, iter_runs
+from sensecpg_mj.training.trainer import run_label
 
 __all__ = ["GROUPS", "collect", "summarize", "write_report", "FINAL_EPOCHS"]
 
@@ -43,6 +44,17 @@ GROUPS = [
     ("bodies", "Fig. 8: body conditions A (weak) and B (strong)", ["condition-a", "condition-b"], None),
     ("gravity", "Fig. 9: ground and ceiling", ["ground", "ceiling"], None),
 ]
+# Runs that change a preset (`sensecpg train --body/--terrain`, or PGPE settings) are not
+# the paper's experiments: they get their own table, each beside the preset it changes.
+ABLATIONS = ("ablations", "Ablations: a preset with some settings changed (not the paper's experiments); "
+             "the paper's column is the unchanged experiment's")
+
+
+def _groups(runs: dict) -> list:
+    """GROUPS, then the ablations group of every experiment in `runs` outside them."""
+    known = {p for _, _, presets, _ in GROUPS for p in presets}
+    extra = sorted(p for p in runs if p not in known)
+    return GROUPS + [(ABLATIONS[0], ABLATIONS[1], extra, None)]
 
 
 @dataclasses.dataclass
@@ -55,12 +67,19 @@ class RunInfo:
 
     @property
     def preset(self) -> str:
+        """The experiment: the preset's name, with any ablation's changes (`run_label`)."""
+        return run_label(self.config)
+
+    @property
+    def base(self) -> str:
+        """The paper's preset the run belongs to, without the changes."""
         return self.config["preset"]["name"]
 
 
 def collect(results, log: Callable[[str], None] = lambda s: None) -> dict[str, list[RunInfo]]:
-    """preset name -> its evaluated runs (sorted by seed). A run still in training (no
-    report.json yet) is left out, so the report shows what the committed results hold."""
+    """experiment (`run_label`: the preset, and an ablation's changes) -> its evaluated runs
+    (sorted by seed). A run still in training (no report.json yet) is left out, so the
+    report shows what the committed results hold."""
     out: dict[str, list[RunInfo]] = {}
     for run in iter_runs([results]):
         if not run.file("report.json").exists():
@@ -69,7 +88,7 @@ def collect(results, log: Callable[[str], None] = lambda s: None) -> dict[str, l
         cfg = run.read_config()
         rep = json.loads(run.file("report.json").read_text())
         sw = json.loads(run.file(SWEEP_FILE).read_text()) if run.file(SWEEP_FILE).exists() else None
-        out.setdefault(cfg["preset"]["name"], []).append(RunInfo(run, cfg, run.read_metrics(), rep, sw))
+        out.setdefault(run_label(cfg), []).append(RunInfo(run, cfg, run.read_metrics(), rep, sw))
     for v in out.values():
         v.sort(key=lambda r: r.config["seed"])
     return out
@@ -131,19 +150,28 @@ _EXTRA_ROWS = {
 }
 
 
+def _rows(key: str, base: str) -> list:
+    """The rows of a preset's table: the common ones and its group's (an ablation takes
+    the rows of the group of the preset it changes)."""
+    if key == ABLATIONS[0]:
+        key = next((k for k, _, presets, _ in GROUPS if base in presets), key)
+    return _ROWS + _EXTRA_ROWS.get(key, [])
+
+
 def summarize(runs: dict[str, list[RunInfo]]) -> dict:
     """The numbers of every group: {group: {"presets": {preset: {row: stats}}, "ranking": ...}}."""
     from sensecpg_mj.reproduction.paper import STEP_HIGHEST_CLIMBED_M
 
     out = {}
-    for key, title, presets, rank_by in GROUPS:
+    for key, title, presets, rank_by in _groups(runs):
         g = {"title": title, "presets": {}}
         for p in presets:
             infos = runs.get(p, [])
             if not infos:
                 continue
             rows = {}
-            for rkey, *_ in _ROWS + _EXTRA_ROWS.get(key, []):
+            base = infos[0].base
+            for rkey, *_ in _rows(key, base):
                 if rkey == "training_hours":
                     total = sum(m["seconds"] for r in infos for m in r.metrics) / 3600.0
                     rows[rkey] = {"mean": total, "std": 0.0, "n": 1, "total": True}
@@ -154,11 +182,11 @@ def summarize(runs: dict[str, list[RunInfo]]) -> dict:
                         "projection": True}
                 else:
                     rows[rkey] = _stats(_values(infos, rkey))
-            paper = dict(PAPER.get(p, {}))
+            paper = dict(PAPER.get(base, {}))
             ctrl = infos[0].config.get("controller")
-            if key == "step" and STEP_HIGHEST_CLIMBED_M.get(ctrl) is not None:
+            if any(r[0] == "highest_step_m" for r in _rows(key, base)) and STEP_HIGHEST_CLIMBED_M.get(ctrl) is not None:
                 paper["highest_step_m"] = STEP_HIGHEST_CLIMBED_M[ctrl] * 100
-            g["presets"][p] = {"rows": rows, "paper": paper, "paper_trials": PAPER_TRIALS.get(p),
+            g["presets"][p] = {"base": base, "rows": rows, "paper": paper, "paper_trials": PAPER_TRIALS.get(base),
                                "seeds": [r.config["seed"] for r in infos],
                                "epochs_planned": infos[0].config.get("epochs")}
         if rank_by:
@@ -205,7 +233,7 @@ def group_table(key: str, g: dict) -> str:
         trials = v["paper_trials"]
         lines.append(f"| `{p}` | runs (seeds) | {trials if trials else '1 (described)'} | "
                      f"{len(seeds)} ({', '.join(map(str, seeds))}), {v['epochs_planned']} epochs planned |")
-        for rkey, label, pkey, fmt in _ROWS + _EXTRA_ROWS.get(key, []):
+        for rkey, label, pkey, fmt in _rows(key, v["base"]):
             scale = 100.0 if rkey == "highest_step_m" else 1.0
             ours = _fmt(v["rows"].get(rkey), fmt, scale)
             paper = _fmt_paper(v["paper"], pkey, fmt or "{}")
@@ -251,7 +279,9 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
     def runs_of(*presets):
         return [i.run for p in presets for i in runs.get(p, []) if i.metrics]
 
-    for key, title, presets, _ in GROUPS:
+    for key, title, presets, _ in _groups(runs):
+        if key == ABLATIONS[0]:  # each ablation beside the experiment it changes
+            presets = sorted({runs[p][0].base for p in presets} & set(runs)) + list(presets)
         rr = runs_of(*presets)
         if rr:
             files.append(F.learning_curves(rr, out / f"learning_curves_{key}.png",

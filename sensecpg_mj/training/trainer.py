@@ -65,6 +65,10 @@ class TrainSettings:
     backend: str = "local"
     address: str | None = None
     workers: int | None = None
+    body: dict | None = None
+    """Body fields changed from the preset's (an ablation), e.g. {"m_seg": 0.03}."""
+    terrain: dict | None = None
+    """Terrain fields changed from the preset's, e.g. {"step_height": 0.09}."""
 
 
 def default_out(experiment: str, seed: int) -> pathlib.Path:
@@ -78,9 +82,29 @@ def _config(s: TrainSettings, preset: Preset, spec: TaskSpec, epochs: int) -> di
         "eval_seconds": float(s.eval_seconds if s.eval_seconds is not None else preset.eval_seconds),
         "pgpe": {"pairs": s.pairs, "sigma_init": s.sigma_init, "mu_lr": s.mu_lr, "sigma_lr": s.sigma_lr,
                  "baseline_gamma": s.baseline_gamma, "ranking": s.ranking, "optimizer": s.optimizer},
+        **({"overrides": overrides(s)} if overrides(s) else {}),
         "versions": {"sensecpg_mj": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
                      "python": platform.python_version()},
     }
+
+
+def overrides(s: TrainSettings) -> dict:
+    """The body and terrain fields a run changes from its preset's ({} for none)."""
+    return {k: dict(v) for k, v in (("body", s.body), ("terrain", s.terrain)) if v}
+
+
+def run_label(config: dict) -> str:
+    """A run's experiment as the figures and the report name it: the preset, then any
+    body or terrain override in [brackets], then any PGPE setting that differs from the
+    paper's in (parentheses). Runs with the same label are seeds of one experiment."""
+    defaults = TrainSettings("x")
+    label = config["preset"]["name"]
+    changed = [f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+               for part in config.get("overrides", {}).values() for k, v in sorted(part.items())]
+    if changed:
+        label += f" [{', '.join(changed)}]"
+    pgpe = [f"{k}={v}" for k, v in sorted(config.get("pgpe", {}).items()) if getattr(defaults, k, v) != v]
+    return label + (f" ({', '.join(pgpe)})" if pgpe else "")
 
 
 # Fields that must agree for --resume to continue a run; `epochs` may grow.
@@ -113,7 +137,7 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
     if s.backend not in BACKENDS:
         raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {s.backend!r}")
     epochs = preset.epochs if s.epochs is None else s.epochs
-    spec = task_spec(preset.task, time_limit=s.episode_seconds)
+    spec = task_spec(preset.task, time_limit=s.episode_seconds, body=s.body, terrain=s.terrain)
     run = RunFolder(s.out or default_out(s.experiment, s.seed))
     config = _config(s, preset, spec, epochs)
     make_controller(preset.controller, spec)  # validates the controller before anything is written
