@@ -25,6 +25,7 @@ __all__ = [
     "VARIANTS",
     "variant",
     "parse_assignments",
+    "default_contact_timeconst",
     "condition_a",
     "condition_b",
     "ground_ceiling",
@@ -313,8 +314,9 @@ class SimOptions:
     touch_tolerance: float = 1.0e-3
     """A segment counts as on the substrate when its centre is within this distance
     of its resting height; covers MuJoCo's soft-contact penetration, m."""
-    contact_timeconst: float = 0.005
-    """solref[0] of the segment-substrate contacts, s."""
+    contact_timeconst: float | None = None
+    """solref[0] of the segment-substrate contacts, s. None picks
+    `default_contact_timeconst(body, timestep)`."""
     contact_dampratio: float = 1.0
     """solref[1] of the segment-substrate contacts."""
     contact_impedance: float = 0.99
@@ -342,7 +344,8 @@ class SimOptions:
         if self.hold_timeconst is not None:
             _check_range(self, "hold_timeconst", 0.0, lo_open=True)
         _check_range(self, "touch_tolerance", 0.0)
-        _check_range(self, "contact_timeconst", 0.0, lo_open=True)
+        if self.contact_timeconst is not None:
+            _check_range(self, "contact_timeconst", 0.0, lo_open=True)
         _check_range(self, "contact_dampratio", 0.0, lo_open=True)
         _check_range(self, "contact_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
         _check_range(self, "impratio", 0.0, lo_open=True)
@@ -361,13 +364,33 @@ def default_timestep(body: BodyConfig) -> float:
     """The physics timestep used when SimOptions.timestep is None, by RTTS stiffness.
 
     2 ms for Table 1's soft RTTS (k_RTTS <= 0.1, the default body at every N), 1 ms up
-    to k_RTTS = 3 (conditions A and B), 0.5 ms above (the ground/ceiling body, 5).
-    Chosen by `python -m sensecpg_mj.stability`, for stability over 100 s with random
-    feedback, and `--accuracy`, against a 0.25 ms reference (docs/DECISIONS.md).
+    to k_RTTS = 1 (condition A, 0.7), 0.5 ms above (condition B, 3.0, and the
+    ground/ceiling body, 5.0). Chosen by `python -m sensecpg_mj.stability`, for stability
+    over 100 s with random feedback (no copy diverges, none passes through the
+    substrate), and `--accuracy`, against a 0.25 ms reference (docs/DECISIONS.md).
     """
     if body.k_rtts <= 0.1:
         return 0.002
-    return 0.001 if body.k_rtts <= 3.0 else 0.0005
+    return 0.001 if body.k_rtts <= 1.0 else 0.0005
+
+
+# The stiffest contact MuJoCo integrates stably has a time constant of two timesteps.
+_CONTACT_TIMECONST_SOFT_BODIES = 0.005
+
+
+def default_contact_timeconst(body: BodyConfig, timestep: float) -> float:
+    """The contacts' solref time constant when SimOptions.contact_timeconst is None.
+
+    5 ms for the bodies with k_RTTS <= 1 (Table 1, condition A). The stiff RTTS of
+    condition B and the ground/ceiling body (3 and 5 N m rad^-1 on 3 g segments) press a
+    segment into the substrate with up to about 100 N; a contact's penetration under a
+    push is about its acceleration times timeconst^2, so a 5 ms contact let random
+    feedback drive segments through the ground (3 of 16 copies of condition B and 1 of
+    16 of the ground body at 0.5 ms). They get the stiffest stable contact, two
+    timesteps: 0 of 16 then, the deepest centre 9 and 15 mm below its rest height
+    (docs/DECISIONS.md, "Contact and friction").
+    """
+    return _CONTACT_TIMECONST_SOFT_BODIES if body.k_rtts <= 1.0 else 2.0 * timestep
 
 
 @dataclasses.dataclass(frozen=True)
@@ -387,6 +410,13 @@ class CaterpillarConfig:
     @property
     def timestep(self) -> float:
         return self.sim.timestep if self.sim.timestep is not None else default_timestep(self.body)
+
+    @property
+    def contact_timeconst(self) -> float:
+        """solref[0] of the contacts: SimOptions' or `default_contact_timeconst`."""
+        if self.sim.contact_timeconst is not None:
+            return self.sim.contact_timeconst
+        return default_contact_timeconst(self.body, self.timestep)
 
     @property
     def n_substeps(self) -> int:
@@ -416,7 +446,11 @@ class CaterpillarConfig:
         return CaterpillarConfig(**parts)
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The fields, with the timestep and the contact time constant resolved: a saved
+        config keeps its physics even if the defaults for its body change later."""
+        d = dataclasses.asdict(self)
+        d["sim"].update(timestep=self.timestep, contact_timeconst=self.contact_timeconst)
+        return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "CaterpillarConfig":

@@ -15,8 +15,9 @@ runs (without the GIL), another group's CPG and policy run in NumPy, so the
 controller's cost hides behind the physics. A policy therefore sees one group at a
 time; `Observation.copies` says which copies (rows of the population) it holds.
 
-A copy whose physics diverges (MuJoCo's bad qacc, qvel or qpos warnings, or a
-non-finite state) is frozen at that step, its return is NaN and `diverged_at` gives
+A copy whose physics diverges (MuJoCo's bad qacc, qvel or qpos warnings, a non-finite
+state, or a segment's centre through the substrate: `model.through_substrate`) is
+frozen at that step, its return is NaN and `diverged_at` gives
 the control step.
 """
 
@@ -33,6 +34,7 @@ import mujoco.batch
 import numpy as np
 
 from sensecpg_mj import cpg as cpg_lib
+from sensecpg_mj import model as model_lib
 from sensecpg_mj.layout import Layout
 from sensecpg_mj.suite.caterpillar import TaskSpec, fall_penalty, task_spec
 
@@ -241,8 +243,9 @@ class Engine:
             stopped = None
             # one scalar test a step: MuJoCo warns (and resets the copy) before a state can
             # become non-finite; the sum catches anything else
-            if int(counters.sum()) > total0 or not math.isfinite(io.qpos.sum()):
-                bad = alive & ((counters.sum(axis=1) > warn0) | ~np.isfinite(io.qpos).all(axis=1))
+            through = model_lib.through_substrate(spec.config, obs.positions) & alive
+            if int(counters.sum()) > total0 or not math.isfinite(io.qpos.sum()) or through.any():
+                bad = alive & ((counters.sum(axis=1) > warn0) | ~np.isfinite(io.qpos).all(axis=1) | through)
                 total0, warn0 = int(counters.sum()), counters.sum(axis=1)
                 diverged_at[bad] = k
                 stopped = bad

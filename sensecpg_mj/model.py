@@ -52,7 +52,7 @@ from sensecpg_mj import config as config_lib
 from sensecpg_mj.config import CaterpillarConfig
 
 __all__ = ["to_xml", "names", "STANDARD_MODELS", "write_standard_models", "Names",
-           "substrate_sign", "CEILING_HEIGHT", "HOLD_LENGTH", "initial_positions", "segment_probe_xml"]
+           "substrate_sign", "through_substrate", "depth_into_substrate", "CEILING_HEIGHT", "HOLD_LENGTH", "initial_positions", "segment_probe_xml"]
 
 # Height of the ceiling's underside, m; the body hangs below it.
 CEILING_HEIGHT = 0.5
@@ -143,6 +143,47 @@ def substrate_sign(cfg: CaterpillarConfig) -> float:
     return -1.0 if cfg.terrain.kind == "ceiling" else 1.0
 
 
+def depth_into_substrate(cfg: CaterpillarConfig, positions):
+    """(..., N) how far each segment centre is into the substrate, in centre space (where
+    the substrate is grown by r_seg, so a resting centre is at depth 0): MuJoCo's
+    soft-contact penetration, into the ground, the step (through its top or its face)
+    or the ceiling; negative when the segment is off the substrate. `positions` is
+    (..., N, 2) of (x, z)."""
+    import numpy as np
+
+    pos = np.asarray(positions)
+    x, z, r = pos[..., 0], pos[..., 1], cfg.body.r_seg
+    if cfg.terrain.kind == "ceiling":
+        return z - (CEILING_HEIGHT - r)
+    depth = r - z  # the ground, everywhere
+    if cfg.terrain.kind == "step":
+        # In centre space the step is the block x >= step_x, z < h + r_seg; a centre inside
+        # it is as deep as the nearer of its two faces (a centre blocked at the face
+        # presses into the face, not into the top).
+        t = cfg.terrain
+        inside = np.minimum(x - t.step_x, t.step_height + r - z)
+        depth = np.where(x >= t.step_x, np.maximum(depth, inside), depth)
+    return depth
+
+
+def through_substrate(cfg: CaterpillarConfig, positions):
+    """(P,) True where a segment's centre has passed through the substrate: below the
+    ground plane z = 0 (flat and step terrain) or above the ceiling's underside.
+
+    A segment rests with its centre r_seg from the surface, and the paper's point masses
+    never go below it. In MuJoCo a contact that holds penetrates a few millimetres (at most
+    5 mm in every committed run); a centre a whole r_seg deep means the contact and the
+    gripper's constraints have failed. PGPE finds such failures and exploits them: the
+    energy they release has thrown condition B's body 470 m into the air (docs/DECISIONS.md,
+    "Divergence"). The engine and the suite treat it as a divergence. `positions` is
+    (P, N, 2) or (N, 2) of (x, z)."""
+    import numpy as np
+
+    z = np.asarray(positions)[..., 1]
+    surface = CEILING_HEIGHT if cfg.terrain.kind == "ceiling" else 0.0
+    return (substrate_sign(cfg) * (z - surface) < 0.0).any(axis=-1)
+
+
 def _f(x: float) -> str:
     return format(float(x), ".12g")
 
@@ -197,7 +238,7 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     ET.SubElement(root, "statistic", extent=_f(max(0.5, b.body_length)),
                   center=_v(0.5 * b.body_length, 0, z_mid))
 
-    solref = _v(s.contact_timeconst, s.contact_dampratio)
+    solref = _v(cfg.contact_timeconst, s.contact_dampratio)
     solimp = _v(s.contact_impedance, s.contact_impedance, 0.001, 0.5, 2)
     default = ET.SubElement(root, "default")
     d_vis = ET.SubElement(default, "default", {"class": "visual"})

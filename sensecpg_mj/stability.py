@@ -27,6 +27,7 @@ import time
 import numpy as np
 
 from sensecpg_mj import gaits
+from sensecpg_mj import model as model_lib
 from sensecpg_mj.engine import Engine
 from sensecpg_mj.suite.caterpillar import task_spec
 
@@ -38,9 +39,9 @@ WAVE_LAGS = (0.3, 0.5, 1.0, 1.57)
 
 
 def check(task: str, timestep: float, *, n_segments: int | None = None, seconds: float = 100.0,
-          n_random: int = 12, seed: int = 0, threads: int = 2) -> dict:
-    """Run the population once; returns a summary dict."""
-    spec = task_spec(task, time_limit=seconds, sim={"timestep": timestep}, n_segments=n_segments)
+          n_random: int = 12, seed: int = 0, threads: int = 2, sim: dict | None = None) -> dict:
+    """Run the population once; returns a summary dict. `sim` overrides other SimOptions."""
+    spec = task_spec(task, time_limit=seconds, sim={**(sim or {}), "timestep": timestep}, n_segments=n_segments)
     body = spec.config.body
     p = len(WAVE_LAGS) + n_random
     phases = np.tile(gaits.travelling_wave(body), (p, 1))
@@ -53,11 +54,13 @@ def check(task: str, timestep: float, *, n_segments: int | None = None, seconds:
     b[: len(WAVE_LAGS)] = 0.0
 
     shortest = np.full(p, np.inf)
+    deepest = np.zeros(p)  # how far a centre came past its rest height r_seg, into the substrate
 
     def policy(obs):
         c = obs.copies
         links = np.linalg.norm(np.diff(obs.positions, axis=1), axis=2)
         shortest[c] = np.minimum(shortest[c], links.min(axis=1))
+        deepest[c] = np.maximum(deepest[c], model_lib.depth_into_substrate(spec.config, obs.positions).max(axis=1))
         return np.einsum("pam,pm->pa", w[c], obs.mechanosensors) + b[c]
 
     t0 = time.perf_counter()
@@ -66,12 +69,14 @@ def check(task: str, timestep: float, *, n_segments: int | None = None, seconds:
     div = rollout.diverged_at
     ok = div < 0
     return {
-        "task": task, "segments": body.n_segments, "timestep": timestep, "seconds": seconds, "copies": p,
+        "task": task, "segments": body.n_segments, "timestep": timestep,
+        "contact_timeconst": spec.config.contact_timeconst, "seconds": seconds, "copies": p,
         "diverged": int((div >= 0).sum()),
         "first_divergence_s": float((div[div >= 0].min() + 1) * spec.config.sim.control_dt) if (div >= 0).any() else None,
         "wave_returns": [round(float(x), 4) for x in rollout.returns[: len(WAVE_LAGS)]],
         "shortest_link_m": round(float(shortest[ok].min()), 4) if ok.any() else None,
         "link_limit_m": round(2 * body.r_seg * spec.config.sim.min_link_fraction, 4),
+        "deepest_penetration_m": round(float(deepest[ok].max()), 4) if ok.any() else None,
         "wall_s": round(wall, 1),
     }
 
@@ -106,6 +111,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--random", type=int, default=12, help="random feedback policies per run (default 12)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--contact-timeconst", type=float, default=None, metavar="S",
+                        help="the contacts' solref time constant, s (default: the body's, "
+                             "config.default_contact_timeconst)")
     parser.add_argument("--accuracy", action="store_true",
                         help="measure accuracy against the finest timestep instead (default timesteps "
                              "0.002,0.001,0.0005,0.00025)")
@@ -133,21 +141,23 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps({"accuracy": out}))
         return 0
     results = []
-    print(f"{'body':<12} {'N':>3} {'timestep':>9} {'diverged':>9} {'first (s)':>9} {'shortest link (m)':>17} "
-          f"{'wall (s)':>8}  wave returns (m)")
+    print(f"{'body':<12} {'N':>3} {'timestep':>9} {'contact':>8} {'diverged':>9} {'first (s)':>9} "
+          f"{'shortest link (m)':>17} {'deepest (m)':>11} {'wall (s)':>8}  wave returns (m)")
     for name in bodies:
         for dt in timesteps:
             try:
                 r = check(BODIES[name], dt, n_segments=args.segments, seconds=args.seconds, n_random=args.random,
-                          seed=args.seed, threads=args.threads)
+                          seed=args.seed, threads=args.threads,
+                          sim=None if args.contact_timeconst is None else {"contact_timeconst": args.contact_timeconst})
             except ValueError as e:
                 parser.error(str(e))
             r["body"] = name
             results.append(r)
             first = "-" if r["first_divergence_s"] is None else f"{r['first_divergence_s']:.2f}"
             short = "-" if r["shortest_link_m"] is None else f"{r['shortest_link_m']:.4f}"
-            print(f"{name:<12} {r['segments']:>3} {dt:>9.5f} {r['diverged']:>4}/{r['copies']:<4} {first:>9} "
-                  f"{short:>17} {r['wall_s']:>8.1f}  {r['wave_returns']}", flush=True)
+            deep = "-" if r["deepest_penetration_m"] is None else f"{r['deepest_penetration_m']:.4f}"
+            print(f"{name:<12} {r['segments']:>3} {dt:>9.5f} {r['contact_timeconst']:>8.4f} {r['diverged']:>4}/{r['copies']:<4} "
+                  f"{first:>9} {short:>17} {deep:>11} {r['wall_s']:>8.1f}  {r['wave_returns']}", flush=True)
     print(json.dumps({"stability": results}))
     return 0
 

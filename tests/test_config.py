@@ -107,7 +107,10 @@ def test_terrain_and_sim_validation():
 def test_overrides_and_round_trip():
     cfg = CaterpillarConfig().with_overrides(body={"k_rtts": 0.5}, sim={"timestep": 0.001})
     assert cfg.body.k_rtts == 0.5 and cfg.timestep == 0.001 and cfg.n_substeps == 10
-    assert CaterpillarConfig.from_dict(cfg.to_dict()) == cfg
+    # a saved config writes its resolved numerics, so it reloads to the same physics
+    again = CaterpillarConfig.from_dict(cfg.to_dict())
+    assert again.to_dict() == cfg.to_dict() and again.sim.contact_timeconst == cfg.contact_timeconst == 0.005
+    assert again.timestep == cfg.timestep and again.body == cfg.body and again.terrain == cfg.terrain
     with pytest.raises(ValueError, match=r"unknown body field\(s\) \['k_rts'\]"):
         CaterpillarConfig().with_overrides(body={"k_rts": 0.5})
     with pytest.raises(ValueError, match="k_seg"):
@@ -125,3 +128,15 @@ def test_key_value_assignments_take_the_fields_types_and_refuse_bad_items():
                          (["n_segments=5.5"], "is not a int"), (["m_seg=1", "m_seg=2"], "given twice")]:
         with pytest.raises(ValueError, match=match):
             config.parse_assignments(BodyConfig, items, "--body")
+
+
+def test_the_stiff_bodies_get_a_finer_timestep_and_the_stiffest_stable_contact():
+    soft = {name: CaterpillarConfig(body=config.variant(name)) for name in ("table1", "condition_a")}
+    stiff = {name: CaterpillarConfig(body=config.variant(name)) for name in ("condition_b", "ground_ceiling")}
+    assert soft["table1"].timestep == 0.002 and soft["condition_a"].timestep == 0.001
+    assert all(c.contact_timeconst == 0.005 for c in soft.values())
+    assert all(c.timestep == 0.0005 and c.contact_timeconst == 2 * c.timestep for c in stiff.values())
+    chosen = CaterpillarConfig(body=config.variant("condition_b"), sim=SimOptions(contact_timeconst=0.003))
+    assert chosen.contact_timeconst == 0.003  # an explicit value wins
+    with pytest.raises(ValueError, match="contact_timeconst"):
+        SimOptions(contact_timeconst=0.0)

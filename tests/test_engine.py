@@ -108,3 +108,47 @@ def test_bad_arguments():
         e.run(engine.per_copy([lambda o: np.zeros(16)]), n_steps=3)
     with pytest.raises(ValueError, match=r"phases must have shape \(8,\) or \(2, 8\)"):
         e.run(np.zeros(16), phases=np.zeros(5), n_steps=3)
+
+
+def test_a_body_pushed_through_the_ground_is_a_divergence_in_engine_and_suite():
+    # 1e5 m/s^2 of gravity presses the segments through the soft contact (the body's weight
+    # is 10^4 times Table 1's); 1e4 sinks them 3 cm, less than r_seg, and is not flagged.
+    for g, through in ((1e4, False), (1e5, True)):
+        spec = suite.task_spec("crawl", time_limit=0.5, body={"g": g})
+        r = engine.Engine(spec, 2, threads=1).run(np.zeros(spec.action_size), record=True)
+        z = r.record["positions"][..., 1]
+        if through:
+            assert list(r.diverged_at) == [0, 0] and np.isnan(r.returns).all()
+            env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 0.5, "body": {"g": g}})
+            env.reset()
+            with pytest.raises(suite.SimulationDiverged, match="control step 0 .*passed through the substrate"):
+                env.step(np.zeros(spec.action_size))
+        else:
+            assert not r.diverged.any() and np.isfinite(r.returns).all()
+            assert 0.0 < z.min() < spec.config.body.r_seg  # pressed into the contact, not through it
+
+
+def test_the_contact_failure_pgpe_found_in_condition_b_is_caught_and_gone_with_the_stiff_contacts():
+    """A condition-B sample that PGPE found (epoch 56, seed 0) with 1 ms steps and 5 ms
+    contacts: it drives segments through the ground from t = 20.5 s, and the energy that
+    releases threw the body 470 m up and 271 m forward (its reward then). The detector
+    stops it there; with today's defaults for the body (0.5 ms, contacts of two steps)
+    the same controller keeps every centre within 1 cm of its rest height."""
+    import json
+    import pathlib
+
+    from sensecpg_mj.controllers import make_controller
+    from sensecpg_mj.suite import TaskSpec
+
+    d = json.loads((pathlib.Path(__file__).parent / "data" / "condition_b_contact_failure.json").read_text())
+    then = TaskSpec.from_dict({**d["task"], "time_limit": 21.0})
+    assert then.config.timestep == 0.001 and then.config.contact_timeconst == 0.005
+    now = suite.task_spec("condition_b", time_limit=21.0)
+    assert now.config.timestep == 0.0005 and now.config.contact_timeconst == 0.001
+    theta = np.array(d["theta"])
+    r_then = engine.Engine(then, 1, threads=1).run(make_controller(d["controller"], then).policy(theta))
+    assert r_then.diverged_at[0] == 2050 and np.isnan(r_then.returns[0])
+    r_now = engine.Engine(now, 1, threads=1).run(make_controller(d["controller"], now).policy(theta), record=True)
+    assert not r_now.diverged.any() and np.isfinite(r_now.returns).all()
+    z = r_now.record["positions"][:, 0, :, 1]
+    assert now.config.body.r_seg - z.min() < 0.01

@@ -204,3 +204,38 @@ def test_passive_energy_decays_without_drive():
     assert energy[0] > 1e-4
     assert np.all(np.diff(energy) <= 1e-12)
     assert energy[-1] < 0.05 * energy[0]
+
+
+def test_through_substrate_is_the_centre_past_the_ground_plane_or_the_ceiling():
+    from sensecpg_mj.model import CEILING_HEIGHT, through_substrate
+
+    flat = CaterpillarConfig()
+    step = CaterpillarConfig(terrain=Terrain(kind="step"))
+    ceiling = CaterpillarConfig(terrain=Terrain(kind="ceiling"))
+    pos = np.zeros((3, 5, 2))
+    pos[..., 1] = 0.035
+    pos[1, 2, 1] = -1e-6  # one centre just below the ground plane
+    pos[2, 4, 1] = 0.0  # on the plane: a contact pressed a whole r_seg deep, not yet through
+    assert list(through_substrate(flat, pos)) == [False, True, False]
+    assert list(through_substrate(step, pos)) == [False, True, False]
+    assert through_substrate(flat, pos[1]) and not through_substrate(flat, pos[0])  # one body, (N, 2)
+    hanging = np.zeros((2, 5, 2))
+    hanging[..., 1] = CEILING_HEIGHT - 0.035
+    hanging[1, 0, 1] = CEILING_HEIGHT + 1e-6
+    assert list(through_substrate(ceiling, hanging)) == [False, True]
+    assert not through_substrate(ceiling, np.zeros((5, 2)))  # fallen to the floor is a fall, not this
+
+
+def test_depth_into_the_substrate_is_measured_from_the_rest_height_over_ground_step_and_ceiling():
+    from sensecpg_mj.model import CEILING_HEIGHT, depth_into_substrate
+
+    r = 0.035
+    flat, step = CaterpillarConfig(), CaterpillarConfig(terrain=Terrain(kind="step"))
+    ceiling = CaterpillarConfig(terrain=Terrain(kind="ceiling"))
+    pos = np.array([[0.0, r], [0.1, r - 0.002], [0.2, r + 0.05], [0.40, 0.08 + r - 0.003], [0.3502, r]])
+    np.testing.assert_allclose(depth_into_substrate(flat, pos), [0.0, 0.002, -0.05, -0.077, 0.0], atol=1e-12)
+    # on the step (x >= 0.35) the rest height is its top plus r_seg; a centre blocked at the
+    # step's face and 0.2 mm into it is 0.2 mm deep, not the step's height
+    np.testing.assert_allclose(depth_into_substrate(step, pos), [0.0, 0.002, -0.05, 0.003, 0.0002], atol=1e-12)
+    hanging = np.array([[0.0, CEILING_HEIGHT - r + 0.004], [0.1, CEILING_HEIGHT - r - 0.01]])
+    np.testing.assert_allclose(depth_into_substrate(ceiling, hanging), [0.004, -0.01], atol=1e-12)

@@ -174,6 +174,9 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     assert "old" not in repro and "0.521 ± 0.082" in repro and repro.startswith("# R\n\nprose") and "end" in repro
     assert json.loads((docs / "results.json").read_text())["methods"]["ranking"]["order"] == ["crawl-sense"]
     assert "| `crawl-sense [m_seg=0.006]` | runs (seeds) | 10 | 1 (0), 1 epochs planned |" in md
+    deep = m["rows"]["deepest_penetration_m"]
+    assert deep["n"] == 2 and 0.0 <= deep["mean"] < 0.035  # in the contact's give, not through it
+    assert f"| `crawl-sense` | deepest a segment's centre sank into the substrate" in md
     figs = {p.name.rsplit("_seed", 1)[0] for p in (docs / "figures").iterdir()}
     assert {"learning_curves_methods.png", "learning_curves_ablations.png", "learning_curves_step.png", "step_sweep.png", "phases_crawl-sense",
             "pca_crawl-sense", "weights_crawl-sense", "weights_step-sense", "phase_differences_step-sense"} <= figs

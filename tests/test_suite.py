@@ -147,7 +147,8 @@ def test_divergence_is_an_error_naming_the_task_and_step():
 
 def test_task_spec_round_trip_and_bad_time_limit():
     spec = suite.task_spec("climb_step", body={"k_rtts": 0.1}, terrain={"step_height": 0.07})
-    assert caterpillar.TaskSpec.from_dict(spec.to_dict()) == spec
+    again = caterpillar.TaskSpec.from_dict(spec.to_dict())
+    assert again.to_dict() == spec.to_dict() and again.xml() == spec.xml()  # the same physics
     with pytest.raises(ValueError, match="time_limit"):
         suite.task_spec("crawl", time_limit=-1.0)
     with pytest.raises(ValueError, match="terrain kind cannot be overridden"):

@@ -137,6 +137,8 @@ _ROWS = [
     ("gait_frequency_hz", "gait frequency (Hz)", "gait_frequency_hz", "{:.3f}"),
     ("body_lengths_per_cycle", "body lengths per cycle", "bl_per_cycle", "{:.4f}"),
     ("gait_type", "gait type", "gait_type", None),
+    ("deepest_penetration_m", "deepest a segment's centre sank into the substrate in that episode (mm; the contact's "
+     "give, the paper's point masses have none)", None, "{:.1f}"),
     ("seconds_per_epoch", "mean seconds an epoch on this 2-core machine (shared at times: see the status)", None, "{:.1f}"),
     ("training_hours", "training wall time, all seeds together (h)", None, "{:.2f}"),
 ]
@@ -234,7 +236,7 @@ def group_table(key: str, g: dict) -> str:
         lines.append(f"| `{p}` | runs (seeds) | {trials if trials else '1 (described)'} | "
                      f"{len(seeds)} ({', '.join(map(str, seeds))}), {v['epochs_planned']} epochs planned |")
         for rkey, label, pkey, fmt in _rows(key, v["base"]):
-            scale = 100.0 if rkey == "highest_step_m" else 1.0
+            scale = {"highest_step_m": 100.0, "deepest_penetration_m": 1000.0}.get(rkey, 1.0)
             ours = _fmt(v["rows"].get(rkey), fmt, scale)
             paper = _fmt_paper(v["paper"], pkey, fmt or "{}")
             if rkey in ("fell", "climbed_step") and v["rows"].get(rkey):

@@ -36,7 +36,8 @@ FALL_PENALTY_SCALE = 10.0
 
 
 class SimulationDiverged(control.PhysicsError):
-    """The physics blew up (MuJoCo's mjWARN_BADQACC, or a non-finite state)."""
+    """The physics blew up (MuJoCo's mjWARN_BADQACC, a non-finite state, or a segment's
+    centre through the substrate: `model.through_substrate`)."""
 
 
 def fall_penalty(t_on_substrate: np.ndarray | float, t_episode: float) -> np.ndarray | float:
@@ -194,6 +195,10 @@ class Physics(mujoco.Physics):
             raise self._diverged(t0, str(e)) from e
         if not np.all(np.isfinite(self.data.qpos)):
             raise self._diverged(t0, "the state is not finite")
+        # the positions the CPG observes (MuJoCo's, from the last substep), as the engine checks them
+        if self._spec is not None and model_lib.through_substrate(
+                self._spec.config, self.data.xpos[self.layout.segment_body][:, ::2]):
+            raise self._diverged(t0, "a segment's centre passed through the substrate (the contact failed)")
 
     def _diverged(self, t0: float, why: str) -> SimulationDiverged:
         name = self._spec.name if self._spec else "caterpillar"

@@ -16,6 +16,7 @@ import pathlib
 
 import numpy as np
 
+from sensecpg_mj import model as model_lib
 from sensecpg_mj.analysis import gait
 from sensecpg_mj.engine import Engine
 from sensecpg_mj.suite.caterpillar import TaskSpec
@@ -140,6 +141,8 @@ def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int):
         "gait_type": gait.gait_type(touching, disp, body.body_length, rec["positions"][:, 0]),
         "omega_fraction": gait.omega_fraction(touching),
         "turned_over_fraction": gait.turned_over_fraction(rec["positions"][:, 0]),
+        # how far a centre sank into the substrate: MuJoCo's contact at work (docs/DECISIONS.md, "Divergence")
+        "deepest_penetration_m": max(0.0, float(model_lib.depth_into_substrate(spec.config, rec["positions"][:, 0]).max())),
         "grip_fraction": float(rec["gripping"][:, 0].mean()),
         "body_length_m": body.body_length,
     }

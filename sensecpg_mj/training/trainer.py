@@ -145,7 +145,7 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         if not run.exists():
             raise RunError(f"--resume: {run.path} holds no run to resume")
         old = run.read_config()
-        mismatch = [k for k in _IDENTITY if _jsonish(old.get(k)) != _jsonish(config[k])]
+        mismatch = [k for k in _IDENTITY if _jsonish(_resolved(k, old.get(k))) != _jsonish(config[k])]
         if mismatch:
             raise RunError(f"--resume: the run in {run.path} was trained with other settings ({', '.join(mismatch)} "
                            f"differ); resume it with the same ones, or start a new run with --force")
@@ -218,6 +218,17 @@ def _finite(returns: np.ndarray) -> tuple[np.ndarray, int]:
     r = returns.copy()
     r[bad] = r[~bad].min() if (~bad).any() else 0.0
     return r, int(bad.sum())
+
+
+def _resolved(key: str, value):
+    """A saved config's task with today's resolution of its None numerics (a run saved
+    before they were written out), so that it compares with a new one."""
+    if key == "task" and isinstance(value, dict):
+        try:
+            return TaskSpec.from_dict(value).to_dict()
+        except (TypeError, ValueError):
+            return value
+    return value
 
 
 def _jsonish(x):
