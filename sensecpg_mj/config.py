@@ -454,5 +454,12 @@ class CaterpillarConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "CaterpillarConfig":
-        return cls(body=BodyConfig(**d.get("body", {})), terrain=Terrain(**d.get("terrain", {})),
-                   sim=SimOptions(**d.get("sim", {})))
+        """The config of `to_dict`. A saved dict whose timestep is None was written before
+        saved configs held their resolved numerics (sensecpg-mj 6c72e43): it gets the
+        timestep rule of then, with which it ran (k_RTTS <= 0.1: 2 ms, <= 3: 1 ms, else
+        0.5 ms), not today's."""
+        body = BodyConfig(**d.get("body", {}))
+        sim = dict(d.get("sim", {}))
+        if "timestep" in sim and sim["timestep"] is None:
+            sim["timestep"] = 0.002 if body.k_rtts <= 0.1 else 0.001 if body.k_rtts <= 3.0 else 0.0005
+        return cls(body=body, terrain=Terrain(**d.get("terrain", {})), sim=SimOptions(**sim))

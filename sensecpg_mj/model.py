@@ -167,8 +167,9 @@ def depth_into_substrate(cfg: CaterpillarConfig, positions):
 
 
 def through_substrate(cfg: CaterpillarConfig, positions):
-    """(P,) True where a segment's centre has passed through the substrate: below the
-    ground plane z = 0 (flat and step terrain) or above the ceiling's underside.
+    """(P,) True where a segment's centre has passed through the substrate: more than
+    r_seg deep in centre space (`depth_into_substrate`), i.e. below the ground plane
+    z = 0, above the ceiling's underside, or inside the step's block.
 
     A segment rests with its centre r_seg from the surface, and the paper's point masses
     never go below it. In MuJoCo a contact that holds penetrates a few millimetres (at most
@@ -177,11 +178,7 @@ def through_substrate(cfg: CaterpillarConfig, positions):
     energy they release has thrown condition B's body 470 m into the air (docs/DECISIONS.md,
     "Divergence"). The engine and the suite treat it as a divergence. `positions` is
     (P, N, 2) or (N, 2) of (x, z)."""
-    import numpy as np
-
-    z = np.asarray(positions)[..., 1]
-    surface = CEILING_HEIGHT if cfg.terrain.kind == "ceiling" else 0.0
-    return (substrate_sign(cfg) * (z - surface) < 0.0).any(axis=-1)
+    return (depth_into_substrate(cfg, positions) > cfg.body.r_seg).any(axis=-1)
 
 
 def _f(x: float) -> str:

@@ -83,11 +83,15 @@ def check(task: str, timestep: float, *, n_segments: int | None = None, seconds:
 
 def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2) -> dict:
     """Displacement of the four waves at each timestep, and the relative error against
-    the finest timestep (the error is divided by max(|reference|, 5 cm))."""
+    the finest timestep (the error is divided by max(|reference|, 5 cm)), with the
+    body's default contacts throughout."""
     timesteps = sorted(timesteps, reverse=True)
+    # the contacts stay the body's default (at its default timestep) at every timestep, so
+    # the error is the integrator's alone
+    tc = task_spec(task).config.contact_timeconst
     out = {}
     for dt in timesteps:
-        spec = task_spec(task, time_limit=seconds, sim={"timestep": dt})
+        spec = task_spec(task, time_limit=seconds, sim={"timestep": dt, "contact_timeconst": tc})
         phases = np.stack([gaits.travelling_wave(spec.config.body, lag=lag) for lag in WAVE_LAGS])
         r = Engine(spec, len(WAVE_LAGS), threads=threads).run(np.zeros(spec.action_size), phases=phases)
         out[dt] = r.returns

@@ -140,3 +140,11 @@ def test_the_stiff_bodies_get_a_finer_timestep_and_the_stiffest_stable_contact()
     assert chosen.contact_timeconst == 0.003  # an explicit value wins
     with pytest.raises(ValueError, match="contact_timeconst"):
         SimOptions(contact_timeconst=0.0)
+
+
+def test_a_saved_none_timestep_is_read_with_the_rule_it_ran_with():
+    for variant_name, then in (("table1", 0.002), ("condition_a", 0.001), ("condition_b", 0.001),
+                               ("ground_ceiling", 0.0005)):
+        d = CaterpillarConfig(body=config.variant(variant_name)).to_dict()
+        d["sim"]["timestep"] = None
+        assert CaterpillarConfig.from_dict(d).timestep == then, variant_name

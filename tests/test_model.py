@@ -224,6 +224,12 @@ def test_through_substrate_is_the_centre_past_the_ground_plane_or_the_ceiling():
     hanging[1, 0, 1] = CEILING_HEIGHT + 1e-6
     assert list(through_substrate(ceiling, hanging)) == [False, True]
     assert not through_substrate(ceiling, np.zeros((5, 2)))  # fallen to the floor is a fall, not this
+    on_step = np.zeros((3, 5, 2))
+    on_step[..., 1] = 0.035
+    on_step[1, 4] = (0.35 + 0.036, 0.035)  # pushed 3.6 cm through the step's face
+    on_step[2, 4] = (0.35 + 0.001, 0.035)  # blocked at the face, 1 mm into it
+    assert list(through_substrate(step, on_step)) == [False, True, False]
+    assert not through_substrate(flat, on_step).any()  # no step there
 
 
 def test_depth_into_the_substrate_is_measured_from_the_rest_height_over_ground_step_and_ceiling():

@@ -141,6 +141,20 @@ def test_the_step_sweep_refuses_a_run_that_is_not_on_a_step(tmp_path, capsys):
 
 
 # -- the report -----------------------------------------------------------------------------
+def _as_paper_setting(run_path):
+    """Relabel a small test run (short episodes) as if it had the paper's episode and
+    evaluation lengths, which would be too slow here: the report treats runs with other
+    lengths as ablations, not as seeds of the paper's experiment."""
+    from sensecpg_mj.suite.caterpillar import TASK_LENGTHS
+    from sensecpg_mj.training.presets import PRESETS
+
+    path = pathlib.Path(run_path) / "config.json"
+    cfg = json.loads(path.read_text())
+    cfg["task"]["time_limit"] = TASK_LENGTHS[cfg["task"]["name"]]
+    cfg["eval_seconds"] = PRESETS[cfg["preset"]["name"]].eval_seconds
+    path.write_text(json.dumps(cfg))
+
+
 def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     results = tmp_path / "results"
     for seed in (0, 1):
@@ -151,6 +165,10 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     train(TrainSettings("crawl-sense", epochs=1, out=str(results / "crawl-sense-heavy" / "seed0"),
                         body={"m_seg": 0.006}, **SMALL), progress=False)  # an ablation: its own table
     shutil.copytree(step_run.path, results / "step-sense" / "seed0")
+    for run in ("crawl-sense/seed0", "crawl-sense/seed1", "crawl-sense-heavy/seed0", "step-sense/seed0"):
+        _as_paper_setting(results / run)
+    train(TrainSettings("crawl-kuramoto", epochs=1, out=str(results / "crawl-kuramoto-short" / "seed0"), **SMALL),
+          progress=False)  # short episodes: an ablation of crawl-kuramoto, not one of its seeds
     for f in ("checkpoint.npz", "evaluation.npz"):  # as committed: the report evaluates mu.npz again for figures
         (results / "step-sense" / "seed0" / f).unlink()
     sweep_step(RunFolder(results / "step-sense" / "seed0"), heights=(0.05, 0.08), seconds=1.0)
@@ -166,6 +184,8 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     a = summary["ablations"]["presets"]["crawl-sense [m_seg=0.006]"]
     assert a["base"] == "crawl-sense" and a["seeds"] == [0] and a["rows"]["epochs_done"]["mean"] == 1
     assert a["paper"] == m["paper"]  # beside the unchanged experiment's paper values
+    assert "crawl-kuramoto" not in summary["methods"]["presets"]
+    assert "crawl-kuramoto (episode 0.5 s, evaluation 2 s)" in summary["ablations"]["presets"]
     assert summary["step"]["presets"]["step-sense"]["rows"]["highest_step_m"]["mean"] == 0.0
     md = (docs / "results.md").read_text()
     assert "0.521 ± 0.082" in md and "`crawl-sense` | runs (seeds) | 10 | 2 (0, 1)" in md

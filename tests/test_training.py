@@ -163,7 +163,7 @@ def test_a_body_override_is_trained_recorded_labelled_and_kept_on_resume(tmp_pat
     assert cli.main(args + ["--body", "m_seg=0.03", "--body", "k_seg=25"]) == 0
     cfg = RunFolder(out).read_config()
     assert cfg["overrides"] == {"body": {"m_seg": 0.03, "k_seg": 25.0}}
-    assert trainer.run_label(cfg) == "condition-a [k_seg=25, m_seg=0.03] (pairs=2)"
+    assert trainer.run_label(cfg) == "condition-a [k_seg=25.0, m_seg=0.03] (pairs=2, episode 0.2 s)"
     spec = TaskSpec.from_dict(cfg["task"])
     assert spec.config.body.m_seg == 0.03 and spec.config.body.k_rtts == 0.7  # the rest is condition A's
     model = mujoco.MjModel.from_xml_string(spec.xml())
@@ -178,5 +178,30 @@ def test_a_body_override_is_trained_recorded_labelled_and_kept_on_resume(tmp_pat
     bad = tmp_path / "bad"
     assert cli.main(["train", "condition-a", "--out", str(bad), "--quiet", "--body", "mass=1"]) == 2
     assert "unknown field 'mass'" in capsys.readouterr().err and not bad.exists()
+    for change, why in ((["--body", "m_seg=0.003"], "condition-a's own value"),
+                        (["--terrain", "step_height=0.09"], "has no step"),
+                        (["--terrain", "kind=flat"], "own value")):
+        assert cli.main(["train", "condition-a", "--out", str(bad), "--quiet"] + change) == 2
+        assert why in capsys.readouterr().err and not bad.exists()
     assert trainer.run_label({"preset": {"name": "crawl-sense"}, "pgpe": {"ranking": True}}) == \
         "crawl-sense (ranking=True)"
+
+
+def test_a_config_saved_before_the_numerics_were_written_out_keeps_its_old_physics(tmp_path, capsys):
+    def make_old(out):  # as saved before 6c72e43: the timestep left to the body's rule
+        cfg = json.loads((out / "config.json").read_text())
+        cfg["task"]["config"]["sim"]["timestep"] = None
+        (out / "config.json").write_text(json.dumps(cfg))
+
+    args = ["--pairs", "2", "--episode-seconds", "0.2", "--quiet", "--no-evaluate", "--threads", "1"]
+    soft = tmp_path / "crawl"
+    assert cli.main(["train", "crawl-sense", "--epochs", "1", "--out", str(soft)] + args) == 0
+    make_old(soft)
+    assert cli.main(["train", "crawl-sense", "--epochs", "2", "--out", str(soft), "--resume"] + args) == 0
+    assert RunFolder(soft).read_config()["task"]["config"]["sim"]["timestep"] == 0.002  # now written out
+    stiff = tmp_path / "condition-b"
+    assert cli.main(["train", "condition-b", "--epochs", "1", "--out", str(stiff)] + args) == 0
+    make_old(stiff)  # it ran at the 1 ms of then; today's condition B runs at 0.5 ms
+    assert cli.main(["train", "condition-b", "--epochs", "2", "--out", str(stiff), "--resume"] + args) == 2
+    assert "task differ" in capsys.readouterr().err
+    assert trainer._resolved("task", {"not": "a task"}) == {"not": "a task"}

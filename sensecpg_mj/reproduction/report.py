@@ -54,7 +54,7 @@ def _groups(runs: dict) -> list:
     """GROUPS, then the ablations group of every experiment in `runs` outside them."""
     known = {p for _, _, presets, _ in GROUPS for p in presets}
     extra = sorted(p for p in runs if p not in known)
-    return GROUPS + [(ABLATIONS[0], ABLATIONS[1], extra, None)]
+    return GROUPS + ([(ABLATIONS[0], ABLATIONS[1], extra, None)] if extra else [])
 
 
 @dataclasses.dataclass

@@ -26,7 +26,8 @@ from sensecpg_mj.config import CaterpillarConfig
 from sensecpg_mj.layout import Layout
 
 __all__ = ["SUITE", "TaskSpec", "task_spec", "Physics", "Caterpillar", "SimulationDiverged",
-           "make_environment", "DataIO", "fall_penalty", "TASK_NAMES"]
+           "make_environment", "DataIO", "fall_penalty", "TASK_NAMES",
+           "TASK_LENGTHS"]
 
 SUITE = containers.TaggedTasks()
 
@@ -106,6 +107,8 @@ _TASKS = {
     "crawl_80": (80, "flat", "table1", 100.0, False, False),
 }
 TASK_NAMES = tuple(_TASKS)
+TASK_LENGTHS = {name: v[3] for name, v in _TASKS.items()}
+"""Each task's episode length, s (the paper's: 50 s for crawl, 100 s for the rest)."""
 
 
 def task_spec(name: str, *, time_limit: float | None = None, body: Mapping[str, Any] | None = None,

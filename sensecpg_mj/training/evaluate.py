@@ -125,6 +125,11 @@ def _portable(path) -> str:
         return path.as_posix() if not path.is_absolute() else "/".join(path.parts[1:][-3:])
 
 
+def _deepest(depth: np.ndarray) -> float | None:
+    """The deepest a centre came into the substrate (>= 0); None if the record is not finite."""
+    return max(0.0, float(depth.max())) if np.isfinite(depth).all() else None
+
+
 def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int):
     """One episode of theta: (summary dict, record, touching)."""
     rollout = Engine(spec, 1, threads=threads).run(controller.policy(theta), record=True)
@@ -142,7 +147,7 @@ def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int):
         "omega_fraction": gait.omega_fraction(touching),
         "turned_over_fraction": gait.turned_over_fraction(rec["positions"][:, 0]),
         # how far a centre sank into the substrate: MuJoCo's contact at work (docs/DECISIONS.md, "Divergence")
-        "deepest_penetration_m": max(0.0, float(model_lib.depth_into_substrate(spec.config, rec["positions"][:, 0]).max())),
+        "deepest_penetration_m": _deepest(model_lib.depth_into_substrate(spec.config, rec["positions"][:, 0])),
         "grip_fraction": float(rec["gripping"][:, 0].mean()),
         "body_length_m": body.body_length,
     }

@@ -23,7 +23,7 @@ from sensecpg_mj import __version__
 from sensecpg_mj.controllers import make_controller
 from sensecpg_mj import pgpe as pgpe_lib
 from sensecpg_mj.pgpe import PGPE
-from sensecpg_mj.suite.caterpillar import TaskSpec, task_spec
+from sensecpg_mj.suite.caterpillar import TASK_LENGTHS, TaskSpec, task_spec
 from sensecpg_mj.training.backends import BACKENDS, make_backend
 from sensecpg_mj.training.presets import Preset, get_preset
 from sensecpg_mj.training.run import RunError, RunFolder
@@ -93,18 +93,36 @@ def overrides(s: TrainSettings) -> dict:
     return {k: dict(v) for k, v in (("body", s.body), ("terrain", s.terrain)) if v}
 
 
+def _check_overrides(s: TrainSettings, spec: TaskSpec, base: TaskSpec) -> None:
+    """An override must change something the task uses."""
+    for part, changes in (("body", s.body), ("terrain", s.terrain)):
+        for key, value in (changes or {}).items():
+            if getattr(getattr(base.config, part), key) == value:
+                raise ValueError(f"--{part} {key}={value} is {s.experiment}'s own value: nothing would change")
+            if part == "terrain" and key.startswith("step_") and spec.config.terrain.kind != "step":
+                raise ValueError(f"--terrain {key}: {s.experiment} has no step "
+                                 f"(its terrain is {spec.config.terrain.kind!r})")
+
+
 def run_label(config: dict) -> str:
     """A run's experiment as the figures and the report name it: the preset, then any
-    body or terrain override in [brackets], then any PGPE setting that differs from the
-    paper's in (parentheses). Runs with the same label are seeds of one experiment."""
+    body or terrain override in [brackets], then what else differs from the paper's
+    setting in (parentheses): PGPE's settings, the training episode's length and the
+    evaluation's. Runs with the same label are seeds of one experiment."""
+    from sensecpg_mj.training.presets import PRESETS
+
     defaults = TrainSettings("x")
-    label = config["preset"]["name"]
-    changed = [f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-               for part in config.get("overrides", {}).values() for k, v in sorted(part.items())]
-    if changed:
-        label += f" [{', '.join(changed)}]"
-    pgpe = [f"{k}={v}" for k, v in sorted(config.get("pgpe", {}).items()) if getattr(defaults, k, v) != v]
-    return label + (f" ({', '.join(pgpe)})" if pgpe else "")
+    name = config["preset"]["name"]
+    changed = [f"{k}={v!r}" for part in config.get("overrides", {}).values() for k, v in sorted(part.items())]
+    label = name + (f" [{', '.join(changed)}]" if changed else "")
+    other = [f"{k}={v}" for k, v in sorted(config.get("pgpe", {}).items()) if getattr(defaults, k, v) != v]
+    task = config.get("task", {})
+    if task.get("name") in TASK_LENGTHS and task.get("time_limit") not in (None, TASK_LENGTHS[task["name"]]):
+        other.append(f"episode {task['time_limit']:g} s")
+    preset = PRESETS.get(name)
+    if preset is not None and config.get("eval_seconds") not in (None, preset.eval_seconds):
+        other.append(f"evaluation {config['eval_seconds']:g} s")
+    return label + (f" ({', '.join(other)})" if other else "")
 
 
 # Fields that must agree for --resume to continue a run; `epochs` may grow.
@@ -138,6 +156,7 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {s.backend!r}")
     epochs = preset.epochs if s.epochs is None else s.epochs
     spec = task_spec(preset.task, time_limit=s.episode_seconds, body=s.body, terrain=s.terrain)
+    _check_overrides(s, spec, task_spec(preset.task))
     run = RunFolder(s.out or default_out(s.experiment, s.seed))
     config = _config(s, preset, spec, epochs)
     make_controller(preset.controller, spec)  # validates the controller before anything is written
@@ -152,6 +171,7 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         # a run stopped before its first epoch finished has no checkpoint yet: start it over
         state = run.load_checkpoint() if run.file("checkpoint.npz").exists() else None
         old["epochs"] = max(epochs, old["epochs"])
+        old["task"] = config["task"]  # the same physics, now with its numerics written out
         config = old
     elif run.exists() or run.file("checkpoint.npz").exists():
         if not s.force:
@@ -226,7 +246,7 @@ def _resolved(key: str, value):
     if key == "task" and isinstance(value, dict):
         try:
             return TaskSpec.from_dict(value).to_dict()
-        except (TypeError, ValueError):
+        except (KeyError, TypeError, ValueError):  # not a task: compared as it is, and refused
             return value
     return value
 
