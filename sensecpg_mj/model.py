@@ -175,7 +175,7 @@ def through_substrate(cfg: CaterpillarConfig, positions):
     never go below it. In MuJoCo a contact that holds penetrates a few millimetres (at most
     5 mm in every committed run); a centre a whole r_seg deep means the contact and the
     gripper's constraints have failed. PGPE finds such failures and exploits them: the
-    energy they release has thrown condition B's body 470 m into the air (docs/DECISIONS.md,
+    energy they release has thrown condition B's body high into the air (docs/DECISIONS.md,
     "Divergence"). The engine and the suite treat it as a divergence. `positions` is
     (P, N, 2) or (N, 2) of (x, z)."""
     return (depth_into_substrate(cfg, positions) > cfg.body.r_seg).any(axis=-1)

@@ -131,7 +131,7 @@ def test_a_body_pushed_through_the_ground_is_a_divergence_in_engine_and_suite():
 def test_the_contact_failure_pgpe_found_in_condition_b_is_caught_and_gone_with_the_stiff_contacts():
     """A condition-B sample that PGPE found (epoch 56, seed 0) with 1 ms steps and 5 ms
     contacts: it drives segments through the ground from t = 20.5 s, and the energy that
-    releases threw the body 470 m up and 271 m forward (its reward then). The detector
+    releases threw the body into the air, 271 m forward in 100 s (its reward then). The detector
     stops it there; with today's defaults for the body (0.5 ms, contacts of two steps)
     the same controller keeps every centre within 1 cm of its rest height."""
     import json
