@@ -20,8 +20,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import contextlib
 import os
+import signal
 import sys
+import threading
 
 __all__ = ["main", "build_parser"]
 
@@ -198,9 +201,34 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM (`kill PID`, a cluster scheduler's stop) stops a command like Ctrl-C does:
+    the current epoch is dropped, what was saved is kept, and `--resume` continues.
+    A process started in the background of a script ignores SIGINT, so SIGTERM is the
+    signal that reaches it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    with _terminate_as_interrupt():
+        return _main(args)
+
+
+def _main(args) -> int:
     from sensecpg_mj.training.run import RunError, RunFolder
 
     try:

@@ -205,3 +205,36 @@ def test_a_config_saved_before_the_numerics_were_written_out_keeps_its_old_physi
     assert cli.main(["train", "condition-b", "--epochs", "2", "--out", str(stiff), "--resume"] + args) == 2
     assert "task differ" in capsys.readouterr().err
     assert trainer._resolved("task", {"not": "a task"}) == {"not": "a task"}
+
+
+def test_sigterm_stops_a_training_like_ctrl_c_and_resume_continues(tmp_path):
+    """`kill PID` (SIGTERM, what a scheduler sends) on a real process: exit code 130, the
+    epochs done are kept, and --resume finishes the run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "sensecpg_mj", "train", "crawl-sense", "--epochs", "200", "--pairs", "2",
+           "--episode-seconds", "0.5", "--threads", "1", "--no-evaluate", "--quiet", "--out", str(out)]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "checkpoint.npz").exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.stderr.read()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == cli.EXIT_INTERRUPTED, err
+    assert "interrupted" in err
+    done = RunFolder(out).load_checkpoint()["epoch"]
+    assert 1 <= done < 200 and len(metrics(out)) == done
+    assert cli.main(["train", "crawl-sense", "--epochs", "200", "--pairs", "2", "--episode-seconds", "0.5",
+                     "--threads", "1", "--no-evaluate", "--quiet", "--out", str(out), "--resume"]) == 0
+    assert [int(r["epoch"]) for r in metrics(out)] == list(range(1, 201))
