@@ -71,9 +71,27 @@ def test_a_trained_controller_inches_closed_loop_in_both_models():
     assert r["mujoco"]["highest_rise_m"] == pytest.approx(r["reference"]["highest_rise_m"], rel=0.2)
 
 
+CONDITION_A = REPO / "results" / "condition-a" / "seed0"
+
+
+@pytest.mark.skipif(not (CONDITION_A / "mu.npz").exists(), reason="the committed condition-a run is not here")
+def test_the_authors_full_damping_resists_the_jump_of_condition_a():
+    """Condition A's leap (5 s): the point-mass body with the paper's axial damper leaps
+    most of a metre, as MuJoCo's does; with the authors' full-velocity damper, which
+    also damps bending, the same controller lifts it only a few segment radii."""
+    axial = validate.closed_loop(CONDITION_A, "mu", 5.0)
+    full = validate.closed_loop(CONDITION_A, "mu", 5.0, damping="full")
+    assert axial["reference_damping"] == "axial" and full["reference_damping"] == "full"
+    assert axial["mujoco"] == full["mujoco"]  # the damping option is the reference's only
+    assert axial["reference"]["highest_rise_m"] > 0.5 and axial["mujoco"]["highest_rise_m"] > 0.5
+    assert full["reference"]["highest_rise_m"] < 0.3 * axial["reference"]["highest_rise_m"]
+
+
 def test_the_closed_loop_comparison_refuses_bad_input(tmp_path):
     with pytest.raises(ValueError, match="params"):
         validate.closed_loop(CRAWL_SENSE, "worst")
+    with pytest.raises(ValueError, match="damping"):
+        validate.closed_loop(CRAWL_SENSE, "mu", 1.0, damping="radial")
     step = REPO / "results" / "step-sense" / "seed0"
     if step.exists():
         with pytest.raises(ValueError, match="terrain"):
