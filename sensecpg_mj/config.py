@@ -63,6 +63,10 @@ def _check_range(obj: Any, name: str, lo: float | None = None, hi: float | None 
             f"{type(obj).__name__}.{name} = {v!r} is out of range; allowed: {left}{lo_s}, {hi_s}{right}")
 
 
+# What the intersegment damper c_seg acts on (BodyConfig.seg_damping).
+SEG_DAMPING = ("axial", "full")
+
+
 @dataclasses.dataclass(frozen=True)
 class BodyConfig:
     """The caterpillar body and its CPG: Table 1 of the paper, plus N.
@@ -97,6 +101,11 @@ class BodyConfig:
     """Spring constant of the intersegment Kelvin-Voigt element, kg s^-2."""
     c_seg: float = 10.0
     """Damping coefficient of the intersegment Kelvin-Voigt element, kg s^-1."""
+    seg_damping: str = "axial"
+    """What c_seg damps: "axial", the rate of change of the link's length (the paper's
+    Kelvin-Voigt element; the default), or "full", the whole relative velocity of the
+    two segments, as the authors' code does, which also damps the turning of the link
+    (docs/DECISIONS.md, "The intersegment element")."""
     eta_viscosity: float = 1.0
     """Viscous friction coefficient on a touching, non-gripping segment, kg s^-1.
 
@@ -134,6 +143,9 @@ class BodyConfig:
         _check_range(self, "theta_grip", -1.0, 1.0)
         _check_range(self, "theta_max", -math.pi, math.pi)
         _check_range(self, "theta_min", -math.pi, self.theta_max)
+        if self.seg_damping not in SEG_DAMPING:
+            raise ValueError(f"BodyConfig.seg_damping must be one of {', '.join(map(repr, SEG_DAMPING))}, "
+                             f"got {self.seg_damping!r}")
 
     # Derived counts, in the order the suite uses (Eq. 12 and the action vector).
     @property

@@ -93,6 +93,11 @@ class Names:
         return f"rtts{i}"
 
     @staticmethod
+    def turn(k: int) -> str:
+        """The tendon whose length is the world angle of link (k, k+1) (seg_damping "full")."""
+        return f"turn{k}"
+
+    @staticmethod
     def damper_x(i: int) -> str:
         return f"damper_x{i}"
 
@@ -312,8 +317,14 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     ET.SubElement(root_body, "camera", name="overview", mode="trackcom",
                   pos=_v(0, -2.2 * cam_dist, 0.3 * cam_dist * sign), xyaxes=_v(1, 0, 0, 0, 0.15 * sign, 1))
 
+    # turns[k]: the hinges whose angles sum to the world angle of link (k, k+1), each with
+    # the y component of its axis (rotations about parallel axes add).
+    turns: dict[int, list[tuple[str, float]]] = {m - 1: [("root_pitch", sign)]}
+    path = [("root_pitch", sign)]
     parent = root_body
     for i in range(m + 1, n):  # towards the head
+        path = path + [(nm.bend(i - 1), sign)]
+        turns[i - 1] = path
         body = ET.SubElement(parent, "body", name=nm.segment(i), pos=_v(2 * r, 0, 0))
         ET.SubElement(body, "joint", {"name": nm.bend(i - 1), "class": "bend", "pos": _v(-2 * r, 0, 0),
                                       "axis": front_axis})
@@ -323,9 +334,12 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
         _segment_contents(body, cfg, i)
         parent = body
     parent = root_body
+    path = [("root_pitch", sign)]
     for i in range(m - 1, -1, -1):  # towards the tail
         body = ET.SubElement(parent, "body", name=nm.segment(i), pos=_v(-2 * r, 0, 0))
         if i < m - 1:
+            path = path + [(nm.bend(i + 1), -sign)]
+            turns[i] = path
             ET.SubElement(body, "joint", {"name": nm.bend(i + 1), "class": "bend",
                                           "pos": _v(2 * r, 0, 0), "axis": back_axis})
         ET.SubElement(body, "joint", {"name": nm.link(i), "class": "link", "axis": "-1 0 0"})
@@ -335,6 +349,16 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
         parent = body
 
     tendon = ET.SubElement(root, "tendon")
+    if b.seg_damping == "full":
+        # The authors' damper on the whole relative velocity: the link slide damps its
+        # length; the part across the link, of speed L * (the link's turning rate), is a
+        # damper c_seg L^2 on the link's world angle, a fixed tendon over the hinges
+        # that sum to it (L taken at its rest length 2 r_seg). implicitfast integrates
+        # tendon damping implicitly, as it does the joints'.
+        for k in range(n - 1):
+            fixed = ET.SubElement(tendon, "fixed", name=nm.turn(k), damping=_f(b.c_seg * (2 * r) ** 2))
+            for joint, coef in turns[k]:
+                ET.SubElement(fixed, "joint", joint=joint, coef=_f(coef))
     for i in range(n):
         line = ET.SubElement(tendon, "spatial", name=nm.hold(i), group="4", width="0.0005")
         ET.SubElement(line, "site", site=nm.segment(i))

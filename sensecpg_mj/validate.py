@@ -26,6 +26,7 @@ model under the same parameters.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 
@@ -300,7 +301,7 @@ def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None)
     spec = task_spec(task, time_limit=seconds, body=body)
     phases = gaits.travelling_wave(spec.config.body, lag=lag)
     mj = Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases, record=True)
-    ref = PointMassModel(spec.config, 1, damping=damping).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
+    ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
     g_mj, g_ref = mj.record["gripping"][:, 0], ref["gripping"][:, 0]
     iv_mj, iv_ref = _grip_intervals(g_mj), _grip_intervals(g_ref)
     same = all(len(a) == len(b) and all(sa < eb and sb < ea for (sa, ea), (sb, eb) in zip(a, b))
@@ -352,13 +353,14 @@ def pitfalls(seconds: float = 10.0, log=print) -> list[dict]:
     return rows
 
 
-def closed_loop(run_path, params: str = "best", seconds: float = 20.0, damping: str = "axial") -> dict:
+def closed_loop(run_path, params: str = "best", seconds: float = 20.0, damping: str | None = None) -> dict:
     """A run's trained controller (`params`: "mu" or "best") for `seconds` on its own task in
     MuJoCo and in the point-mass model: per model the middle segment's displacement, the
     highest a segment's centre rose above its rest height r_seg, the fraction of the time
-    the body was turned over, and the gait type (`sensecpg_mj.analysis.gait`). `damping` is the
-    point-mass model's intersegment damper: "axial" (the paper's Kelvin-Voigt element, as in the
-    MuJoCo model) or "full" (the whole relative velocity, as the authors' code does)."""
+    the body was turned over, and the gait type (`sensecpg_mj.analysis.gait`). `damping`, if given,
+    replaces the body's intersegment damper (`BodyConfig.seg_damping`) in both models:
+    "axial" (the paper's Kelvin-Voigt element) or "full" (the whole relative velocity, as
+    the authors' code does)."""
     from sensecpg_mj.analysis import gait as gait_lib
     from sensecpg_mj.controllers import make_controller
     from sensecpg_mj.training.evaluate import evaluation_spec, final_mu
@@ -370,16 +372,19 @@ def closed_loop(run_path, params: str = "best", seconds: float = 20.0, damping: 
     config = run.read_config()
     theta = final_mu(run)[0] if params == "mu" else run.load_params("best.npz")[0]
     spec = evaluation_spec(config, seconds)
+    if damping is not None:
+        body = dataclasses.replace(spec.config.body, seg_damping=damping)
+        spec = dataclasses.replace(spec, config=dataclasses.replace(spec.config, body=body))
     if spec.config.terrain.kind != "flat":
         raise ValueError(f"{run.path} is on {spec.config.terrain.kind!r} terrain; the closed-loop comparison "
                          "reads heights above flat ground")
     policy = make_controller(config["controller"], spec).policy(theta)
     mj = Engine(spec, 1, threads=1).run(policy, record=True).record
     # The reference's observation has the CPG's fields, so the policy reads it as it reads MuJoCo's.
-    ref = PointMassModel(spec.config, 1, damping=damping).run(lambda obs: policy(cpg_lib.Observation(**obs, copies=np.array([0]))),
+    ref = PointMassModel(spec.config, 1).run(lambda obs: policy(cpg_lib.Observation(**obs, copies=np.array([0]))),
                                              spec.n_control_steps)
     body = spec.config.body
-    out = {"run": str(run_path), "params": params, "seconds": seconds, "reference_damping": damping}
+    out = {"run": str(run_path), "params": params, "seconds": seconds, "seg_damping": spec.config.body.seg_damping}
     for name, rec in (("mujoco", mj), ("reference", ref)):
         pos = rec["positions"][:, 0]
         dx = float(rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
@@ -389,16 +394,19 @@ def closed_loop(run_path, params: str = "best", seconds: float = 20.0, damping: 
     return out
 
 
-def run_all(seconds: float = 10.0, log=print) -> list[dict]:
+def run_all(seconds: float = 10.0, log=print, damping: str | None = None) -> list[dict]:
+    """Every check; `damping` ("axial" or "full") sets the intersegment damper of both
+    models in the gait comparisons (default: each body's own, axial)."""
     results = []
     for f in (rest, relaxation, rtts_step, grip_pull, grip_lift):
         results.append(f())
         _row(results[-1], log)
+    extra = {} if damping is None else {"seg_damping": damping}
     for task, lag in GAITS:
-        results.append(gait(task, lag, seconds))
+        results.append(gait(task, lag, seconds, body=extra or None))
         _row(results[-1], log)
     for task, lag in GAITS_NO_GRIP:
-        results.append(gait(task, lag, seconds, body=NO_GRIP))
+        results.append(gait(task, lag, seconds, body={**NO_GRIP, **extra}))
         _row(results[-1], log)
     return results
 
@@ -433,9 +441,10 @@ def main(argv: list[str] | None = None) -> int:
                              "(flat-ground tasks; --seconds, default 10)")
     parser.add_argument("--params", choices=["mu", "best"], default="best",
                         help="with --run: the final mu (checkpoint, else mu.npz) or best.npz (default)")
-    parser.add_argument("--damping", choices=["axial", "full"], default="axial",
-                        help="with --run: the point-mass model's intersegment damper, along the link (default, "
-                             "as in MuJoCo) or on the full relative velocity (the authors' code)")
+    parser.add_argument("--damping", choices=["axial", "full"], default=None,
+                        help="the intersegment damper of both models in the gait comparisons and --run: along "
+                             "the link (the paper's Kelvin-Voigt element) or on the full relative velocity (the "
+                             "authors' code); default: each body's own (axial unless a run set it)")
     args = parser.parse_args(argv)
     if not args.seconds > 0:
         parser.error("--seconds must be positive")
@@ -447,8 +456,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(str(e))
         for name in ("mujoco", "reference"):
             m = r[name]
-            label = name if name == "mujoco" or args.damping == "axial" else f"{name} ({args.damping} damping)"
-            print(f"{label:<10} displacement {m['displacement_m']:+.3f} m in {args.seconds:g} s, highest rise "
+            print(f"{name:<10} displacement {m['displacement_m']:+.3f} m in {args.seconds:g} s, highest rise "
                   f"{m['highest_rise_m']:.3f} m, turned over {100 * m['turned_over_fraction']:.1f} % of the time, "
                   f"{m['gait_type']}")
         if args.json:
@@ -459,7 +467,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             print(json.dumps(rows))
         return 0
-    results = run_all(args.seconds)
+    results = run_all(args.seconds, damping=args.damping)
     if args.json:
         print(json.dumps(results))
     return 0 if all(r["ok"] for r in results) else 1

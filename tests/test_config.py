@@ -148,3 +148,15 @@ def test_a_saved_none_timestep_is_read_with_the_rule_it_ran_with():
         d = CaterpillarConfig(body=config.variant(variant_name)).to_dict()
         d["sim"]["timestep"] = None
         assert CaterpillarConfig.from_dict(d).timestep == then, variant_name
+
+
+def test_seg_damping_is_axial_or_full_and_can_be_set_from_the_command_line():
+    assert BodyConfig().seg_damping == "axial"
+    with pytest.raises(ValueError, match="seg_damping must be one of 'axial', 'full'"):
+        BodyConfig(seg_damping="radial")
+    assert config.parse_assignments(BodyConfig, ["seg_damping=full"], "--body") == {"seg_damping": "full"}
+    cfg = CaterpillarConfig(body=BodyConfig(seg_damping="full"))
+    assert CaterpillarConfig.from_dict(cfg.to_dict()).body.seg_damping == "full"
+    old = cfg.to_dict()
+    del old["body"]["seg_damping"]  # a config saved before the field existed ran with the axial damper
+    assert CaterpillarConfig.from_dict(old).body.seg_damping == "axial"

@@ -73,6 +73,69 @@ def test_forward_kinematics_matches_mujoco(n, kind, seed):
     np.testing.assert_allclose(fk, d.xpos[lay.segment_body][:, [0, 2]], atol=1e-12)
 
 
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(3, 12), kind=st.sampled_from(["flat", "step", "ceiling"]), seed=st.integers(0, 10**6))
+def test_the_full_dampers_tendons_measure_each_links_world_angle(n, kind, seed):
+    """seg_damping="full": tendon k's length moves with the world angle of link (k, k+1),
+    all with one sign, in any pose; the axial body has no such tendons."""
+    cfg = CaterpillarConfig(body=BodyConfig(n_segments=n, seg_damping="full"), terrain=Terrain(kind=kind))
+    m, d, lay = compile_(cfg)
+    turns = [m.tendon(model.names(cfg).turn(k)).id for k in range(n - 1)]
+
+    def measure():
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_tendon(m, d)
+        link = np.diff(d.xpos[lay.segment_body][:, [0, 2]], axis=0)
+        return np.arctan2(link[:, 1], link[:, 0]), d.ten_length[turns].copy()
+
+    angle0, length0 = measure()
+    rng = np.random.default_rng(seed)
+    d.qpos[:] = rng.normal(scale=0.5, size=m.nq)
+    d.qpos[lay.link_qpos] = rng.normal(scale=0.01, size=len(lay.link_qpos))  # links stretch, never reverse
+    angle, length = measure()
+    turned = np.angle(np.exp(1j * (angle - angle0)))
+    np.testing.assert_allclose(length - length0, -turned, atol=1e-9)  # turning about +y lowers +x
+    assert compile_(CaterpillarConfig(body=BodyConfig(n_segments=n)))[0].ntendon == n  # the z holds only
+
+
+@pytest.mark.parametrize("seg_damping", ["axial", "full"])
+def test_only_the_full_damper_resists_a_rigid_turn_in_the_air(seg_damping):
+    """The straight body spun about its middle in the air with no gravity: the axial
+    damper (along the links) lets it turn on, the authors' full damper brakes the turn
+    of every link at about the rigid-body rate (N-1) c_seg (2 r_seg)^2 / I (the body
+    bends a little under it, so not exactly), and neither moves the centre of mass."""
+    b = BodyConfig(g=0.0, theta_grip=-1.0, k_rtts=0.0, k_ts=5.0, seg_damping=seg_damping)
+    cfg = CaterpillarConfig(body=b, sim=SimOptions(timestep=1e-4))
+    m, d, lay = compile_(cfg)
+    d.qpos[lay.root_z] = 1.0
+    d.qvel[m.joint("root_pitch").dofadr[0]] = 1.0
+    mujoco.mj_forward(m, d)
+    root = lay.segment_body[b.middle]
+    com0 = d.subtree_com[root].copy()
+    while d.time < 1e-3 - 1e-9:
+        mujoco.mj_step(m, d)
+    mujoco.mj_forward(m, d)
+    inertia = b.m_seg * sum(((i - b.middle) * 2 * b.r_seg) ** 2 for i in range(b.n_segments))
+    rate = (b.n_segments - 1) * b.c_seg * (2 * b.r_seg) ** 2 / inertia
+    # each link's turning rate: the velocity of its far end across it, over its length
+    pos, vel = d.xpos[lay.segment_body][:, [0, 2]], np.array([_point_velocity(m, d, i) for i in lay.segment_body])
+    link, dv = np.diff(pos, axis=0), np.diff(vel, axis=0)
+    turning = (link[:, 0] * dv[:, 1] - link[:, 1] * dv[:, 0]) / np.sum(link ** 2, axis=1)
+    if seg_damping == "axial":
+        np.testing.assert_allclose(np.abs(turning), 1.0, rtol=1e-3)
+    else:
+        expected = np.exp(-rate * d.time)
+        assert np.all((0.8 * expected < np.abs(turning)) & (np.abs(turning) < 1.3 * expected)), (turning, expected)
+    assert np.linalg.norm(d.subtree_com[root] - com0) < 1e-9
+
+
+def _point_velocity(m, d, body):
+    """World (x, z) velocity of a body's origin."""
+    v = np.zeros(6)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, v, 0)
+    return v[[3, 5]]
+
+
 @pytest.mark.parametrize("kind", ["flat", "ceiling"])
 @pytest.mark.parametrize("i", [1, 2, 3])
 def test_positive_rtts_target_bends_away_from_the_substrate(kind, i):

@@ -76,21 +76,21 @@ CONDITION_A = REPO / "results" / "condition-a" / "seed0"
 
 @pytest.mark.skipif(not (CONDITION_A / "mu.npz").exists(), reason="the committed condition-a run is not here")
 def test_the_authors_full_damping_resists_the_jump_of_condition_a():
-    """Condition A's leap (5 s): the point-mass body with the paper's axial damper leaps
-    most of a metre, as MuJoCo's does; with the authors' full-velocity damper, which
-    also damps bending, the same controller lifts it only a few segment radii."""
+    """Condition A's leap (5 s): with the paper's axial damper both bodies leap most of a
+    metre; with the authors' full-velocity damper, which also damps the links' turning,
+    the same controller lifts neither more than a few segment radii."""
     axial = validate.closed_loop(CONDITION_A, "mu", 5.0)
     full = validate.closed_loop(CONDITION_A, "mu", 5.0, damping="full")
-    assert axial["reference_damping"] == "axial" and full["reference_damping"] == "full"
-    assert axial["mujoco"] == full["mujoco"]  # the damping option is the reference's only
-    assert axial["reference"]["highest_rise_m"] > 0.5 and axial["mujoco"]["highest_rise_m"] > 0.5
-    assert full["reference"]["highest_rise_m"] < 0.3 * axial["reference"]["highest_rise_m"]
+    assert axial["seg_damping"] == "axial" and full["seg_damping"] == "full"
+    for name in ("mujoco", "reference"):
+        assert axial[name]["highest_rise_m"] > 0.5
+        assert full[name]["highest_rise_m"] < 0.3 * axial[name]["highest_rise_m"]
 
 
 def test_the_closed_loop_comparison_refuses_bad_input(tmp_path):
     with pytest.raises(ValueError, match="params"):
         validate.closed_loop(CRAWL_SENSE, "worst")
-    with pytest.raises(ValueError, match="damping"):
+    with pytest.raises(ValueError, match="seg_damping"):
         validate.closed_loop(CRAWL_SENSE, "mu", 1.0, damping="radial")
     step = REPO / "results" / "step-sense" / "seed0"
     if step.exists():
@@ -98,3 +98,22 @@ def test_the_closed_loop_comparison_refuses_bad_input(tmp_path):
             validate.closed_loop(step, "best", 1.0)
     with pytest.raises(SystemExit):
         validate.main(["--run", str(tmp_path / "nothing-here")])
+
+
+@pytest.mark.parametrize("task,lag", [("condition_a", 0.5), ("condition_b", 1.57)])
+def test_the_full_damper_agrees_with_the_reference(task, lag):
+    """seg_damping="full" (the authors' damper: a fixed tendon on each link's world angle
+    in MuJoCo, the whole relative velocity in the point-mass model): the same open-loop
+    wave moves both bodies the same way, within the gait bound."""
+    r = validate.gait(task, lag, 10.0, body={"seg_damping": "full"})
+    lo, hi = validate.RATIO_BOUNDS
+    assert r["same_grip_sequence"] and lo <= r["ratio"] <= hi, r
+
+
+def test_the_full_damper_stops_table_1s_wave_in_both_models():
+    """On Table 1's body the full damper resists bending so much that a wave that carries
+    the axial body 0.30 m in 10 s leaves it where it was, in both models."""
+    axial = validate.gait("crawl", 0.5, 10.0)
+    full = validate.gait("crawl", 0.5, 10.0, body={"seg_damping": "full"})
+    assert axial["mujoco"] > 0.2 and axial["reference"] > 0.2
+    assert abs(full["mujoco"]) < 0.02 and abs(full["reference"]) < 0.02

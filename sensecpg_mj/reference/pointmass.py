@@ -19,7 +19,8 @@ step, z_world = CEILING_HEIGHT - z on the ceiling.
 * Links (i, i+1): Kelvin-Voigt, spring k_seg with rest length 2 r_seg, damper
   c_seg. `damping="axial"` damps the relative velocity along the link (a true
   Kelvin-Voigt element); `damping="full"` damps the whole relative velocity, as the
-  authors' code does (it also resists bending).
+  authors' code does (it also resists bending). The default is the body's
+  `seg_damping`, as in the MuJoCo model.
 * Bending at every interior segment i: theta_i is the signed angle between link
   (i-1 -> i) and link (i -> i+1), positive when segment i lies on the far side of
   the line through its neighbours from the substrate (the body arches away from
@@ -155,7 +156,7 @@ class PointMassModel:
     """P independent copies of the paper's point-mass caterpillar, vectorized over P."""
 
     def __init__(self, cfg: CaterpillarConfig, batch_size: int = 1, *, dt_sub: float | None = None,
-                 damping: str = "axial", viscous: bool = True, hamper_sensor: bool = False,
+                 damping: str | None = None, viscous: bool = True, hamper_sensor: bool = False,
                  grip_z: str = "frozen"):
         if not isinstance(cfg, CaterpillarConfig):
             raise ValueError(f"cfg must be a CaterpillarConfig, got {type(cfg).__name__}")
@@ -165,6 +166,8 @@ class PointMassModel:
         if grip_z not in ("frozen", "spring"):
             raise ValueError(f"grip_z must be 'frozen' or 'spring', got {grip_z!r}")
         self.grip_z = grip_z
+        if damping is None:
+            damping = cfg.body.seg_damping
         if damping not in ("axial", "full"):
             raise ValueError(f"damping must be 'axial' or 'full', got {damping!r}")
         self.viscous = _as_bool("viscous", viscous)
