@@ -218,7 +218,8 @@ def _terminate_as_interrupt():
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        if old is not None:  # None: a handler not installed from Python; leave ours
+            signal.signal(signal.SIGTERM, old)
 
 
 def main(argv: list[str] | None = None) -> int:

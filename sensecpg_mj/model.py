@@ -178,7 +178,7 @@ def through_substrate(cfg: CaterpillarConfig, positions):
 
     A segment rests with its centre r_seg from the surface, and the paper's point masses
     never go below it. In MuJoCo a contact that holds penetrates a few millimetres (at most
-    5 mm in every committed run); a centre a whole r_seg deep means the contact and the
+    6.5 mm in every committed run); a centre a whole r_seg deep means the contact and the
     gripper's constraints have failed. PGPE finds such failures and exploits them: the
     energy they release has thrown condition B's body high into the air (docs/DECISIONS.md,
     "Divergence"). The engine and the suite treat it as a divergence. `positions` is

@@ -448,6 +448,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.seconds > 0:
         parser.error("--seconds must be positive")
+    if args.pitfalls and args.damping is not None:
+        parser.error("--damping applies to the gait comparisons and --run, not to --pitfalls")
     if args.run:
         from sensecpg_mj.training.run import RunError
         try:

@@ -93,8 +93,8 @@ def test_the_full_dampers_tendons_measure_each_links_world_angle(n, kind, seed):
     d.qpos[:] = rng.normal(scale=0.5, size=m.nq)
     d.qpos[lay.link_qpos] = rng.normal(scale=0.01, size=len(lay.link_qpos))  # links stretch, never reverse
     angle, length = measure()
-    turned = np.angle(np.exp(1j * (angle - angle0)))
-    np.testing.assert_allclose(length - length0, -turned, atol=1e-9)  # turning about +y lowers +x
+    # turning about +y lowers +x; the tendons sum angles unwrapped, the arctan wraps them
+    np.testing.assert_allclose(np.angle(np.exp(1j * (length - length0 + angle - angle0))), 0.0, atol=1e-9)
     assert compile_(CaterpillarConfig(body=BodyConfig(n_segments=n)))[0].ntendon == n  # the z holds only
 
 

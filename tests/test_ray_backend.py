@@ -42,6 +42,23 @@ def test_an_unreachable_address_is_a_clear_error_without_a_hang(tmp_path, capsys
     assert "--backend ray" in capsys.readouterr().err
 
 
+def test_ray_init_keeps_the_sigterm_handler():
+    """ray.init installs its own SIGTERM handler (a bare exit); ray_init puts back the
+    one that was there, so `kill PID` still stops a Ray training like Ctrl-C."""
+    assert not ray.is_initialized()
+
+    def mine(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, mine)
+    try:
+        backends.ray_init(num_cpus=1)
+        assert signal.getsignal(signal.SIGTERM) is mine
+    finally:
+        ray.shutdown()
+        signal.signal(signal.SIGTERM, old)
+
+
 @pytest.fixture(scope="module")
 def local_ray():
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
@@ -112,3 +129,34 @@ def test_the_scaling_measurements_and_the_projection(local_ray):
     assert crawl["core_hours"] == pytest.approx(500 * 20 * 50 * 0.01 * 10 / 3600)
     assert next(r for r in pr["rows"] if r["preset"] == "crawl80-sense")["seeds"] == 1
     assert pr["wall_hours"] == pytest.approx(pr["core_hours"] / 32) and pr["projection"]
+
+
+def test_an_interrupted_sweep_on_ray_stops_its_running_runs(local_ray, tmp_path, monkeypatch):
+    """Ctrl-C (here: one run's thread raising it) stops the other runs of a Ray sweep
+    before their next epoch, with what they finished saved, instead of waiting for them."""
+    from sensecpg_mj.training import trainer
+    from sensecpg_mj.training.run import RunFolder
+    from sensecpg_mj.training.sweep import run_sweep, sweep_items
+    real = trainer.train
+    started = threading.Event()
+
+    def train_or_interrupt(s, **kw):
+        if s.seed == 1:
+            assert started.wait(60)
+            raise KeyboardInterrupt
+        return real(s, **kw)
+
+    real_save = RunFolder.save_checkpoint
+
+    def save(self, *a, **kw):
+        real_save(self, *a, **kw)
+        started.set()  # seed 0 has finished an epoch
+
+    monkeypatch.setattr(trainer, "train", train_or_interrupt)
+    monkeypatch.setattr(RunFolder, "save_checkpoint", save)
+    items = sweep_items(["crawl-sense"], [0, 1], epochs=2000)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(items, tmp_path, backend="ray", workers=1, evaluate=False, progress=False, log=lambda s: None,
+                  episode_seconds=0.5, pairs=2)
+    done = RunFolder(tmp_path / "crawl-sense" / "seed0").load_checkpoint()["epoch"]
+    assert 1 <= done < 2000

@@ -234,7 +234,37 @@ def test_sigterm_stops_a_training_like_ctrl_c_and_resume_continues(tmp_path):
     assert proc.returncode == cli.EXIT_INTERRUPTED, err
     assert "interrupted" in err
     done = RunFolder(out).load_checkpoint()["epoch"]
-    assert 1 <= done < 200 and len(metrics(out)) == done
+    # a signal between the metrics row and the checkpoint leaves one extra row, which resume drops
+    assert 1 <= done < 200 and done <= len(metrics(out)) <= done + 1
     assert cli.main(["train", "crawl-sense", "--epochs", "200", "--pairs", "2", "--episode-seconds", "0.5",
                      "--threads", "1", "--no-evaluate", "--quiet", "--out", str(out), "--resume"]) == 0
     assert [int(r["epoch"]) for r in metrics(out)] == list(range(1, 201))
+
+
+def test_a_stop_event_ends_a_training_before_the_next_epoch(tmp_path, monkeypatch):
+    """How a sweep stops the runs in its threads: `stop` set during epoch 2 ends the run
+    after it, saved, as Ctrl-C does."""
+    import threading
+    stop = threading.Event()
+    real_save = RunFolder.save_checkpoint
+
+    def save(self, state, epoch, *a, **kw):
+        real_save(self, state, epoch, *a, **kw)
+        if epoch == 2:
+            stop.set()
+
+    monkeypatch.setattr(RunFolder, "save_checkpoint", save)
+    with pytest.raises(Interrupted, match="interrupted after epoch 2"):
+        train(TrainSettings("crawl-sense", epochs=5, out=str(tmp_path / "r"), **SMALL), progress=False, stop=stop)
+    assert len(metrics(tmp_path / "r")) == 2
+
+
+def test_a_run_saved_before_seg_damping_existed_resumes(tmp_path):
+    out = tmp_path / "r"
+    train(TrainSettings("crawl-sense", epochs=1, out=str(out), **SMALL), progress=False)
+    path = out / "config.json"
+    config = json.loads(path.read_text())
+    del config["task"]["config"]["body"]["seg_damping"]
+    path.write_text(json.dumps(config))
+    train(TrainSettings("crawl-sense", epochs=2, out=str(out), resume=True, **SMALL), progress=False)
+    assert len(metrics(out)) == 2

@@ -17,7 +17,9 @@ Ray is an optional extra (`pip install -e ".[ray]"`).
 
 from __future__ import annotations
 
+import signal
 import socket
+import threading
 from typing import Callable
 
 import numpy as np
@@ -84,10 +86,18 @@ def ray_init(address: str | None = None, num_cpus: int | None = None):
     if ray.is_initialized():
         return ray
     kwargs = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
-    if address in (None, "", "local"):
-        ray.init(num_cpus=num_cpus, **kwargs)
-    else:
-        ray.init(address=address, **kwargs)
+    # ray.init replaces the SIGTERM handler with a bare exit; keep ours (the CLI's, which
+    # stops a training like Ctrl-C does).
+    keep = threading.current_thread() is threading.main_thread()
+    handler = signal.getsignal(signal.SIGTERM) if keep else None
+    try:
+        if address in (None, "", "local"):
+            ray.init(num_cpus=num_cpus, **kwargs)
+        else:
+            ray.init(address=address, **kwargs)
+    finally:
+        if keep and handler is not None:
+            signal.signal(signal.SIGTERM, handler)
     return ray
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import pathlib
+import threading
 from typing import Callable, Iterable
 
 from sensecpg_mj.training.presets import get_preset
@@ -62,13 +63,15 @@ def run_sweep(items: list[SweepItem], out, *, backend: str = "local", address: s
     todo = [i for i in items if not run_folder_done(i.folder(out), i.epochs, evaluate)]
     log(f"sweep: {len(items)} runs, {len(items) - len(todo)} already finished")
 
+    stop = threading.Event()
+
     def one(item: SweepItem, quiet: bool) -> RunFolder:
         folder = item.folder(out)
         run = trainer.train(TrainSettings(item.preset, epochs=item.epochs, seed=item.seed, out=str(folder),
                                           resume=(folder / "config.json").exists(), threads=threads,
                                           evaluate=False, backend=backend, address=address,
                                           workers=workers if backend == "ray" else None, **settings),
-                            progress=progress and not quiet, log=log)
+                            progress=progress and not quiet, log=log, stop=stop)
         if evaluate:
             r = evaluate_run(run)
             log(f"{run.path}: {r['displacement_m']:+.3f} m in {r['seconds']:g} s, "
@@ -87,6 +90,13 @@ def run_sweep(items: list[SweepItem], out, *, backend: str = "local", address: s
     at_once = max(1, min(len(todo) or 1, cpus // max(1, workers), parallel or len(todo) or 1))
     log(f"sweep on Ray: {cpus} CPUs, {workers} worker(s) a run, {at_once} run(s) at a time")
     with concurrent.futures.ThreadPoolExecutor(at_once, thread_name_prefix="sensecpg-sweep") as pool:
-        for f in concurrent.futures.as_completed([pool.submit(one, i, True) for i in todo]):
-            f.result()  # an error in one run stops the sweep with that run's message
+        try:
+            for f in concurrent.futures.as_completed([pool.submit(one, i, True) for i in todo]):
+                f.result()  # an error in one run stops the sweep with that run's message
+        except BaseException:
+            # Ctrl-C, SIGTERM or a failed run: the queued runs never start, the running
+            # ones stop before their next epoch (their finished epochs are saved).
+            stop.set()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
     return [RunFolder(i.folder(out)) for i in items]

@@ -13,6 +13,7 @@ import math
 import os
 import pathlib
 import platform
+import threading
 import time
 from typing import Callable
 
@@ -113,7 +114,7 @@ def run_label(config: dict) -> str:
 
     defaults = TrainSettings("x")
     name = config["preset"]["name"]
-    changed = [f"{k}={v!r}" for part in config.get("overrides", {}).values() for k, v in sorted(part.items())]
+    changed = [f"{k}={v if isinstance(v, str) else repr(v)}" for part in config.get("overrides", {}).values() for k, v in sorted(part.items())]
     label = name + (f" [{', '.join(changed)}]" if changed else "")
     other = [f"{k}={v}" for k, v in sorted(config.get("pgpe", {}).items()) if getattr(defaults, k, v) != v]
     task = config.get("task", {})
@@ -140,9 +141,11 @@ def build(config: dict):
     return spec, controller, pgpe
 
 
-def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = print) -> RunFolder:
+def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = print,
+          stop: threading.Event | None = None) -> RunFolder:
     """Train one run; returns its folder. Raises ValueError or RunError on bad input
-    (before anything is written), and Interrupted on Ctrl-C (after saving)."""
+    (before anything is written), and Interrupted on Ctrl-C, or before the next epoch
+    once `stop` is set (a sweep's way to stop the runs in its threads), after saving."""
     preset = get_preset(s.experiment)
     for name in ("pairs",):
         v = getattr(s, name)
@@ -199,6 +202,8 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
     epoch = start
     try:
         for epoch in range(start + 1, epochs + 1):
+            if stop is not None and stop.is_set():
+                raise KeyboardInterrupt
             t0 = time.perf_counter()
             thetas = pgpe.ask()
             rewards, diverged = _finite(backend.evaluate(thetas))
