@@ -19,6 +19,7 @@ from typing import Any, Literal, Mapping
 
 __all__ = [
     "BodyConfig",
+    "SEG_DAMPING",
     "Terrain",
     "SimOptions",
     "CaterpillarConfig",

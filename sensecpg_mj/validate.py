@@ -35,7 +35,7 @@ import numpy as np
 
 from sensecpg_mj import cpg as cpg_lib
 from sensecpg_mj import gaits, model as model_lib
-from sensecpg_mj.config import BodyConfig, CaterpillarConfig
+from sensecpg_mj.config import SEG_DAMPING, BodyConfig, CaterpillarConfig
 from sensecpg_mj.engine import Engine
 from sensecpg_mj.layout import Layout
 from sensecpg_mj.reference.pointmass import PointMassModel
@@ -441,7 +441,7 @@ def main(argv: list[str] | None = None) -> int:
                              "(flat-ground tasks; --seconds, default 10)")
     parser.add_argument("--params", choices=["mu", "best"], default="best",
                         help="with --run: the final mu (checkpoint, else mu.npz) or best.npz (default)")
-    parser.add_argument("--damping", choices=["axial", "full"], default=None,
+    parser.add_argument("--damping", choices=list(SEG_DAMPING), default=None,
                         help="the intersegment damper of both models in the gait comparisons and --run: along "
                              "the link (the paper's Kelvin-Voigt element) or on the full relative velocity (the "
                              "authors' code); default: each body's own (axial unless a run set it)")

@@ -121,7 +121,7 @@ from typing import Callable
 
 import numpy as np
 
-from sensecpg_mj.config import CaterpillarConfig
+from sensecpg_mj.config import SEG_DAMPING, CaterpillarConfig
 from sensecpg_mj.model import CEILING_HEIGHT
 
 __all__ = ["PointMassModel", "SimulationDiverged", "DEFAULT_DT_SUB", "STATIC_SPEED"]
@@ -168,8 +168,8 @@ class PointMassModel:
         self.grip_z = grip_z
         if damping is None:
             damping = cfg.body.seg_damping
-        if damping not in ("axial", "full"):
-            raise ValueError(f"damping must be 'axial' or 'full', got {damping!r}")
+        if damping not in SEG_DAMPING:
+            raise ValueError(f"damping must be one of {', '.join(map(repr, SEG_DAMPING))}, got {damping!r}")
         self.viscous = _as_bool("viscous", viscous)
         self.hamper_sensor = _as_bool("hamper_sensor", hamper_sensor)
         control_dt = cfg.sim.control_dt

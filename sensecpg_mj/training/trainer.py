@@ -114,7 +114,8 @@ def run_label(config: dict) -> str:
 
     defaults = TrainSettings("x")
     name = config["preset"]["name"]
-    changed = [f"{k}={v if isinstance(v, str) else repr(v)}" for part in config.get("overrides", {}).values() for k, v in sorted(part.items())]
+    changed = [f"{k}={v if isinstance(v, str) else repr(v)}"  # seg_damping=full, m_seg=0.03
+               for part in config.get("overrides", {}).values() for k, v in sorted(part.items())]
     label = name + (f" [{', '.join(changed)}]" if changed else "")
     other = [f"{k}={v}" for k, v in sorted(config.get("pgpe", {}).items()) if getattr(defaults, k, v) != v]
     task = config.get("task", {})
