@@ -121,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--fps", type=_positive_float, default=30.0)
     r.add_argument("--seconds", type=_positive_float, help="only the first SECONDS of the episode (default: all)")
     r.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed x real time (default 1)")
+    r.add_argument("--params", choices=["mu", "best"], default="mu",
+                   help="mu: the recorded evaluation episode of the final mu (default); "
+                        "best: the episode of best.npz, the best sample seen in training, run afresh")
 
     pl = sub.add_parser("plot", help="figures of runs: learning curves, phases, weights, PCA")
     pl.add_argument("runs", metavar="RUN", nargs="+", help="run folders, or folders that contain runs")
@@ -245,9 +248,10 @@ def _main(args) -> int:
         if args.command == "render":
             from sensecpg_mj.training.evaluate import evaluate, render_run
             run = RunFolder(args.run)
-            if not run.file("evaluation.npz").exists():
+            if args.params == "mu" and not run.file("evaluation.npz").exists():
                 evaluate(run)
-            print(render_run(run, fps=args.fps, out=args.out, seconds=args.seconds, speed=args.speed))
+            print(render_run(run, fps=args.fps, out=args.out, seconds=args.seconds, speed=args.speed,
+                             params=args.params))
             return 0
         if args.command == "plot":
             from sensecpg_mj.analysis.figures import plot_runs

@@ -91,6 +91,12 @@ def test_run_folder_contents_report_and_figures(tmp_path):
     assert cli.main(["render", str(out), "--seconds", "1", "--speed", "2", "--fps", "10", "--out", str(clip)]) == 0
     import imageio_ffmpeg
     assert imageio_ffmpeg.count_frames_and_secs(str(clip))[0] == 6  # 1 s at 2 x real time, 10 frames a second
+    before = sorted(p.name for p in out.iterdir())
+    best_clip = tmp_path / "best.mp4"
+    assert cli.main(["render", str(out), "--params", "best", "--seconds", "1", "--fps", "10",
+                     "--out", str(best_clip)]) == 0
+    assert imageio_ffmpeg.count_frames_and_secs(str(best_clip))[0] == 11  # 1 s at 10 frames a second
+    assert sorted(p.name for p in out.iterdir()) == before  # the run folder is left as it was
     figs = tmp_path / "figs"
     assert cli.main(["plot", str(tmp_path), "--out", str(figs)]) == 0
     names = sorted(p.name for p in figs.iterdir())

@@ -167,13 +167,29 @@ def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int):
 
 
 def render_run(run: RunFolder, fps: float = 30.0, width: int = 640, height: int = 360, out=None,
-               seconds: float | None = None, speed: float = 1.0):
+               seconds: float | None = None, speed: float = 1.0, params: str = "mu"):
     """The evaluation episode as an MP4 (video.mp4 in the run folder unless `out`), or its
-    first `seconds`, at `speed` x real time."""
+    first `seconds`, at `speed` x real time. params="mu" renders the recorded evaluation
+    (evaluation.npz); params="best" runs the episode of best.npz (the best sample seen in
+    training) afresh and writes nothing but the video."""
+    from sensecpg_mj.controllers import make_controller
     from sensecpg_mj.render import render_rollout
 
+    if params not in PARAMS:
+        raise ValueError(f"params must be one of {PARAMS}, got {params!r}")
     config = run.read_config()
-    ev = run.load_arrays("evaluation.npz")
+    if params == "mu":
+        ev = run.load_arrays("evaluation.npz")
+        ev = {"time": ev["time"], "qpos": ev["qpos"], "gripping": ev["gripping"]}
+    else:
+        spec = evaluation_spec(config, seconds)
+        controller = make_controller(config["controller"], spec)
+        theta, _ = run.load_params("best.npz")
+        if np.shape(theta) != (controller.num_params,):
+            raise RunError(f"{run.path}: best.npz has shape {np.shape(theta)}, but the "
+                           f"{config['controller']} controller of this task takes ({controller.num_params},)")
+        rec = _episode(spec, controller, np.asarray(theta, dtype=float), 1)[1]
+        ev = {"time": rec["time"], "qpos": rec["qpos"][:, 0], "gripping": rec["gripping"][:, 0]}
     keep = slice(None) if seconds is None else ev["time"] <= seconds + 1e-9
     spec = evaluation_spec(config, float(ev["time"][keep][-1]))
     record = {"time": ev["time"][keep], "qpos": ev["qpos"][keep][:, None], "gripping": ev["gripping"][keep][:, None]}
