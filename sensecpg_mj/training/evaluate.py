@@ -63,25 +63,9 @@ def evaluate(run: RunFolder, seconds: float | None = None, threads: int = 1, vid
     step sweep); `write=False` returns the report without touching the folder, and
     `write="record"` writes only evaluation.npz (what the figures read).
     """
-    from sensecpg_mj.controllers import make_controller
-
-    if params not in PARAMS:
-        raise ValueError(f"params must be one of {PARAMS}, got {params!r}")
     config = run.read_config()
     spec = evaluation_spec(config, seconds, terrain)
-    controller = make_controller(config["controller"], spec)
-    if theta is not None:
-        epoch, which = None, "given"
-    elif params == "mu":
-        theta, epoch = final_mu(run)
-        which = "mu"
-    else:
-        theta, epoch = run.load_params("best.npz")
-        which = "best"
-    theta = np.asarray(theta, dtype=float)
-    if theta.shape != (controller.num_params,):
-        raise RunError(f"{run.path}: the {which} parameters have shape {theta.shape}, but the "
-                       f"{config['controller']} controller of this task takes ({controller.num_params},)")
+    controller, theta, epoch, which = _parameters(run, config, spec, params, theta)
     summary, rec, touching = _episode(spec, controller, theta, threads)
     report = {
         "run": _portable(run.path), "preset": config["preset"]["name"], "task": spec.name,
@@ -105,6 +89,29 @@ def evaluate(run: RunFolder, seconds: float | None = None, threads: int = 1, vid
     if video:
         render_run(run)
     return report
+
+
+def _parameters(run: RunFolder, config: dict, spec: TaskSpec, params: str, theta=None):
+    """The controller of the run's task and the parameters to evaluate on it: a given theta,
+    the final mu (params="mu") or best.npz (params="best"); (controller, theta, epoch, which)."""
+    from sensecpg_mj.controllers import make_controller
+
+    if params not in PARAMS:
+        raise ValueError(f"params must be one of {PARAMS}, got {params!r}")
+    controller = make_controller(config["controller"], spec)
+    if theta is not None:
+        epoch, which = None, "given"
+    elif params == "mu":
+        theta, epoch = final_mu(run)
+        which = "mu"
+    else:
+        theta, epoch = run.load_params("best.npz")
+        which = "best"
+    theta = np.asarray(theta, dtype=float)
+    if theta.shape != (controller.num_params,):
+        raise RunError(f"{run.path}: the {which} parameters have shape {theta.shape}, but the "
+                       f"{config['controller']} controller of this task takes ({controller.num_params},)")
+    return controller, theta, epoch, which
 
 
 def _save_record(run: RunFolder, rec: dict, touching: np.ndarray, theta: np.ndarray) -> None:
@@ -172,7 +179,6 @@ def render_run(run: RunFolder, fps: float = 30.0, width: int = 640, height: int 
     first `seconds`, at `speed` x real time. params="mu" renders the recorded evaluation
     (evaluation.npz); params="best" runs the episode of best.npz (the best sample seen in
     training) afresh and writes nothing but the video."""
-    from sensecpg_mj.controllers import make_controller
     from sensecpg_mj.render import render_rollout
 
     if params not in PARAMS:
@@ -183,12 +189,8 @@ def render_run(run: RunFolder, fps: float = 30.0, width: int = 640, height: int 
         ev = {"time": ev["time"], "qpos": ev["qpos"], "gripping": ev["gripping"]}
     else:
         spec = evaluation_spec(config, seconds)
-        controller = make_controller(config["controller"], spec)
-        theta, _ = run.load_params("best.npz")
-        if np.shape(theta) != (controller.num_params,):
-            raise RunError(f"{run.path}: best.npz has shape {np.shape(theta)}, but the "
-                           f"{config['controller']} controller of this task takes ({controller.num_params},)")
-        rec = _episode(spec, controller, np.asarray(theta, dtype=float), 1)[1]
+        controller, theta, _, _ = _parameters(run, config, spec, params)
+        rec = _episode(spec, controller, theta, 1)[1]
         ev = {"time": rec["time"], "qpos": rec["qpos"][:, 0], "gripping": rec["gripping"][:, 0]}
     keep = slice(None) if seconds is None else ev["time"] <= seconds + 1e-9
     spec = evaluation_spec(config, float(ev["time"][keep][-1]))
