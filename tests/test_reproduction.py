@@ -237,6 +237,42 @@ def test_a_committed_best_npz_evaluates_to_the_number_in_its_report(committed, t
     assert mu.get("climbed_step") == report.get("climbed_step")
 
 
+def _runs_in_training():
+    """Committed runs stopped mid-way (a checkpoint, no report yet): the next sitting resumes them."""
+    return sorted(p.parent.relative_to(REPO).as_posix() for p in (REPO / "results").glob("*/seed*/checkpoint.npz")
+                  if not (p.parent / "report.json").exists())
+
+
+@pytest.mark.skipif(not _runs_in_training(), reason="no committed run in training")
+@pytest.mark.parametrize("folder", _runs_in_training() or ["none"])
+def test_a_committed_run_in_training_can_be_resumed(folder):
+    """Its checkpoint is readable and at the last epoch of its metrics (or one before: a run
+    stopped between the two writes, which `--resume` truncates), so `reproduce` continues it."""
+    run = RunFolder(REPO / folder)
+    ckpt = run.load_checkpoint()
+    assert ckpt["epoch"] > 0
+    assert len(run.read_metrics()) in (ckpt["epoch"], ckpt["epoch"] + 1)
+    cfg = run.read_config()
+    assert ckpt["epoch"] < cfg["epochs"]
+    assert ckpt["pgpe"]["mu"].shape == ckpt["pgpe"]["sigma"].shape
+
+
+def test_git_keeps_a_five_segment_checkpoint_and_leaves_out_the_large_ones():
+    """A clean clone (the next sitting) holds a stopped 5-segment run's checkpoint; the
+    many-segment checkpoints (MBs), evaluations and videos stay out of git."""
+    import subprocess
+    if shutil.which("git") is None or not (REPO / ".git").exists():
+        pytest.skip("not a git checkout")
+
+    def ignored(path):
+        return subprocess.run(["git", "check-ignore", "-q", path], cwd=REPO).returncode == 0
+    assert not ignored("results/ground/seed7/checkpoint.npz")
+    assert not ignored("results/ground/seed7/best.npz")
+    for path in ("results/crawl40-sense/seed7/checkpoint.npz", "results/crawl80-sense/seed7/checkpoint.npz",
+                 "results/ground/seed7/evaluation.npz", "runs/crawl-sense/seed0/checkpoint.npz"):
+        assert ignored(path), path
+
+
 def test_learning_summary_of_a_known_curve():
     """The learning table's numbers on a ramp whose milestones are known by hand."""
     from sensecpg_mj.reproduction.report import learning
