@@ -69,8 +69,14 @@ def test_the_simulated_wave_is_measured():
 
 
 def test_climbed_step():
-    on_top = np.array([[0.36 + 0.07 * i, 0.115] for i in range(5)])
-    assert gait.climbed_step(on_top, 0.35, 0.08, 0.035)
+    on_top = np.array([[0.36 + 0.07 * i, 0.115] for i in range(5)])  # resting: centre r_seg above the 8 cm face
+    assert gait.climbed_step(on_top, 0.35, 0.08)
+    pressed = on_top.copy()
+    pressed[1, 1] = 0.115 - 0.003  # gripping, sunk 3 mm into the top: the contact's give, still on top
+    assert gait.climbed_step(pressed, 0.35, 0.08)
     below = on_top.copy()
-    below[0] = [0.30, 0.035]
-    assert not gait.climbed_step(below, 0.35, 0.08, 0.035)
+    below[0] = [0.30, 0.035]  # the tail still at the foot of the step
+    assert not gait.climbed_step(below, 0.35, 0.08)
+    against = on_top.copy()
+    against[0] = [0.33, 0.10]  # against the edge, centre above the face but not past the edge
+    assert not gait.climbed_step(against, 0.35, 0.08)

@@ -77,8 +77,13 @@ def gait_type(touching: np.ndarray, displacement: float, body_length: float,
     return "inching" if omega_fraction(touching) >= INCHING_FRACTION else "crawling"
 
 
-def climbed_step(positions: np.ndarray, step_x: float, step_height: float, r_seg: float,
-                 tolerance: float = 1e-3) -> bool:
-    """Whether every segment ends on top of the step. positions: (N, 2) at the end."""
+def climbed_step(positions: np.ndarray, step_x: float, step_height: float) -> bool:
+    """Whether every segment ends on top of the step. positions: (N, 2) at the end.
+
+    A segment is on top when its centre is past the step's edge and above its top face.
+    A resting segment's centre is r_seg above the face, less the contact's give (a few
+    mm, more while it presses down to grip), so the face itself is the bound: a
+    segment at the foot of the step has its centre r_seg above the floor, far below it.
+    """
     x, z = positions[:, 0], positions[:, 1]
-    return bool(np.all((x >= step_x) & (z >= step_height + r_seg - tolerance)))
+    return bool(np.all((x >= step_x) & (z > step_height)))

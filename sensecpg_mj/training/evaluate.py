@@ -160,7 +160,7 @@ def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int):
     }
     if terrain.kind == "step":
         final = rec["positions"][-1, 0]
-        out["climbed_step"] = gait.climbed_step(final, terrain.step_x, terrain.step_height, body.r_seg)
+        out["climbed_step"] = gait.climbed_step(final, terrain.step_x, terrain.step_height)
         out["step_height_m"] = terrain.step_height
         out["segments_past_step"] = int((final[:, 0] >= terrain.step_x).sum())
     if spec.fall_penalty:
