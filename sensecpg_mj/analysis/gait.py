@@ -82,8 +82,8 @@ def climbed_step(positions: np.ndarray, step_x: float, step_height: float) -> bo
 
     A segment is on top when its centre is past the step's edge and above its top face.
     A resting segment's centre is r_seg above the face, less the contact's give (a few
-    mm, more while it presses down to grip), so the face itself is the bound: a
-    segment at the foot of the step has its centre r_seg above the floor, far below it.
+    mm, more while it presses down to grip), so the face itself is the bound. A segment
+    short of the edge fails the first test; one past it rests on the face or is above it.
     """
     x, z = positions[:, 0], positions[:, 1]
     return bool(np.all((x >= step_x) & (z > step_height)))
