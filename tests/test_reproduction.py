@@ -1,6 +1,7 @@
 """The reproduction: the plan, re-evaluating saved parameters, the step sweep, the report."""
 
 import json
+import re
 import pathlib
 import shutil
 
@@ -176,7 +177,14 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     docs = tmp_path / "docs"
     docs.mkdir()
     (docs / "REPRODUCTION.md").write_text("# R\n\nprose\n\n<!-- report:methods -->\nold\n<!-- /report:methods -->\n\nend\n")
+    (docs / "figures").mkdir()
+    for stale in ("weights_crawl-sense_seed7.png", "weights_crawl-sense-heavy_seed7.png"):  # a seed gone or not best
+        (docs / "figures" / stale).write_bytes(b"old")
     summary = write_report(results, docs, log=lambda s: None)
+    best = max((0, 1), key=lambda k: json.loads((results / "crawl-sense" / f"seed{k}" / "report.json").read_text())
+               ["episode_reward"])
+    weights = sorted(f.name for f in (docs / "figures").glob("weights_crawl-sense*"))
+    assert weights == ["weights_crawl-sense-heavy_seed7.png", f"weights_crawl-sense_seed{best}.png"]
     assert "crawl-local" not in summary["methods"]["presets"]
     m = summary["methods"]["presets"]["crawl-sense"]
     assert m["seeds"] == [0, 1] and m["rows"]["epochs_done"]["mean"] == 2
@@ -304,3 +312,13 @@ def test_a_run_outside_the_working_folder_is_named_without_the_root():
     from sensecpg_mj.training.evaluate import _portable
     assert _portable("/somewhere/else/results/crawl-sense/seed0") == "results/crawl-sense/seed0"
     assert _portable("/tmp/run") == "tmp/run"  # not "//tmp/run"
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/REPRODUCTION.md", "docs/results.md", "docs/DECISIONS.md"])
+def test_every_figure_and_video_a_document_names_is_committed(doc):
+    text = (REPO / doc).read_text()
+    named = set(re.findall(r"(?:docs/)?figures/[\w.+-]+\.png", text)) | set(re.findall(r"videos/[\w.+-]+\.mp4", text))
+    missing = [n for n in sorted(named)
+               if not (REPO / "docs" / n.removeprefix("docs/")).exists() and not (REPO / n).exists()]
+    assert not missing, f"{doc} names files that are not there (rerun `sensecpg report results/ --out docs/` " \
+                        f"and point the prose at the figures it wrote): {missing}"

@@ -296,10 +296,16 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
               ("phase_differences", F.phase_differences, ["step-sense", "step-kuramoto"], 1)]
     for kind, fn, presets, k in single:
         for p in presets:
+            drawn = []
             for info in _best(runs.get(p, []), k):
                 if _ensure_record(info):
-                    files.append(fn(info.run, out / f"{kind}_{p}_seed{info.config['seed']}.png"))
-                    log(f"  {files[-1]}")
+                    drawn.append(fn(info.run, out / f"{kind}_{p}_seed{info.config['seed']}.png"))
+                    log(f"  {drawn[-1]}")
+            for old in out.glob(f"{kind}_{p}_seed*.png"):  # another seed is now the best: its old figure goes
+                if old.name not in {f.name for f in drawn}:
+                    old.unlink()
+                    log(f"  removed {old} (no longer among the best {k} of {p})")
+            files += drawn
     for infos in runs.values():  # each run folder gets its own figures, committed beside its results
         for info in infos:
             if not info.run.file("figures").exists() and _ensure_record(info):
