@@ -183,7 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="cap the epochs of the 40- and 80-segment runs (default: the paper's 2000)")
     rp.add_argument("--results", default="results", help="folder of the run folders (default results/)")
     rp.add_argument("--threads", type=_positive_int, help="simulation threads (default: all CPUs)")
-    rp.add_argument("--list", action="store_true", help="only show the plan and how far each run is")
+    rp.add_argument("--list", action="store_true",
+                    help="only show the plan, how far each run is and the hours of one core left, projected "
+                         "from the measured seconds an epoch")
     rp.add_argument("--quiet", action="store_true", help="no progress bars")
 
     sw = sub.add_parser("sweep-step", help="Fig. 7: evaluate step-trained runs on other step heights",
@@ -358,12 +360,22 @@ def _reproduce(args) -> int:
                           many_seeds=plan_lib.parse_seeds(args.many_seeds), epochs_many=args.epochs_many,
                           baseline_seeds=plan_lib.parse_seeds(args.baseline_seeds))
     if args.list:
-        print(f"{'preset':<16} {'seed':>4} {'epochs':>11} {'s/epoch':>8}  evaluated")
+        print(f"{'preset':<16} {'seed':>4} {'epochs':>11} {'s/epoch':>8}  evaluated  {'h left':>7}")
+        total, unknown = 0.0, []
         for item in items:
             st = plan_lib.status(item, args.results)
             spe = "—" if st["seconds_per_epoch"] is None else f"{st['seconds_per_epoch']:.1f}"
+            left = plan_lib.seconds_left(item, args.results)
+            if left is None:
+                unknown.append(f"{item.preset} seed {item.seed}")
+            else:
+                total += left
+            hours = "—" if left is None else ("" if left == 0 else f"{left / 3600:.2f}")
             print(f"{item.preset:<16} {item.seed:>4} {st['done']:>5}/{item.epochs:<5} {spe:>8}  "
-                  f"{'yes' if st['evaluated'] else 'no'}")
+                  f"{'yes' if st['evaluated'] else 'no':<9}  {hours:>7}")
+        print(f"left: {total / 3600:.1f} h of one core (epochs left x the mean seconds an epoch of the "
+              f"preset's finished seeds, measured beside other jobs)"
+              + (f"; not measured yet: {', '.join(unknown)}" if unknown else ""))
         return 0
     plan_lib.run_plan(items, results=args.results, threads=args.threads, progress=not args.quiet)
     return 0

@@ -76,6 +76,31 @@ def test_run_plan_resumes_and_skips_what_is_finished(tmp_path, monkeypatch):
 
 
 # -- the baselines' policy on the engine --------------------------------------------------
+def _fake_run(folder: pathlib.Path, seconds: list[float], finished: bool) -> None:
+    folder.mkdir(parents=True)
+    rows = ["epoch,mean,max,best,sigma_mean,seconds,diverged"]
+    rows += [f"{i},0,0,0,1,{s},0" for i, s in enumerate(seconds)]
+    (folder / "metrics.csv").write_text("\n".join(rows) + "\n")
+    if finished:
+        (folder / "report.json").write_text("{}")
+
+
+def test_the_hours_left_project_the_finished_seeds_cost_onto_the_epochs_left(tmp_path, capsys):
+    _fake_run(tmp_path / "condition-a" / "seed0", [10.0] * 100 + [30.0] * 100, finished=True)  # mean 20 s
+    _fake_run(tmp_path / "condition-a" / "seed1", [99.0] * 50, finished=False)  # its own cost is not used
+    item = lambda s: plan_lib.Item("condition-a", s, 200)  # noqa: E731
+    assert plan_lib.seconds_left(item(0), tmp_path) == 0.0
+    assert plan_lib.seconds_left(item(1), tmp_path) == pytest.approx(150 * 20.0)
+    assert plan_lib.seconds_left(item(2), tmp_path) == pytest.approx(200 * 20.0)
+    _fake_run(tmp_path / "ceiling" / "seed0", [40.0] * 20, finished=False)  # no finished seed: its own cost
+    assert plan_lib.seconds_left(plan_lib.Item("ceiling", 0, 200), tmp_path) == pytest.approx(180 * 40.0)
+    assert plan_lib.seconds_left(plan_lib.Item("ground", 0, 200), tmp_path) is None
+    assert cli.main(["reproduce", "--list", "--seeds", "0-2", "--only", "condition-a,ground",
+                     "--results", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "left: 1.9 h of one core" in out and "not measured yet: ground seed 0, ground seed 1, ground seed 2" in out
+
+
 def test_tanh_linear_is_f_max_tanh_of_w_f_plus_b(crawl_spec):
     c = TanhLinear(crawl_spec)
     a, m = 2 * crawl_spec.config.body.n_oscillators, crawl_spec.n_mechanosensors

@@ -29,8 +29,8 @@ from sensecpg_mj.training.presets import PRESETS, get_preset
 from sensecpg_mj.training.run import RunFolder
 from sensecpg_mj.training.sweep import run_folder_done
 
-__all__ = ["Item", "plan", "status", "run_plan", "parse_seeds", "FIVE_SEGMENT", "MANY_SEGMENT", "BASELINES",
-           "RESULTS"]
+__all__ = ["Item", "plan", "status", "seconds_left", "run_plan", "parse_seeds", "FIVE_SEGMENT", "MANY_SEGMENT",
+           "BASELINES", "RESULTS"]
 
 RESULTS = pathlib.Path("results")
 FIVE_SEGMENT = ("crawl-sense", "crawl-local", "crawl-kuramoto", "step-sense", "step-local", "step-kuramoto",
@@ -108,6 +108,27 @@ def status(item: Item, results: pathlib.Path = RESULTS) -> dict:
     return {"preset": item.preset, "seed": item.seed, "epochs": item.epochs, "done": len(rows),
             "evaluated": run_folder_done(run.path, item.epochs),
             "seconds_per_epoch": (sum(secs) / len(secs)) if secs else None}
+
+
+def seconds_left(item: Item, results: pathlib.Path = RESULTS) -> float | None:
+    """The projected seconds of one core this item still needs: its epochs left times
+    the mean seconds an epoch measured on the finished seeds of the same preset in
+    `results` (all their epochs pooled), or on the item's own epochs when no seed of it
+    has finished; None when nothing of it has been measured. 0 for a finished run. The
+    measured epochs ran beside whatever else the machine was doing, so this projects
+    the same conditions, not an idle machine."""
+    st = status(item, results)
+    if st["evaluated"]:
+        return 0.0
+    secs = []
+    for folder in sorted(pathlib.Path(results, item.preset).glob("seed*")):
+        if folder != item.folder(results) and run_folder_done(folder, item.epochs):
+            secs += [float(r["seconds"]) for r in RunFolder(folder).read_metrics()]
+    if not secs:
+        secs = [float(r["seconds"]) for r in RunFolder(item.folder(results)).read_metrics()]
+    if not secs:
+        return None
+    return max(item.epochs - st["done"], 0) * sum(secs) / len(secs)
 
 
 def run_plan(items: list[Item], results: pathlib.Path = RESULTS, threads: int | None = None,
