@@ -75,7 +75,6 @@ def test_run_plan_resumes_and_skips_what_is_finished(tmp_path, monkeypatch):
     assert calls == [False]
 
 
-# -- the baselines' policy on the engine --------------------------------------------------
 def _fake_run(folder: pathlib.Path, seconds: list[float], finished: bool) -> None:
     folder.mkdir(parents=True)
     rows = ["epoch,mean,max,best,sigma_mean,seconds,diverged"]
@@ -101,6 +100,7 @@ def test_the_hours_left_project_the_finished_seeds_cost_onto_the_epochs_left(tmp
     assert "left: 1.9 h of one core" in out and "not measured yet: ground seed 0, ground seed 1, ground seed 2" in out
 
 
+# -- the baselines' policy on the engine --------------------------------------------------
 def test_tanh_linear_is_f_max_tanh_of_w_f_plus_b(crawl_spec):
     c = TanhLinear(crawl_spec)
     a, m = 2 * crawl_spec.config.body.n_oscillators, crawl_spec.n_mechanosensors
