@@ -102,6 +102,34 @@ def test_run_folder_contents_report_and_figures(tmp_path):
     names = sorted(p.name for p in figs.iterdir())
     assert "learning_curves.png" in names and len(names) == 5
     assert all((figs / n).stat().st_size > 5000 for n in names)
+    from PIL import Image
+    assert all(Image.open(figs / n).mode == "P" for n in names)  # written as palette PNGs (compact_png)
+
+
+def test_compact_png_keeps_the_picture_and_halves_it(tmp_path):
+    """The palette PNG the figures are written as looks like matplotlib's RGBA render of
+    the same figure (a heatmap with a colorbar, a line, text) and takes fewer bytes."""
+    import io
+    import matplotlib.pyplot as plt
+    from PIL import Image
+    from sensecpg_mj.analysis.figures import compact_png
+
+    fig, ax = plt.subplots(figsize=(6, 3))
+    fig.colorbar(ax.imshow(np.random.default_rng(0).uniform(0, 1, (8, 13)), cmap="viridis"))
+    ax.plot(3 * np.sin(np.linspace(0, 10, 200)) + 4, "r")
+    ax.set_title("weights")
+    rgba = io.BytesIO()
+    fig.savefig(rgba, dpi=120, format="png")
+    plt.close(fig)
+    out = compact_png(io.BytesIO(rgba.getvalue()), tmp_path / "fig.png")
+    original = np.asarray(Image.open(io.BytesIO(rgba.getvalue())).convert("RGB"), float)
+    palette = Image.open(out)
+    assert palette.mode == "P" and palette.size == (original.shape[1], original.shape[0])
+    error = np.abs(np.asarray(palette.convert("RGB"), float) - original)  # 0-255 a channel
+    assert error.mean() < 1.0 and np.percentile(error.max(axis=-1), 99) < 16
+    assert out.stat().st_size < 0.6 * len(rgba.getvalue())
+    with pytest.raises(OSError):  # not an image: Pillow's error, not a silent empty file
+        compact_png(io.BytesIO(b"not a png"), tmp_path / "bad.png")
 
 
 def test_ceiling_report_says_whether_it_fell(tmp_path):

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import collections
+import io
 import pathlib
 
 import matplotlib
@@ -17,13 +18,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
 
 from sensecpg_mj.controllers import make_controller  # noqa: E402
 from sensecpg_mj.suite.caterpillar import TaskSpec  # noqa: E402
 from sensecpg_mj.training.run import RunFolder  # noqa: E402
 
 __all__ = ["learning_curves", "phase_heatmap", "weight_heatmap", "phase_differences", "pca_trajectory",
-           "body_state", "step_sweep", "plot_runs", "SMOOTH_EPOCHS"]
+           "body_state", "step_sweep", "plot_runs", "compact_png", "SMOOTH_EPOCHS"]
 
 SMOOTH_EPOCHS = 20  # "Curves are smoothed over every 20 epochs" (Fig. 3)
 
@@ -215,10 +217,30 @@ def _spec(run: RunFolder) -> TaskSpec:
     return TaskSpec.from_dict(run.read_config()["task"])
 
 
+PNG_COLOURS = 256  # a palette PNG: half the bytes of matplotlib's RGBA one (docs/DECISIONS.md)
+
+
+def compact_png(source, path) -> pathlib.Path:
+    """Write the image in `source` (a path or a file object) to `path` as a PNG of
+    PNG_COLOURS colours. The committed run folders hold five figures each, and the
+    reproduction must stay under about 30 MB: on these plots (white background, one
+    colormap, text) the palette costs no visible detail and halves the size."""
+    with Image.open(source) as image:
+        palette = image.convert("RGB").quantize(PNG_COLOURS, method=Image.Quantize.MEDIANCUT)
+    palette.save(path, format="PNG", optimize=True)
+    return pathlib.Path(path)
+
+
 def _save(fig, path) -> pathlib.Path:
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    if path.suffix.lower() == ".png":
+        buffer = io.BytesIO()
+        fig.savefig(buffer, dpi=120, format="png")
+        buffer.seek(0)
+        compact_png(buffer, path)
+    else:  # another format matplotlib knows (pdf, svg, ...), as it writes it
+        fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
