@@ -302,3 +302,24 @@ def test_a_run_saved_before_seg_damping_existed_resumes(tmp_path):
     path.write_text(json.dumps(config))
     train(TrainSettings("crawl-sense", epochs=2, out=str(out), resume=True, **SMALL), progress=False)
     assert len(metrics(out)) == 2
+
+
+def test_a_long_figure_title_is_wrapped_to_fit_the_figure():
+    """The report titles the ablations' learning curves with the table's long caption;
+    drawn, every line of it must lie inside the figure, and no word may be lost."""
+    import matplotlib.pyplot as plt
+
+    from sensecpg_mj.analysis.figures import fit_title
+
+    caption = ("Ablations: a preset with some settings changed (not the paper's experiments); the paper's "
+               "column is the unchanged experiment's\nsmoothed over 20 epochs; band: ± std over seeds")
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    wrapped = fit_title(caption, fig, fontsize=10)
+    title = ax.set_title(wrapped, fontsize=10)
+    fig.tight_layout()
+    fig.canvas.draw()
+    box, frame = title.get_window_extent(), fig.bbox
+    plt.close(fig)
+    assert box.x0 >= frame.x0 and box.x1 <= frame.x1
+    assert wrapped.split() == caption.split() and wrapped.count("\n") > caption.count("\n")
+    assert fit_title("short\ntitle", fig, fontsize=10) == "short\ntitle"

@@ -12,6 +12,7 @@ from __future__ import annotations
 import collections
 import io
 import pathlib
+import textwrap
 
 import matplotlib
 
@@ -63,10 +64,18 @@ def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, ke
         ax.fill_between(x, m - s, m + s, color=line.get_color(), alpha=0.2, lw=0)
     ax.set_xlabel("epoch")
     ax.set_ylabel(f"{key} episodic reward (m)")
-    ax.set_title(title or f"learning curves, smoothed over {smooth} epochs; band = +- std over runs", fontsize=10)
+    ax.set_title(fit_title(title or f"learning curves, smoothed over {smooth} epochs; band = +- std over runs",
+                           fig, fontsize=10), fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def fit_title(title: str, fig, fontsize: float) -> str:
+    """`title` with each of its lines wrapped at word boundaries so that it fits the
+    width of `fig` (a long table caption would otherwise be cut off at both sides)."""
+    per_line = max(20, int(fig.get_figwidth() * 72 / (0.6 * fontsize)))  # a character is ~0.6 em wide
+    return "\n".join(textwrap.fill(line, per_line) or line for line in title.splitlines())
 
 
 def _label(config: dict) -> str:
