@@ -26,7 +26,7 @@ from sensecpg_mj.suite.caterpillar import TaskSpec  # noqa: E402
 from sensecpg_mj.training.run import RunFolder  # noqa: E402
 
 __all__ = ["learning_curves", "phase_heatmap", "weight_heatmap", "phase_differences", "pca_trajectory",
-           "body_state", "step_sweep", "plot_runs", "compact_png", "SMOOTH_EPOCHS"]
+           "body_state", "step_sweep", "plot_runs", "compact_png", "fit_title", "SMOOTH_EPOCHS"]
 
 SMOOTH_EPOCHS = 20  # "Curves are smoothed over every 20 epochs" (Fig. 3)
 
