@@ -390,6 +390,7 @@ def closed_loop(run_path, params: str = "best", seconds: float = 20.0, damping: 
         dx = float(rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
         out[name] = {"displacement_m": dx, "highest_rise_m": float(pos[:, :, 1].max() - body.r_seg),
                      "turned_over_fraction": gait_lib.turned_over_fraction(pos),
+                     "flight_fraction": gait_lib.flight_fraction(rec["touching"][:, 0]),
                      "gait_type": gait_lib.gait_type(rec["touching"][:, 0], dx, body.body_length, pos)}
     return out
 
@@ -460,6 +461,7 @@ def main(argv: list[str] | None = None) -> int:
             m = r[name]
             print(f"{name:<10} displacement {m['displacement_m']:+.3f} m in {args.seconds:g} s, highest rise "
                   f"{m['highest_rise_m']:.3f} m, turned over {100 * m['turned_over_fraction']:.1f} % of the time, "
+                  f"in flight {100 * m['flight_fraction']:.1f} %, "
                   f"{m['gait_type']}")
         if args.json:
             print(json.dumps(r))

@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, strategies as st
+from hypothesis.extra.numpy import arrays
 
 from sensecpg_mj import gaits
 from sensecpg_mj.analysis import gait
@@ -58,6 +60,46 @@ def test_a_body_that_turns_over_is_flipping():
     reared[100:150, :, 0] = [0.296, 0.35, 0.359, 0.327, 0.295]
     assert gait.turned_over_fraction(reared) == 0.0
     assert gait.gait_type(crawl, 1.0, 0.35, reared) == "crawling"
+
+
+def test_a_body_that_lands_from_flights_is_leaping():
+    """No segment on the substrate for a twentieth of the episode or more, landing each
+    time, is a leap; a body that leaves for good (off a ceiling) is not in flight."""
+    t = np.arange(200)
+    n = 5
+    x = np.tile(0.07 * np.arange(n), (200, 1)) + 0.001 * t[:, None]
+    positions = np.stack([x, np.full_like(x, 0.035)], axis=-1)
+    leap = np.ones((200, n), bool)
+    leap[t % 40 < 4] = False  # 4 of every 40 steps in the air, landing after each
+    leap[:4] = True  # it starts on the ground
+    assert gait.flight_fraction(leap) == pytest.approx(16 / 200)
+    assert gait.gait_type(leap, 1.0, 0.35, positions) == "leaping"
+    short = np.ones((200, n), bool)
+    short[50:59] = False  # one hop of 9 steps: under a twentieth of the episode
+    assert gait.flight_fraction(short) == pytest.approx(9 / 200)
+    assert gait.gait_type(short, 1.0, 0.35, positions) == "crawling"
+    fell = np.ones((200, n), bool)
+    fell[100:] = False  # off the substrate for good, half the episode
+    assert gait.flight_fraction(fell) == 0.0
+    assert gait.gait_type(fell, 1.0, 0.35, positions) == "crawling"
+    assert gait.flight_fraction(np.zeros((200, n), bool)) == 0.0
+    flipped = positions.copy()
+    flipped[100:150, :, 0] = flipped[100:150, ::-1, 0]
+    assert gait.gait_type(leap, 1.0, 0.35, flipped) == "flipping"  # a flip names the gait first
+    assert gait.gait_type(leap, 0.001, 0.35, positions) == "none"
+
+
+@given(arrays(bool, st.tuples(st.integers(1, 60), st.integers(1, 6))))
+def test_flight_is_the_time_in_the_air_before_the_last_touch(touching):
+    """In flight never exceeds the time with no segment down, and equals it when the
+    episode ends on the substrate; a body that never touches is never in flight."""
+    air = ~touching.any(axis=1)
+    f = gait.flight_fraction(touching)
+    assert 0.0 <= f <= air.mean() + 1e-12
+    if not air[-1]:
+        assert f == pytest.approx(air.mean())
+    if air.all():
+        assert f == 0.0
 
 
 def test_the_simulated_wave_is_measured():

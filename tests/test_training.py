@@ -83,7 +83,7 @@ def test_run_folder_contents_report_and_figures(tmp_path):
     report = json.loads((out / "report.json").read_text())
     for key in ("displacement_m", "gait_frequency_hz", "body_lengths_per_cycle", "gait_type", "climbed_step"):
         assert key in report
-    assert report["seconds"] == 3.0 and report["gait_type"] in ("inching", "crawling", "flipping", "none")
+    assert report["seconds"] == 3.0 and report["gait_type"] in ("inching", "crawling", "leaping", "flipping", "none")
     with np.load(out / "best.npz") as z:
         assert z["theta"].shape == (240,) and "part_W_cos" in z.files
     assert "best_sample" in report and (out / "mu.npz").exists() and config["eval_seconds"] == 3.0

@@ -1,4 +1,4 @@
-"""Gait measures of an episode: frequency, body lengths per cycle, inching, crawling or flipping.
+"""Gait measures of an episode: frequency, body lengths per cycle, inching, crawling, leaping or flipping.
 
 Each takes arrays recorded by `Engine.run(..., record=True)` for one copy.
 """
@@ -9,12 +9,17 @@ import math
 
 import numpy as np
 
-__all__ = ["gait_frequency", "body_lengths_per_cycle", "omega_fraction", "turned_over_fraction", "gait_type",
-           "climbed_step", "INCHING_FRACTION"]
+__all__ = ["gait_frequency", "body_lengths_per_cycle", "omega_fraction", "turned_over_fraction", "flight_fraction",
+           "gait_type", "climbed_step", "INCHING_FRACTION", "LEAPING_FRACTION"]
 
 INCHING_FRACTION = 0.05
 """A gait is inching when the body is arched off the substrate (see `omega_fraction`)
 for at least this fraction of the episode."""
+
+LEAPING_FRACTION = 0.05
+"""A gait is leaping when the body is in flight (see `flight_fraction`) for at least this
+fraction of the episode: the same bar as inching's, a posture held for a twentieth of the
+episode marks the gait. The paper's caterpillars always keep a segment on the substrate."""
 
 
 def gait_frequency(phases: np.ndarray, time: np.ndarray, n_rtts: int, skip: float = 0.5) -> float:
@@ -63,17 +68,35 @@ def turned_over_fraction(positions: np.ndarray) -> float:
     return float((np.diff(positions[:, :, 0], axis=1) < 0).all(axis=1).mean())
 
 
+def flight_fraction(touching: np.ndarray) -> float:
+    """Fraction of the time the body is in flight: no segment touches the substrate, in a
+    flight that ends with the body landing on it again. A body that leaves the substrate
+    for good (falls off a ceiling) is not in flight after its last touch, and neither is
+    one still in the air when the episode ends. touching: (T, N)."""
+    touching = np.asarray(touching, dtype=bool)
+    on = touching.any(axis=1)
+    if not on.any():
+        return 0.0
+    last = int(np.flatnonzero(on)[-1])
+    return float((~on[:last]).sum() / len(on))
+
+
 def gait_type(touching: np.ndarray, displacement: float, body_length: float,
               positions: np.ndarray | None = None) -> str:
     """'inching' (the paper's inchworm gait: the ends hold in turn while the middle
     arches off the substrate), 'crawling' (lifts travel along a body that keeps
-    touching down), 'none' when the body moves less than 1 % of its length, or, given
-    the (T, N, 2) positions, 'flipping' when the body was turned over at any time of the
-    episode (`turned_over_fraction` > 0), a gait the paper's caterpillars do not have."""
+    touching down), 'none' when the body moves less than 1 % of its length, or two
+    gaits the paper's caterpillars do not have: given the (T, N, 2) positions,
+    'flipping' when the body was turned over at any time of the episode
+    (`turned_over_fraction` > 0), and 'leaping' when it lands upright from flights
+    that fill at least `LEAPING_FRACTION` of the episode (`flight_fraction`). The
+    first that applies, in that order, names the gait."""
     if abs(displacement) < 0.01 * body_length:
         return "none"
     if positions is not None and turned_over_fraction(positions) > 0:
         return "flipping"
+    if flight_fraction(touching) >= LEAPING_FRACTION:
+        return "leaping"
     return "inching" if omega_fraction(touching) >= INCHING_FRACTION else "crawling"
 
 

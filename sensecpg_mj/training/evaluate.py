@@ -1,7 +1,7 @@
 """Evaluation of a trained run: one episode of the final mu, a report and a record.
 
 report.json holds the displacement, the gait frequency (from the RTTS phases), the
-body lengths per cycle, the gait type (inching or crawling, `analysis.gait`), and
+body lengths per cycle, the gait type (inching, crawling, leaping or flipping, `analysis.gait`), and
 where they apply whether the body climbed the step or fell off the ceiling; under
 `best_sample`, the same for best.npz. mu.npz keeps the evaluated mu, so that a run
 folder without its checkpoint (committed results) can be evaluated again.
@@ -153,6 +153,7 @@ def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int):
         "gait_type": gait.gait_type(touching, disp, body.body_length, rec["positions"][:, 0]),
         "omega_fraction": gait.omega_fraction(touching),
         "turned_over_fraction": gait.turned_over_fraction(rec["positions"][:, 0]),
+        "flight_fraction": gait.flight_fraction(touching),
         # how far a centre sank into the substrate: MuJoCo's contact at work (docs/DECISIONS.md, "Divergence")
         "deepest_penetration_m": _deepest(model_lib.depth_into_substrate(spec.config, rec["positions"][:, 0])),
         "grip_fraction": float(rec["gripping"][:, 0].mean()),
