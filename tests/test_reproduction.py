@@ -231,7 +231,7 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     assert deep["n"] == 2 and 0.0 <= deep["mean"] < 0.035  # in the contact's give, not through it
     assert f"| `crawl-sense` | deepest a segment's centre sank into the substrate" in md
     figs = {p.name.rsplit("_seed", 1)[0] for p in (docs / "figures").iterdir()}
-    assert {"learning_curves_methods.png", "learning_curves_ablations.png", "learning_curves_step.png", "step_sweep.png", "phases_crawl-sense",
+    assert {"learning_curves_methods.png", "learning_curves_ablations_crawl-sense.png", "learning_curves_ablations_crawl-kuramoto.png", "learning_curves_step.png", "step_sweep.png", "phases_crawl-sense",
             "pca_crawl-sense", "weights_crawl-sense", "weights_step-sense", "phase_differences_step-sense"} <= figs
     for run in ("crawl-sense/seed0", "crawl-sense/seed1", "step-sense/seed0"):
         assert (results / run / "figures" / "learning_curves.png").exists(), run

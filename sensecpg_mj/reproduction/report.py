@@ -281,13 +281,20 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
     def runs_of(*presets):
         return [i.run for p in presets for i in runs.get(p, []) if i.metrics]
 
+    note = f"smoothed over {F.SMOOTH_EPOCHS} epochs; band: ± std over seeds"
     for key, title, presets, _ in _groups(runs):
-        if key == ABLATIONS[0]:  # each ablation beside the experiment it changes
-            presets = sorted({runs[p][0].base for p in presets} & set(runs)) + list(presets)
+        if key == ABLATIONS[0]:
+            # one figure per changed preset, each ablation beside the experiment it changes
+            # (on one axis the 5 cm-a-step crawl curves vanish under condition A's 30 m)
+            for base in sorted({runs[p][0].base for p in presets}):
+                rr = runs_of(*([base] if base in runs else []), *(p for p in presets if runs[p][0].base == base))
+                if rr:
+                    files.append(F.learning_curves(rr, out / f"learning_curves_{key}_{base}.png",
+                                                   title=f"Ablations of {base} (not the paper's experiments)\n{note}"))
+            continue
         rr = runs_of(*presets)
         if rr:
-            files.append(F.learning_curves(rr, out / f"learning_curves_{key}.png",
-                                           title=f"{title}\nsmoothed over {F.SMOOTH_EPOCHS} epochs; band: ± std over seeds"))
+            files.append(F.learning_curves(rr, out / f"learning_curves_{key}.png", title=f"{title}\n{note}"))
     single = [("phases", F.phase_heatmap, ["crawl-sense", "crawl40-sense", "crawl80-sense"], 1),
               ("pca", F.pca_trajectory, ["crawl-sense"], 1),
               ("weights", F.weight_heatmap, ["crawl-sense", "crawl-local", "condition-a", "condition-b", "ground",
