@@ -285,7 +285,7 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
     for key, title, presets, _ in _groups(runs):
         if key == ABLATIONS[0]:
             # one figure per changed preset, each ablation beside the experiment it changes
-            # (on one axis the 5 cm-a-step crawl curves vanish under condition A's 30 m)
+            # (on one axis the crawl curves, about 2.5 m an episode, vanish under condition A's 30 m)
             for base in sorted({runs[p][0].base for p in presets}):
                 rr = runs_of(*([base] if base in runs else []), *(p for p in presets if runs[p][0].base == base))
                 if rr:
