@@ -267,7 +267,8 @@ class Terrain:
     """Height of the step, m (Nonsteady motion: 8.0 cm)."""
     step_x: float = 0.35
     """x position of the step's face, m (35 cm). A segment's centre is blocked
-    there while it is lower than the step top plus r_seg, as in the paper."""
+    there while it is lower than the step top plus r_seg (the paper's bound is
+    eps_hampered lower; docs/DECISIONS.md, "The step in centre space")."""
     eps_hampered: float = 1.0e-3
     """epsilon_hampered of Eq. (14), m."""
 
@@ -303,9 +304,11 @@ class SimOptions:
     collision surface is offset by r_seg - contact_radius, so contacts act at the
     centre and a turning segment cannot roll (the paper's point masses slide)."""
     grip_impedance: float = 0.05
-    """MuJoCo impedance d of a gripper weld. With solref = (-k_grip (1 - d) / m_seg, 0)
-    the weld is a spring of stiffness k_grip; the segment's inertia along the held
-    directions grows by 1 / (1 - d). See docs/DECISIONS.md."""
+    """MuJoCo impedance d of a gripper equality (a connect by default). With solref =
+    (-k_grip (1 - d) w, 0), w the segment's body_invweight0 (about 2 / (3 m_seg)), the
+    grip is a spring of stiffness k_grip; the segment's inertia along the held
+    directions grows by about 8 % at d = 0.05. See docs/DECISIONS.md, "How the connect
+    maps onto k_grip"."""
     hold_impedance: float = 0.99
     """solimp d of the tendon equality that holds a gripping segment's z: hard."""
     hold_timeconst: float | None = None
@@ -387,7 +390,8 @@ def default_timestep(body: BodyConfig) -> float:
     return 0.001 if body.k_rtts <= 1.0 else 0.0005
 
 
-# The stiffest contact MuJoCo integrates stably has a time constant of two timesteps.
+# The contacts of the soft bodies (k_RTTS <= 1). The stiff bodies get the stiffest
+# contact MuJoCo integrates stably, a time constant of two timesteps.
 _CONTACT_TIMECONST_SOFT_BODIES = 0.005
 
 

@@ -18,7 +18,7 @@ Oscillators are ordered RTTS 1..N-2, then grippers 0..N-1; an action is
 Timing within a control step k (t_k = k * 0.01 s):
 1. `observe` reads the sensors. MuJoCo computes forces, contacts and body
    positions at the start of a physics substep, so they describe t_k - dt, the
-   start of the last substep (dt = 1 or 2 ms): a sensor latency of one substep.
+   start of the last substep (dt = 0.5, 1 or 2 ms): a sensor latency of one substep.
 2. the policy maps the observation to an action;
 3. `apply` integrates Eq. (1) to phi_{k+1}, sets the RTTS targets from phi_{k+1},
    decides the grips from phi_{k+1} and the contacts of step 1, and moves the

@@ -57,7 +57,9 @@ directly by `grip_lift` (docs/DECISIONS.md)."""
 # (task, lag): the open-loop waves compared; all are periodic (not chaotic) in both
 # models, as `python -m sensecpg_mj.stability --accuracy` shows.
 GAITS = (("crawl", 0.5), ("crawl", 1.0), ("condition_a", 0.5), ("condition_a", 1.0), ("condition_b", 1.57))
-# The same waves with the grippers off (theta_grip = -1: sin(phi) <= -1 never holds):
+# The same waves with the grippers off (theta_grip = -1: sin(phi) <= -1 holds only at
+# phi = 3 pi / 2 exactly, where the travelling wave starts the tail's gripper, so that
+# gripper holds for the first control step, 0.01 s, in both models, and none after):
 # friction and contact alone, where the shared notes' prototypes differed by 2x.
 NO_GRIP = {"theta_grip": -1.0}
 GAITS_NO_GRIP = (("crawl", 0.5), ("crawl", 1.0))
