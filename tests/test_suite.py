@@ -171,3 +171,9 @@ def test_the_step_blocks_the_head_and_raises_the_hamper_flag(wave):
     # the flag is exactly Eq. (14) evaluated at the head
     hampered = (head[:, 1] <= t.height(head[:, 0] + spec.config.sim.touch_tolerance) + 0.035 - t.eps_hampered)
     np.testing.assert_array_equal(flag.astype(bool), hampered)
+    # on the flat ground before the step the head of this wave sinks less than eps_hampered,
+    # so the flag stays 0 there, as under the paper's hard contact (trained gaits that press
+    # harder do raise it off the face: docs/DECISIONS.md, "The hamper flag")
+    flat = head[:, 0] < t.step_x - 0.02
+    assert flat.sum() > 100 and flag[flat].max() == 0.0
+    assert (spec.config.body.r_seg - head[flat, 1]).max() < t.eps_hampered
