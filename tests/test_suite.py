@@ -176,4 +176,4 @@ def test_the_step_blocks_the_head_and_raises_the_hamper_flag(wave):
     # harder do raise it off the face: docs/DECISIONS.md, "The hamper flag")
     flat = head[:, 0] < t.step_x - 0.02
     assert flat.sum() > 100 and flag[flat].max() == 0.0
-    assert (spec.config.body.r_seg - head[flat, 1]).max() < t.eps_hampered
+    assert (0.035 - head[flat, 1]).max() < t.eps_hampered  # r_seg = 0.035, as above
