@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 ray = pytest.importorskip("ray")
+# Under pytest-xdist (`-n auto --dist loadgroup`) one worker runs them all: one Ray instance at a time.
+pytestmark = pytest.mark.xdist_group("ray")
 
 from sensecpg_mj import cli  # noqa: E402
 from sensecpg_mj.training import backends  # noqa: E402
@@ -142,7 +144,7 @@ def test_an_interrupted_sweep_on_ray_stops_its_running_runs(local_ray, tmp_path,
 
     def train_or_interrupt(s, **kw):
         if s.seed == 1:
-            assert started.wait(60)
+            assert started.wait(600)  # generous: a loaded machine (parallel tests) starts Ray workers slowly
             raise KeyboardInterrupt
         return real(s, **kw)
 

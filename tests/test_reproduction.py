@@ -1,6 +1,7 @@
 """The reproduction: the plan, re-evaluating saved parameters, the step sweep, the report."""
 
 import json
+import os
 import re
 import pathlib
 import shutil
@@ -245,11 +246,22 @@ def test_report_of_an_empty_folder_is_a_clear_error(tmp_path, capsys):
 
 
 # -- the committed results ------------------------------------------------------------------
-def _committed_runs():
-    """Every committed 5-segment run (the 40- and 80-segment ones take minutes to evaluate)."""
-    return sorted(p.parent.relative_to(REPO).as_posix() for p in (REPO / "results").glob("*/seed*/report.json")
-                  if (p.parent / "best.npz").exists() and (p.parent / "mu.npz").exists()
-                  and not p.parent.parent.name.startswith(("crawl40", "crawl80")))
+ALL_RESULTS = os.environ.get("SENSECPG_CHECK_ALL_RESULTS") == "1"
+"""Re-evaluate every committed run, not only one seed a folder (two 100 s episodes a run)."""
+
+
+def _committed_runs(every: bool = ALL_RESULTS):
+    """The committed 5-segment runs (the 40- and 80-segment ones take minutes to evaluate):
+    the highest seed of each results folder (a preset or an ablation: the seed a sitting
+    added last), or with SENSECPG_CHECK_ALL_RESULTS=1 every seed (on this 2-core machine
+    that adds about 10 minutes to the suite)."""
+    runs = sorted((p.parent for p in (REPO / "results").glob("*/seed*/report.json")
+                   if (p.parent / "best.npz").exists() and (p.parent / "mu.npz").exists()
+                   and not p.parent.parent.name.startswith(("crawl40", "crawl80"))),
+                  key=lambda r: (r.parent.name, int(r.name.removeprefix("seed"))))
+    if not every:
+        runs = [r for i, r in enumerate(runs) if i == len(runs) - 1 or runs[i + 1].parent != r.parent]
+    return [r.relative_to(REPO).as_posix() for r in runs]
 
 
 @pytest.mark.skipif(not _committed_runs(), reason="no committed 5-segment results yet")
