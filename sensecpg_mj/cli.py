@@ -84,13 +84,16 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-seconds", type=_positive_float,
                    help="length of the final evaluation episode (default: the preset's, 100 s)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
-    o = t.add_argument_group("ablations: change the preset's body or terrain (the run is labelled with the "
+    o = t.add_argument_group("ablations: change the preset's body, terrain or fall penalty (the run is labelled with the "
                              "change, and the report keeps it out of the paper's tables)")
     o.add_argument("--body", action="append", default=[], metavar="KEY=VALUE",
                    help="a body field (Table 1's symbols, see sensecpg_mj.config.BodyConfig), e.g. m_seg=0.03; "
                         "repeat for more")
     o.add_argument("--terrain", action="append", default=[], metavar="KEY=VALUE",
                    help="a terrain field, e.g. step_height=0.09 (the kind cannot change)")
+    o.add_argument("--fall-penalty", choices=("on", "off"), default=None,
+                   help="on: a fall (no segment on the substrate) ends the episode with the paper's penalty, "
+                        "-10 (1 - T_on / T_episode); the ceiling has it, the ground not (docs/DECISIONS.md)")
     b = t.add_argument_group("where the episodes run (same results on either; docs/CLUSTER.md)")
     b.add_argument("--backend", choices=BACKENDS, default=d.backend,
                    help="local: the engine in this process (default); ray: Ray workers (extra: .[ray])")
@@ -309,7 +312,8 @@ def _train(args) -> int:
                              mu_lr=args.mu_lr, sigma_lr=args.sigma_lr, ranking=args.ranking,
                              optimizer=args.optimizer, episode_seconds=args.episode_seconds,
                              eval_seconds=args.eval_seconds, backend=args.backend, address=args.address,
-                             workers=args.workers, body=body or None, terrain=terrain or None)
+                             workers=args.workers, body=body or None, terrain=terrain or None,
+                             fall_penalty=None if args.fall_penalty is None else args.fall_penalty == "on")
     return _run_training("train", train, settings, args.quiet)
 
 

@@ -13,8 +13,8 @@ def linear_policies(spec, p, seed, scale=1.0):
     return [(lambda o, wi=w[i], bi=b[i]: wi @ o["mechanosensors"] + bi) for i in range(p)]
 
 
-def single_env_trajectory(task, time_limit, f, sim=None):
-    env = suite.load("caterpillar", task, task_kwargs={"time_limit": time_limit, "sim": sim or {}})
+def single_env_trajectory(task, time_limit, f, sim=None, **task_kwargs):
+    env = suite.load("caterpillar", task, task_kwargs={"time_limit": time_limit, "sim": sim or {}, **task_kwargs})
     ts = env.reset()
     qpos, sensors, ret = [env.physics.data.qpos.copy()], [ts.observation["mechanosensors"]], 0.0
     while not ts.last():
@@ -94,6 +94,23 @@ def test_fall_matches_the_environment():
     _, _, ret = single_env_trajectory("ceiling", 5.0, lambda o: np.zeros(16))
     assert r.returns[0] == pytest.approx(ret, abs=1e-12)
     assert r.returns[0] == pytest.approx(-10 * (1 - (r.fell_at[0] + 1) * 0.01 / 5.0), abs=1e-12)
+
+
+def test_the_fall_penalty_on_the_ground_is_the_ceilings_rule():
+    """The other reading of the paper (`fall_penalty=True` on the ground): the stiff body's
+    open-loop wave jumps clear of the ground within its first second, which ends the
+    episode with -10 (1 - T_on / T_episode), in the engine and the environment alike; the
+    ground task as trained here lets the body land again."""
+    spec = suite.task_spec("ground", time_limit=5.0, fall_penalty=True)
+    r = engine.Engine(spec, 1, threads=1).run(np.zeros(16))
+    assert r.fell[0] and 0 < r.fell_at[0] < 100
+    assert r.returns[0] == pytest.approx(-10 * (1 - (r.fell_at[0] + 1) * 0.01 / 5.0), abs=1e-12)
+    _, _, ret = single_env_trajectory("ground", 5.0, lambda o: np.zeros(16), fall_penalty=True)
+    assert r.returns[0] == pytest.approx(ret, abs=1e-12)
+    plain = engine.Engine(suite.task_spec("ground", time_limit=5.0), 1, threads=1).run(np.zeros(16), record=True)
+    assert not plain.fell[0] and (~plain.record["touching"][:, 0].any(axis=1)).any()  # it flies, and lands
+    with pytest.raises(ValueError, match="fall_penalty must be True, False or None"):
+        suite.task_spec("ground", fall_penalty="yes")
 
 
 def test_bad_arguments():

@@ -221,6 +221,26 @@ def test_a_body_override_is_trained_recorded_labelled_and_kept_on_resume(tmp_pat
         "crawl-sense (ranking=True)"
 
 
+def test_the_fall_penalty_switch_is_trained_recorded_labelled_and_refused_where_it_changes_nothing(tmp_path, capsys):
+    out = tmp_path / "ground-fall"
+    args = ["train", "ground", "--epochs", "1", "--pairs", "2", "--episode-seconds", "2", "--out", str(out),
+            "--quiet", "--no-evaluate", "--threads", "1"]
+    assert cli.main(args + ["--fall-penalty", "on"]) == 0
+    cfg = RunFolder(out).read_config()
+    assert cfg["overrides"] == {"task": {"fall_penalty": True}} and cfg["task"]["fall_penalty"] is True
+    assert trainer.run_label(cfg) == "ground [fall_penalty=True] (pairs=2, episode 2 s)"
+    # the first epoch's bodies jump clear as the open-loop wave does: a mean reward of
+    # penalties (no 2 s episode that stays on moves a metre backwards)
+    (row,) = RunFolder(out).read_metrics()
+    assert -10 < float(row["mean"]) < -1
+    assert cli.main(args[:3] + ["2"] + args[4:] + ["--resume"]) == 2  # the switch must come again
+    assert "task differ" in capsys.readouterr().err
+    bad = tmp_path / "bad"
+    for experiment, flag in (("ground", "off"), ("ceiling", "on")):
+        assert cli.main(["train", experiment, "--out", str(bad), "--quiet", "--fall-penalty", flag]) == 2
+        assert "own setting: nothing would change" in capsys.readouterr().err and not bad.exists()
+
+
 def test_a_config_saved_before_the_numerics_were_written_out_keeps_its_old_physics(tmp_path, capsys):
     def make_old(out):  # as saved before 6c72e43: the timestep left to the body's rule
         cfg = json.loads((out / "config.json").read_text())
@@ -256,7 +276,7 @@ def test_sigterm_stops_a_training_like_ctrl_c_and_resume_continues(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env)
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 600  # generous: only a loaded machine (parallel tests) takes long
         while not (out / "checkpoint.npz").exists() and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
         assert proc.poll() is None, proc.stderr.read()

@@ -5,7 +5,9 @@
 
 `ALL_TASKS` lists the (domain, task) pairs. `task_kwargs` takes `random` (a seed),
 `time_limit`, `initial_phase_noise`, and overrides of the configuration: `body`,
-`terrain` and `sim` dicts of field names (see `sensecpg_mj.config`).
+`terrain` and `sim` dicts of field names (see `sensecpg_mj.config`), and
+`fall_penalty` (True: a fall ends the episode with the paper's penalty, as on the
+ceiling).
 `environment_kwargs` go to `dm_control.rl.control.Environment`.
 """
 

@@ -113,8 +113,11 @@ TASK_LENGTHS = {name: v[3] for name, v in _TASKS.items()}
 
 def task_spec(name: str, *, time_limit: float | None = None, body: Mapping[str, Any] | None = None,
               terrain: Mapping[str, Any] | None = None, sim: Mapping[str, Any] | None = None,
-              n_segments: int | None = None) -> TaskSpec:
-    """The spec of a named task, with optional overrides of the body, terrain and numerics.
+              n_segments: int | None = None, fall_penalty: bool | None = None) -> TaskSpec:
+    """The spec of a named task, with optional overrides of the body, terrain and numerics,
+    and of whether a fall ends the episode with the paper's penalty (`fall_penalty`: the
+    ceiling's by default; True on the ground is the other reading of the paper,
+    docs/DECISIONS.md).
 
     >>> task_spec("condition_b", body={"theta_min": -1.407}).config.body.theta_min
     -1.407
@@ -124,6 +127,10 @@ def task_spec(name: str, *, time_limit: float | None = None, body: Mapping[str, 
     n, kind, variant, seconds, hamper, fall = _TASKS[name]
     if n_segments is not None:
         n = n_segments
+    if fall_penalty is not None:
+        if not isinstance(fall_penalty, (bool, np.bool_)):
+            raise ValueError(f"fall_penalty must be True, False or None, got {fall_penalty!r}")
+        fall = bool(fall_penalty)
     base_cfg = CaterpillarConfig(body=config_lib.variant(variant, n), terrain=config_lib.Terrain(kind=kind))
     cfg = base_cfg.with_overrides(body=body, terrain=terrain, sim=sim)
     if cfg.terrain.kind != kind:
@@ -321,8 +328,10 @@ def make_environment(spec: TaskSpec, random=None, environment_kwargs: Mapping[st
 def _factory(name: str) -> Callable[..., control.Environment]:
     def make(time_limit: float | None = None, random=None, environment_kwargs=None, *,
              body: Mapping[str, Any] | None = None, terrain: Mapping[str, Any] | None = None,
-             sim: Mapping[str, Any] | None = None, initial_phase_noise: float = 0.0, initial_phases=None):
-        spec = task_spec(name, time_limit=time_limit, body=body, terrain=terrain, sim=sim)
+             sim: Mapping[str, Any] | None = None, fall_penalty: bool | None = None,
+             initial_phase_noise: float = 0.0, initial_phases=None):
+        spec = task_spec(name, time_limit=time_limit, body=body, terrain=terrain, sim=sim,
+                         fall_penalty=fall_penalty)
         return make_environment(spec, random=random, environment_kwargs=environment_kwargs,
                                 initial_phase_noise=initial_phase_noise, initial_phases=initial_phases)
     n, kind, variant, seconds, _, _ = _TASKS[name]

@@ -70,6 +70,8 @@ class TrainSettings:
     """Body fields changed from the preset's (an ablation), e.g. {"m_seg": 0.03}."""
     terrain: dict | None = None
     """Terrain fields changed from the preset's, e.g. {"step_height": 0.09}."""
+    fall_penalty: bool | None = None
+    """Whether a fall ends the episode with the paper's penalty (None: the task's own)."""
 
 
 def default_out(experiment: str, seed: int) -> pathlib.Path:
@@ -90,8 +92,10 @@ def _config(s: TrainSettings, preset: Preset, spec: TaskSpec, epochs: int) -> di
 
 
 def overrides(s: TrainSettings) -> dict:
-    """The body and terrain fields a run changes from its preset's ({} for none)."""
-    return {k: dict(v) for k, v in (("body", s.body), ("terrain", s.terrain)) if v}
+    """The body and terrain fields, and the task's fall penalty, that a run changes from
+    its preset's ({} for none)."""
+    task = {"fall_penalty": s.fall_penalty} if s.fall_penalty is not None else None
+    return {k: dict(v) for k, v in (("body", s.body), ("terrain", s.terrain), ("task", task)) if v}
 
 
 def _check_overrides(s: TrainSettings, spec: TaskSpec, base: TaskSpec) -> None:
@@ -103,6 +107,9 @@ def _check_overrides(s: TrainSettings, spec: TaskSpec, base: TaskSpec) -> None:
             if part == "terrain" and key.startswith("step_") and spec.config.terrain.kind != "step":
                 raise ValueError(f"--terrain {key}: {s.experiment} has no step "
                                  f"(its terrain is {spec.config.terrain.kind!r})")
+    if s.fall_penalty is not None and s.fall_penalty == base.fall_penalty:
+        raise ValueError(f"--fall-penalty {'on' if s.fall_penalty else 'off'} is {s.experiment}'s own setting: "
+                         f"nothing would change")
 
 
 def run_label(config: dict) -> str:
@@ -159,7 +166,8 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
     if s.backend not in BACKENDS:
         raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {s.backend!r}")
     epochs = preset.epochs if s.epochs is None else s.epochs
-    spec = task_spec(preset.task, time_limit=s.episode_seconds, body=s.body, terrain=s.terrain)
+    spec = task_spec(preset.task, time_limit=s.episode_seconds, body=s.body, terrain=s.terrain,
+                     fall_penalty=s.fall_penalty)
     _check_overrides(s, spec, task_spec(preset.task))
     run = RunFolder(s.out or default_out(s.experiment, s.seed))
     config = _config(s, preset, spec, epochs)
