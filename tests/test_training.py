@@ -343,3 +343,20 @@ def test_a_long_figure_title_is_wrapped_to_fit_the_figure():
     assert box.x0 >= frame.x0 and box.x1 <= frame.x1
     assert wrapped.split() == caption.split() and wrapped.count("\n") > caption.count("\n")
     assert fit_title("short\ntitle", fig, fontsize=10) == "short\ntitle"
+
+
+def test_the_phase_heatmap_window_holds_at_most_its_cycles_from_the_start():
+    """A slow gait is drawn whole; a fast one from the start up to its HEATMAP_CYCLES-th
+    cycle (a 2 Hz gait's 200 cycles in 100 s would be an unreadable blur)."""
+    from sensecpg_mj.analysis.figures import HEATMAP_CYCLES, heatmap_window
+
+    t = np.linspace(0.0, 100.0, 5001)
+    for hz, whole in ((0.5, True), (2.0, False)):
+        phases = 2 * np.pi * hz * t[:, None] + np.array([0.0, 0.3, 0.6, 5.0])  # the 4th is no RTTS
+        k = heatmap_window(phases, t, n_rtts=3)
+        if whole:
+            assert k == len(t)
+        else:
+            assert t[k] == pytest.approx(HEATMAP_CYCLES / hz, abs=0.05)
+            assert (phases[k - 1, 0] - phases[0, 0]) / (2 * np.pi) <= HEATMAP_CYCLES
+    assert heatmap_window(np.zeros((1, 3)), np.zeros(1), n_rtts=3) == 1

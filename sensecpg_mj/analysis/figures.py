@@ -25,7 +25,7 @@ from sensecpg_mj.controllers import make_controller  # noqa: E402
 from sensecpg_mj.suite.caterpillar import TaskSpec  # noqa: E402
 from sensecpg_mj.training.run import RunFolder  # noqa: E402
 
-__all__ = ["learning_curves", "phase_heatmap", "weight_heatmap", "phase_differences", "pca_trajectory",
+__all__ = ["learning_curves", "phase_heatmap", "heatmap_window", "HEATMAP_CYCLES", "weight_heatmap", "phase_differences", "pca_trajectory",
            "body_state", "step_sweep", "plot_runs", "compact_png", "fit_title", "SMOOTH_EPOCHS"]
 
 SMOOTH_EPOCHS = 20  # "Curves are smoothed over every 20 epochs" (Fig. 3)
@@ -84,18 +84,42 @@ def _label(config: dict) -> str:
     return run_label(config)
 
 
+HEATMAP_CYCLES = 80
+"""The phase heatmap shows at most this many gait cycles: at 120 dpi that leaves about nine
+pixels a cycle. A 100 s record of a 2 Hz gait (200 cycles) would be a grey blur."""
+
+
+def heatmap_window(phases: np.ndarray, time: np.ndarray, n_rtts: int, cycles: int = HEATMAP_CYCLES) -> int:
+    """How many leading samples of the record the phase heatmap draws: all of them, or, when
+    the RTTS oscillators turn more than `cycles` times on average, those up to the time they
+    have turned `cycles` times. The window starts at the episode's start, so it keeps what
+    the paper's Fig. 5 reads off: the oscillators start in phase and the diagonal bands of
+    bending form as time goes on."""
+    phases, time = np.asarray(phases, dtype=float), np.asarray(time, dtype=float)
+    if len(time) < 2:
+        return len(time)
+    turns = (phases[:, :n_rtts] - phases[:1, :n_rtts]).mean(axis=1) / (2 * np.pi)
+    over = np.flatnonzero(turns > cycles)
+    return int(over[0]) if over.size else len(time)
+
+
 def phase_heatmap(run: RunFolder, path) -> pathlib.Path:
     ev, spec = run.load_arrays("evaluation.npz"), _spec(run)
     nr = spec.config.body.n_rtts
-    v = 1.0 - np.cos(ev["phases"][:, :nr].astype(float))
+    k = max(2, heatmap_window(ev["phases"], ev["time"], nr))
+    time = ev["time"][:k]
+    v = 1.0 - np.cos(ev["phases"][:k, :nr].astype(float))
     fig, ax = plt.subplots(figsize=(8, 3.5))
     im = ax.imshow(v.T, aspect="auto", origin="lower", cmap="Greens", vmin=0, vmax=2,
-                   extent=[ev["time"][0], ev["time"][-1], 0.5, nr + 0.5])
+                   extent=[time[0], time[-1], 0.5, nr + 0.5])
     if nr <= 20:
         ax.set_yticks(range(1, nr + 1))
     ax.set_xlabel("time (s)")
     ax.set_ylabel("RTTS of segment")
-    ax.set_title(r"$1 - \cos\phi_{seg,i}$ (dark: bending, white: warping)")
+    title = r"$1 - \cos\phi_{seg,i}$ (dark: bending, white: warping)"
+    if k < len(ev["time"]):
+        title += f"\nthe first {HEATMAP_CYCLES} gait cycles ({time[-1] - time[0]:.1f} s of {ev['time'][-1]:.0f} s)"
+    ax.set_title(title)
     fig.colorbar(im, ax=ax)
     return _save(fig, path)
 
