@@ -353,10 +353,10 @@ def test_the_phase_heatmap_window_holds_at_most_its_cycles_from_the_start():
     t = np.linspace(0.0, 100.0, 5001)
     for hz, whole in ((0.5, True), (2.0, False)):
         phases = 2 * np.pi * hz * t[:, None] + np.array([0.0, 0.3, 0.6, 5.0])  # the 4th is no RTTS
-        k = heatmap_window(phases, t, n_rtts=3)
+        k = heatmap_window(phases, n_rtts=3)
         if whole:
             assert k == len(t)
         else:
             assert t[k] == pytest.approx(HEATMAP_CYCLES / hz, abs=0.05)
             assert (phases[k - 1, 0] - phases[0, 0]) / (2 * np.pi) <= HEATMAP_CYCLES
-    assert heatmap_window(np.zeros((1, 3)), np.zeros(1), n_rtts=3) == 1
+    assert heatmap_window(np.zeros((1, 3)), n_rtts=3) == 1

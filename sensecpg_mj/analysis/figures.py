@@ -89,24 +89,22 @@ HEATMAP_CYCLES = 80
 pixels a cycle. A 100 s record of a 2 Hz gait (200 cycles) would be a grey blur."""
 
 
-def heatmap_window(phases: np.ndarray, time: np.ndarray, n_rtts: int, cycles: int = HEATMAP_CYCLES) -> int:
+def heatmap_window(phases: np.ndarray, n_rtts: int, cycles: int = HEATMAP_CYCLES) -> int:
     """How many leading samples of the record the phase heatmap draws: all of them, or, when
     the RTTS oscillators turn more than `cycles` times on average, those up to the time they
     have turned `cycles` times. The window starts at the episode's start, so it keeps what
     the paper's Fig. 5 reads off: the oscillators start in phase and the diagonal bands of
     bending form as time goes on."""
-    phases, time = np.asarray(phases, dtype=float), np.asarray(time, dtype=float)
-    if len(time) < 2:
-        return len(time)
+    phases = np.asarray(phases, dtype=float)
     turns = (phases[:, :n_rtts] - phases[:1, :n_rtts]).mean(axis=1) / (2 * np.pi)
     over = np.flatnonzero(turns > cycles)
-    return int(over[0]) if over.size else len(time)
+    return int(over[0]) if over.size else len(phases)
 
 
 def phase_heatmap(run: RunFolder, path) -> pathlib.Path:
     ev, spec = run.load_arrays("evaluation.npz"), _spec(run)
     nr = spec.config.body.n_rtts
-    k = max(2, heatmap_window(ev["phases"], ev["time"], nr))
+    k = max(2, heatmap_window(ev["phases"], nr))
     time = ev["time"][:k]
     v = 1.0 - np.cos(ev["phases"][:k, :nr].astype(float))
     fig, ax = plt.subplots(figsize=(8, 3.5))
