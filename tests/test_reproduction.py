@@ -253,8 +253,8 @@ ALL_RESULTS = os.environ.get("SENSECPG_CHECK_ALL_RESULTS") == "1"
 def _committed_runs(every: bool = ALL_RESULTS):
     """The committed 5-segment runs (the 40- and 80-segment ones take minutes to evaluate):
     the highest seed of each results folder (a preset or an ablation: the seed a sitting
-    added last), or with SENSECPG_CHECK_ALL_RESULTS=1 every seed (36 runs more, at about
-    17 s of one core's time each on this 2-core machine: about 10 minutes of one core)."""
+    added last), or with SENSECPG_CHECK_ALL_RESULTS=1 every seed (about 17 s of one core's
+    time a run on this 2-core machine)."""
     runs = sorted((p.parent for p in (REPO / "results").glob("*/seed*/report.json")
                    if (p.parent / "best.npz").exists() and (p.parent / "mu.npz").exists()
                    and not p.parent.parent.name.startswith(("crawl40", "crawl80"))),
