@@ -358,7 +358,8 @@ def pitfalls(seconds: float = 10.0, log=print) -> list[dict]:
 def closed_loop(run_path, params: str = "best", seconds: float = 20.0, damping: str | None = None) -> dict:
     """A run's trained controller (`params`: "mu" or "best") for `seconds` on its own task in
     MuJoCo and in the point-mass model: per model the middle segment's displacement, the
-    highest a segment's centre rose above its rest height r_seg, the fraction of the time
+    highest a segment's centre rose above its rest height r_seg (over the body, and per
+    segment from the tail, segment 0, to the head), the fraction of the time
     the body was turned over, and the gait type (`sensecpg_mj.analysis.gait`). `damping`, if given,
     replaces the body's intersegment damper (`BodyConfig.seg_damping`) in both models:
     "axial" (the paper's Kelvin-Voigt element) or "full" (the whole relative velocity, as
@@ -390,7 +391,9 @@ def closed_loop(run_path, params: str = "best", seconds: float = 20.0, damping: 
     for name, rec in (("mujoco", mj), ("reference", ref)):
         pos = rec["positions"][:, 0]
         dx = float(rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
-        out[name] = {"displacement_m": dx, "highest_rise_m": float(pos[:, :, 1].max() - body.r_seg),
+        rise = pos[:, :, 1].max(axis=0) - body.r_seg  # per segment, tail first
+        out[name] = {"displacement_m": dx, "highest_rise_m": float(rise.max()),
+                     "highest_rise_per_segment_m": [float(z) for z in rise],
                      "turned_over_fraction": gait_lib.turned_over_fraction(pos),
                      "flight_fraction": gait_lib.flight_fraction(rec["touching"][:, 0]),
                      "gait_type": gait_lib.gait_type(rec["touching"][:, 0], dx, body.body_length, pos)}
@@ -464,7 +467,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name:<10} displacement {m['displacement_m']:+.3f} m in {args.seconds:g} s, highest rise "
                   f"{m['highest_rise_m']:.3f} m, turned over {100 * m['turned_over_fraction']:.1f} % of the time, "
                   f"in flight {100 * m['flight_fraction']:.1f} %, "
-                  f"{m['gait_type']}")
+                  f"{m['gait_type']}; highest rise per segment, tail to head: "
+                  + " ".join(f"{z:.3f}" for z in m["highest_rise_per_segment_m"]) + " m")
         if args.json:
             print(json.dumps(r))
         return 0

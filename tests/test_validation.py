@@ -68,6 +68,9 @@ def test_a_trained_controller_inches_closed_loop_in_both_models():
         m = r[name]
         assert m["displacement_m"] > 0.05 and m["gait_type"] == "inching" and m["turned_over_fraction"] == 0.0
         assert 0.1 < m["highest_rise_m"] < 0.3  # an arch of a few segment radii, not a jump
+        per_segment = m["highest_rise_per_segment_m"]
+        assert len(per_segment) == 5 and max(per_segment) == m["highest_rise_m"]
+        assert min(per_segment) >= -0.01  # no centre sinks more than a centimetre into the ground
     assert r["mujoco"]["highest_rise_m"] == pytest.approx(r["reference"]["highest_rise_m"], rel=0.2)
 
 
