@@ -199,6 +199,14 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     for f in ("checkpoint.npz", "evaluation.npz"):  # as committed: the report evaluates mu.npz again for figures
         (results / "step-sense" / "seed0" / f).unlink()
     sweep_step(RunFolder(results / "step-sense" / "seed0"), heights=(0.05, 0.08), seconds=1.0)
+    # a swept ablation of the step (the run relabelled with the authors' hamper margin): its own sweep figure
+    shutil.copytree(results / "step-sense" / "seed0", results / "step-sense-eps" / "seed0")
+    cfg_path = results / "step-sense-eps" / "seed0" / "config.json"
+    cfg = json.loads(cfg_path.read_text())
+    cfg["overrides"] = {"terrain": {"eps_hampered": 0.01}}
+    cfg["task"]["config"]["terrain"]["eps_hampered"] = 0.01
+    cfg_path.write_text(json.dumps(cfg))
+    sweep_step(RunFolder(results / "step-sense-eps" / "seed0"), heights=(0.05, 0.08), seconds=1.0)
     committed_report = (results / "step-sense" / "seed0" / "report.json").read_text()
     docs = tmp_path / "docs"
     docs.mkdir()
@@ -221,6 +229,8 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     assert "crawl-kuramoto" not in summary["methods"]["presets"]
     assert "crawl-kuramoto (episode 0.5 s, evaluation 2 s)" in summary["ablations"]["presets"]
     assert summary["step"]["presets"]["step-sense"]["rows"]["highest_step_m"]["mean"] == 0.0
+    assert "step-sense [eps_hampered=0.01]" in summary["ablations"]["presets"]
+    assert "step-sense [eps_hampered=0.01]" not in summary["step"]["presets"]  # Fig. 7 keeps the paper's runs
     md = (docs / "results.md").read_text()
     assert "0.521 ± 0.082" in md and "`crawl-sense` | runs (seeds) | 10 | 2 (0, 1)" in md
     assert "| `step-sense` | highest step climbed in the sweep (cm) | 8.50 | 0.00 |" in md
@@ -232,7 +242,7 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     assert deep["n"] == 2 and 0.0 <= deep["mean"] < 0.035  # in the contact's give, not through it
     assert f"| `crawl-sense` | deepest a segment's centre sank into the substrate" in md
     figs = {p.name.rsplit("_seed", 1)[0] for p in (docs / "figures").iterdir()}
-    assert {"learning_curves_methods.png", "learning_curves_ablations_crawl-sense.png", "learning_curves_ablations_crawl-kuramoto.png", "learning_curves_step.png", "step_sweep.png", "phases_crawl-sense",
+    assert {"learning_curves_methods.png", "learning_curves_ablations_crawl-sense.png", "learning_curves_ablations_crawl-kuramoto.png", "learning_curves_step.png", "step_sweep.png", "step_sweep_ablations_step-sense.png", "phases_crawl-sense",
             "pca_crawl-sense", "weights_crawl-sense", "weights_step-sense", "phase_differences_step-sense"} <= figs
     for run in ("crawl-sense/seed0", "crawl-sense/seed1", "step-sense/seed0"):
         assert (results / run / "figures" / "learning_curves.png").exists(), run

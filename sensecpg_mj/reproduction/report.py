@@ -317,14 +317,21 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
         for info in infos:
             if not info.run.file("figures").exists() and _ensure_record(info):
                 F.plot_runs([info.run.path], info.run.file("figures"))
-    sweeps = {}
-    for p in ("step-sense", "step-local", "step-kuramoto"):
-        sw = [i.sweep for i in runs.get(p, []) if i.sweep]
-        if sw:
-            sweeps[p] = sw
+    t = Terrain(kind="step")
+    step_presets = ("step-sense", "step-local", "step-kuramoto")
+
+    def sweeps_of(labels):
+        found = {p: [i.sweep for i in runs.get(p, []) if i.sweep] for p in labels}
+        return {p: sw for p, sw in found.items() if sw}
+
+    sweeps = sweeps_of(step_presets)  # Fig. 7: the paper's three methods
     if sweeps:
-        t = Terrain(kind="step")
         files.append(F.step_sweep(sweeps, out / "step_sweep.png", trained_height=t.step_height, step_x=t.step_x))
+    for base in step_presets:  # each swept ablation of a step experiment beside the experiment it changes
+        changed = sweeps_of(sorted(p for p, infos in runs.items() if p != base and infos[0].base == base))
+        if changed:
+            files.append(F.step_sweep({**sweeps_of([base]), **changed}, out / f"step_sweep_ablations_{base}.png",
+                                      trained_height=t.step_height, step_x=t.step_x))
     return files
 
 
