@@ -62,16 +62,17 @@ CRAWL_SENSE = REPO / "results" / "crawl-sense" / "seed0"
 @pytest.mark.skipif(not (CRAWL_SENSE / "mu.npz").exists(), reason="the committed crawl-sense run is not here")
 def test_a_trained_controller_inches_closed_loop_in_both_models():
     """SenseCPG trained in MuJoCo, read by each model's own sensors: both bodies inch
-    forward, arch to about the same height and never turn over (5 s)."""
+    forward, arch to about the same shape and never turn over (5 s)."""
     r = validate.closed_loop(CRAWL_SENSE, "mu", 5.0)
     for name in ("mujoco", "reference"):
         m = r[name]
         assert m["displacement_m"] > 0.05 and m["gait_type"] == "inching" and m["turned_over_fraction"] == 0.0
         assert 0.1 < m["highest_rise_m"] < 0.3  # an arch of a few segment radii, not a jump
-        per_segment = m["highest_rise_per_segment_m"]
-        assert len(per_segment) == 5 and max(per_segment) == m["highest_rise_m"]
-        assert min(per_segment) >= -0.01  # no centre sinks more than a centimetre into the ground
+        assert len(m["highest_rise_per_segment_m"]) == 5
     assert r["mujoco"]["highest_rise_m"] == pytest.approx(r["reference"]["highest_rise_m"], rel=0.2)
+    # the same arch, segment by segment (tail to head), not only the same top: within a centimetre
+    assert r["mujoco"]["highest_rise_per_segment_m"] == pytest.approx(r["reference"]["highest_rise_per_segment_m"],
+                                                                      abs=0.01)
 
 
 CONDITION_A = REPO / "results" / "condition-a" / "seed0"
