@@ -474,7 +474,15 @@ class CaterpillarConfig:
         """The config of `to_dict`. A saved dict whose timestep is None was written before
         saved configs held their resolved numerics (sensecpg-mj 6c72e43): it gets the
         timestep rule of then, with which it ran (k_RTTS <= 0.1: 2 ms, <= 3: 1 ms, else
-        0.5 ms), not today's."""
+        0.5 ms), not today's. Unknown sections or fields get a ValueError that names them."""
+        unknown = sorted(set(d) - {"body", "terrain", "sim"})
+        if unknown:
+            raise ValueError(f"unknown config section(s) {unknown}; valid: ['body', 'sim', 'terrain']")
+        for name, kind in (("body", BodyConfig), ("terrain", Terrain), ("sim", SimOptions)):
+            valid = {f.name for f in dataclasses.fields(kind)}
+            unknown = sorted(set(d.get(name, {})) - valid)
+            if unknown:
+                raise ValueError(f"unknown {name} field(s) {unknown}; valid: {sorted(valid)}")
         body = BodyConfig(**d.get("body", {}))
         sim = dict(d.get("sim", {}))
         if "timestep" in sim and sim["timestep"] is None:

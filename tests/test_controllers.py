@@ -73,6 +73,16 @@ def test_local_sensecpg_ignores_masked_sensors():
     obs.mechanosensors[0, ~mask[0]] += 100.0  # what segment 1's RTTS oscillator must not see
     changed = pol(obs)
     assert changed[0, 0] == base[0, 0] and changed[0, 8] == base[0, 8]  # its f_cos and f_sin
+    # every oscillator: Eqs. (2)-(3) with the weights of the sensors it does not see at zero,
+    # and each sees some (a mask that blocked everything would give only the biases)
+    params = rng.normal(size=ctrl.num_params)
+    parts = ctrl.unflatten(params)
+    f = obs.mechanosensors[0]
+    act = ctrl.policy(params[None])(obs)[0]
+    np.testing.assert_allclose(act, np.r_[(parts["W_cos"] * mask) @ f + parts["b_cos"],
+                                          (parts["W_sin"] * mask) @ f + parts["b_sin"]], rtol=1e-12)
+    assert mask.any(axis=1).all() and not mask.all()
+    assert np.abs(act - np.r_[parts["b_cos"], parts["b_sin"]]).min() > 0
 
 
 def test_kuramoto_is_eq_13():

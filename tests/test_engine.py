@@ -71,7 +71,9 @@ def test_batched_policy_and_records(wave):
     assert r.record["phases"].shape == (201, 2, 8) and r.record["actions"].shape == (200, 2, 16)
     assert r.inputs["ctrl"].shape == (200, 2, 8)
     np.testing.assert_allclose(r.returns, r.record["middle_x"][-1] - r.record["middle_x"][0], atol=1e-12)
-    assert r.returns[0] != r.returns[1]
+    # a copy of a batch moves as it does alone (the lagged wave is a different gait)
+    alone = engine.Engine(spec, 1, threads=1).run(np.zeros(16), phases=wave(spec.config.body, lag=1.0)[None])
+    assert r.returns[1] == pytest.approx(alone.returns[0], abs=1e-12) and abs(r.returns[0] - r.returns[1]) > 0.01
     # the replay of the recorded inputs reaches the same state with no controller
     np.testing.assert_array_equal(e.replay(r.inputs), r.record["qpos"][-1])
 

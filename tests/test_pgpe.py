@@ -66,11 +66,18 @@ def test_it_maximizes_a_bump_far_from_the_start():
 
 
 def test_bounds_hold():
+    """Steps far too large: every epoch stays within the bounds, and the clips are hit
+    (mu at 10, sigma at both 1e-5 and 10), so it is the clip that holds them."""
     p = PGPE(3, pairs=5, seed=0, mu_lr=50.0, sigma_lr=50.0)
+    mus, sigmas = [], []
     for _ in range(20):
         th = p.ask()
         p.tell(th.sum(axis=1) * 100)
-    assert np.all(np.abs(p.mu) <= 10) and np.all((p.sigma >= 1e-5) & (p.sigma <= 10))
+        mus.append(p.mu.copy())
+        sigmas.append(p.sigma.copy())
+    mus, sigmas = np.array(mus), np.array(sigmas)
+    assert np.all(np.abs(mus) <= 10) and np.all((sigmas >= 1e-5) & (sigmas <= 10))
+    assert np.any(mus == 10.0) and np.any(sigmas == 1e-5) and np.any(sigmas == 10.0)
 
 
 def test_constant_rewards_change_nothing():

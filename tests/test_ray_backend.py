@@ -6,7 +6,6 @@ import csv
 import os
 import signal
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -28,10 +27,21 @@ def _metrics(path):
         return [{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(f)]
 
 
-def test_an_unreachable_address_is_a_clear_error_without_a_hang(tmp_path, capsys):
-    t0 = time.perf_counter()
+def test_an_unreachable_address_is_a_clear_error_without_a_hang(tmp_path, capsys, monkeypatch):
     with pytest.raises(ConnectionError, match="cannot reach a Ray cluster at 127.0.0.1:9"):
         backends.check_address("127.0.0.1:9", timeout=2.0)
+    # no hang: the probe is one TCP connect that carries the timeout (not ray.init's retries)
+    calls = []
+
+    def refuse(addr, timeout=None):
+        calls.append((addr, timeout))
+        raise ConnectionRefusedError("refused")
+
+    with monkeypatch.context() as m:
+        m.setattr(backends.socket, "create_connection", refuse)
+        with pytest.raises(ConnectionError, match=r"\[::1\]:6379"):
+            backends.check_address("ray://[::1]:6379", timeout=2.0)
+    assert calls == [(("::1", 6379), 2.0)]
     with pytest.raises(ValueError, match="HOST:PORT"):
         backends.check_address("nonsense")
     out = tmp_path / "run"
@@ -39,7 +49,6 @@ def test_an_unreachable_address_is_a_clear_error_without_a_hang(tmp_path, capsys
                      "--out", str(out), "--quiet"]) == 2
     assert "cannot reach a Ray cluster" in capsys.readouterr().err
     assert not out.exists()  # nothing was written
-    assert time.perf_counter() - t0 < 30
     assert cli.main(["train", "crawl-sense", "--workers", "2", "--out", str(out), "--quiet"]) == 2
     assert "--backend ray" in capsys.readouterr().err
 
@@ -90,11 +99,9 @@ def test_a_worker_killed_mid_epoch_is_replaced_and_the_epoch_gives_the_same_rewa
     pid = ray.get(backend.actors[0].pid.remote())
     killed = threading.Event()
     killer = threading.Timer(0.3, lambda: (os.kill(pid, signal.SIGKILL), killed.set()))
-    t0 = time.perf_counter()
     killer.start()
     got = backend.evaluate(thetas)
     assert killed.is_set(), "the worker must die while the epoch runs"
-    assert time.perf_counter() - t0 > 0.3
     killer.join()
     assert ray.get(backend.actors[0].pid.remote()) != pid  # a new worker process took the slice
     np.testing.assert_array_equal(got, expected)
@@ -123,7 +130,9 @@ def test_the_scaling_measurements_and_the_projection(local_ray):
     local = scaling.epoch_time("local", 1, population=4, seconds=0.5, repeat=1)
     on_ray = scaling.epoch_time("ray", 2, population=4, seconds=0.5, repeat=1)
     for r in (local, on_ray):
-        assert r["epoch_s"] > 0 and r["sim_s_per_wall_s"] == pytest.approx(4 * 0.5 / r["epoch_s"])
+        # the same work on both backends: 4 whole episodes of 0.5 s (the local count is the rollout's own)
+        assert r["simulated_s"] == pytest.approx(4 * 0.5) and len(r["epoch_s_all"]) == 1
+        assert r["population"] == 4 and r["episode_s"] == 0.5
     tasks = {"rows": [{"task": t, "core_s_per_sim_s": 0.01} for t in scaling.TASK_NAMES]}
     pr = scaling.projection(tasks, efficiency=0.5, cores=64, seeds=10)
     # crawl-sense: 500 epochs x 20 episodes x 50 s x 0.01 core-s x 10 seeds

@@ -131,7 +131,13 @@ def test_falling_off_the_ceiling_ends_with_the_papers_penalty():
         steps += 1
     assert ts.discount == 0.0 and env.task.fell
     t_on = steps * 0.01
-    assert 0.75 < t_on < 1.5
+    # it falls clear of the 1 mm touch band within a couple of control steps of the release
+    # (1 mm of free fall: 14 ms), when the paper's point-mass model does
+    assert 0.75 < t_on <= 0.77
+    from sensecpg_mj.reference.pointmass import PointMassModel
+    ref = PointMassModel(env.task.spec.config, 1).run(np.zeros(16), 100)
+    ref_steps = int(np.flatnonzero(~ref["touching"][:, 0].any(axis=1))[0])  # record k: after k control steps
+    assert abs(steps - ref_steps) <= 1
     assert ret == pytest.approx(-10 * (1 - t_on / 100.0), abs=1e-9)
 
 

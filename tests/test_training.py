@@ -11,6 +11,7 @@ from sensecpg_mj.training import trainer
 from sensecpg_mj.training.run import RunFolder
 from sensecpg_mj.training.trainer import Interrupted, TrainSettings, train
 
+REPO = __import__("pathlib").Path(__file__).resolve().parent.parent
 SMALL = dict(episode_seconds=0.5, pairs=2, evaluate=False, threads=2)
 
 
@@ -83,7 +84,17 @@ def test_run_folder_contents_report_and_figures(tmp_path):
     report = json.loads((out / "report.json").read_text())
     for key in ("displacement_m", "gait_frequency_hz", "body_lengths_per_cycle", "gait_type", "climbed_step"):
         assert key in report
-    assert report["seconds"] == 3.0 and report["gait_type"] in ("inching", "crawling", "leaping", "flipping", "none")
+    assert report["seconds"] == 3.0
+    # the report describes the recorded episode (evaluation.npz), measured the same way
+    from sensecpg_mj.analysis import gait
+    with np.load(out / "evaluation.npz") as ev:
+        assert report["displacement_m"] == pytest.approx(ev["middle_x"][-1] - ev["middle_x"][0], abs=1e-9)
+        assert report["gait_type"] == gait.gait_type(ev["touching"], report["displacement_m"],
+                                                     report["body_length_m"], ev["positions"])
+        terrain = config["task"]["config"]["terrain"]
+        assert report["climbed_step"] == gait.climbed_step(ev["positions"][-1], terrain["step_x"],
+                                                           terrain["step_height"])
+        assert report["grip_fraction"] == pytest.approx(ev["gripping"].mean())
     with np.load(out / "best.npz") as z:
         assert z["theta"].shape == (240,) and "part_W_cos" in z.files
     assert "best_sample" in report and (out / "mu.npz").exists() and config["eval_seconds"] == 3.0
@@ -133,11 +144,24 @@ def test_compact_png_keeps_the_picture_and_halves_it(tmp_path):
 
 
 def test_ceiling_report_says_whether_it_fell(tmp_path):
+    """With no feedback (theta = 0) every gripper lets go at 0.75 s and the body falls:
+    the report gives the engine's fall time and the paper's penalty; a controller
+    trained on the ceiling (the committed run, where present) stays on."""
     out = tmp_path / "run"
     train(TrainSettings("ceiling", epochs=1, out=str(out), **SMALL), progress=False)
+    from sensecpg_mj.engine import Engine
+    from sensecpg_mj.suite import task_spec
     from sensecpg_mj.training.evaluate import evaluate
-    report = evaluate(RunFolder(out), seconds=3.0)
-    assert isinstance(report["fell"], bool) and 0 < report["time_on_substrate_s"] <= 3.0
+    zero = np.zeros_like(RunFolder(out).load_params("best.npz")[0])
+    report = evaluate(RunFolder(out), seconds=3.0, theta=zero, write=False)
+    alone = Engine(task_spec("ceiling", time_limit=3.0), 1, threads=1).run(np.zeros(16))
+    t_on = (alone.fell_at[0] + 1) * 0.01
+    assert report["fell"] is True and report["time_on_substrate_s"] == pytest.approx(t_on) and 0.75 < t_on < 3.0
+    assert report["episode_reward"] == pytest.approx(-10 * (1 - t_on / 3.0))
+    trained = RunFolder(REPO / "results" / "ceiling" / "seed0")
+    if trained.file("mu.npz").exists():
+        on = evaluate(trained, seconds=3.0, write=False, best_sample=False)
+        assert on["fell"] is False and on["time_on_substrate_s"] == 3.0
 
 
 def test_bad_input_is_refused_and_nothing_is_lost(tmp_path, capsys):
@@ -167,6 +191,47 @@ def test_bad_input_is_refused_and_nothing_is_lost(tmp_path, capsys):
     assert cli.main(args + ["--force"]) == 0  # --force starts over
     assert cli.main(["evaluate", str(tmp_path / "nothing")]) == 2
     assert "holds no run" in capsys.readouterr().err
+    for flag, value in (("--episode-seconds", "nan"), ("--mu-lr", "inf"), ("--episode-seconds", "abc")):
+        with pytest.raises(SystemExit) as e:
+            cli.main(["train", "crawl-sense", flag, value, "--out", str(tmp_path / "never")])
+        assert e.value.code == 2 and "a positive finite number" in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["sweep", "crawl-fast", "--seeds", "0-1"], "unknown experiment 'crawl-fast'"),
+    (["sweep", "crawl-sense", "--seeds", "3-1"], "seeds must look like '0-2'"),
+    (["reproduce", "--only", "nope", "--seeds", "0"], "unknown experiment 'nope'"),
+    (["reproduce", "--seeds", "-1"], "seeds must look like"),
+])
+def test_bad_sweeps_are_refused_before_anything_is_written(tmp_path, capsys, args, message):
+    out = tmp_path / "sweep"
+    assert cli.main(args + ["--results" if args[0] == "reproduce" else "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda c: c["task"]["config"]["body"].update(k_sg=1.0), r"unknown body field\(s\) \['k_sg'\]"),
+    (lambda c: c["task"]["config"].update(motors={}), r"unknown config section\(s\) \['motors'\]"),
+    (lambda c: c["task"].pop("config"), "'config'"),
+    (lambda c: c["task"]["config"]["sim"].update(solver="Euler"), "solver"),
+    (lambda c: c.pop("task"), "holds no task"),
+])
+def test_a_hand_edited_config_is_a_clear_error(tmp_path, capsys, damage, message):
+    """A config.json this version cannot build a task from: `evaluate` exits 2 with a
+    message naming the file and the bad field, not a traceback; nothing is written."""
+    import re
+    out = tmp_path / "run"
+    train(TrainSettings("crawl-sense", epochs=1, out=str(out), **SMALL), progress=False)
+    config = json.loads((out / "config.json").read_text())
+    damage(config)
+    (out / "config.json").write_text(json.dumps(config))
+    before = sorted(p.name for p in out.iterdir())
+    assert cli.main(["evaluate", str(out), "--seconds", "0.5"]) == 2
+    err = capsys.readouterr().err
+    assert "config.json" in err and re.search(message, err), err
+    assert sorted(p.name for p in out.iterdir()) == before
 
 
 def test_list_and_module_entry_point(capsys):

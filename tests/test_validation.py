@@ -32,6 +32,35 @@ def test_open_loop_gaits_agree(task, lag):
     assert np.sign(r["mujoco"]) == np.sign(r["reference"]) and abs(r["reference"]) > 0.05
     lo, hi = validate.RATIO_BOUNDS
     assert lo <= r["ratio"] <= hi, r
+    if task == "crawl":
+        # Table 1's body, whose stiffer links make it far less sensitive to the contact model
+        # than condition A's: the two models agree within 0.3 % on both waves
+        # (docs/DECISIONS.md), so 5 % is a change in the physics, not contact noise.
+        assert r["ratio"] == pytest.approx(1.0, abs=TABLE_1_RATIO_TOLERANCE), r
+
+
+# How far Table 1's open-loop gaits may move from the reference model: set after they were
+# measured to agree within 0.3 %, to catch what the broad gait bound lets through on this
+# body (rolling segments: 0.898 on lag 1.0, docs/measurements/pitfalls.txt).
+TABLE_1_RATIO_TOLERANCE = 0.05
+
+
+def _ratio(task, lag, sim=None, ref=None):
+    spec = task_spec(task, time_limit=10.0, sim=sim)
+    phases = gaits.travelling_wave(spec.config.body, lag=lag)
+    dx_mj = Engine(spec, 1, 1).run(np.zeros(16), phases=phases).returns[0]
+    rec = PointMassModel(spec.config, 1, **(ref or {})).run(np.zeros(16), spec.n_control_steps, phases=phases)
+    return dx_mj / (rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
+
+
+def test_rolling_segments_are_caught():
+    """MuJoCo's segments made to roll (a collision sphere of r_seg instead of a point at
+    the centre): Table 1's lag-1.0 wave leaves the 5 % band, and condition A's the broad
+    bound."""
+    rolling = validate.PITFALLS["MuJoCo segments roll (collision sphere of r_seg)"][0]
+    assert abs(_ratio("crawl", 1.0, sim=rolling) - 1.0) > TABLE_1_RATIO_TOLERANCE
+    lo, hi = validate.RATIO_BOUNDS
+    assert not lo <= _ratio("condition_a", 1.0, sim=rolling) <= hi
 
 
 @pytest.mark.parametrize("task, lag", validate.GAITS_NO_GRIP)
@@ -46,13 +75,8 @@ def test_gaits_without_grips_agree(task, lag):
 
 @pytest.mark.parametrize("variant", [{"viscous": False}, {"damping": "full"}])
 def test_the_ratio_bound_catches_known_pitfalls(variant):
-    spec = task_spec("crawl", time_limit=10.0)
-    phases = gaits.travelling_wave(spec.config.body, lag=0.5)
-    dx_mj = Engine(spec, 1, 1).run(np.zeros(16), phases=phases).returns[0]
-    rec = PointMassModel(spec.config, 1, **variant).run(np.zeros(16), spec.n_control_steps, phases=phases)
-    ratio = dx_mj / (rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
     lo, hi = validate.RATIO_BOUNDS
-    assert not lo <= ratio <= hi
+    assert not lo <= _ratio("crawl", 0.5, ref=variant) <= hi
 
 
 REPO = __import__("pathlib").Path(__file__).resolve().parent.parent

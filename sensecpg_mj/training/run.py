@@ -62,12 +62,22 @@ class RunFolder:
         _atomic_write(self.file("config.json"), lambda tmp: pathlib.Path(tmp).write_text(text + "\n"))
 
     def read_config(self) -> dict:
+        """config.json, checked: its task must be one this version can build."""
         try:
-            return json.loads(self.file("config.json").read_text())
+            config = json.loads(self.file("config.json").read_text())
         except FileNotFoundError:
             raise RunError(f"{self.path} holds no run (no config.json); train one with `sensecpg train`") from None
         except json.JSONDecodeError as e:
             raise RunError(f"{self.file('config.json')} is corrupt: {e}") from None
+        if not isinstance(config, dict) or "task" not in config:
+            raise RunError(f"{self.file('config.json')} holds no task; it was not written by `sensecpg train`")
+        from sensecpg_mj.suite.caterpillar import TaskSpec
+        try:
+            TaskSpec.from_dict(config["task"])
+        except (ValueError, TypeError, KeyError) as e:
+            raise RunError(f"{self.file('config.json')} does not describe a task this version can build ({e}); "
+                           f"restore it (for a committed run: `git checkout` the file) or train the run again") from None
+        return config
 
     def clear(self) -> None:
         """Delete the run's own files (only those: nothing else in the folder is touched)."""
