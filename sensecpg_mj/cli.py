@@ -70,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and at the end report.json from one evaluation episode of the final mu. "
                                    "Ctrl-C stops after saving; --resume continues exactly.")
     t.add_argument("experiment", metavar="EXPERIMENT", help=f"one of: {', '.join(PRESETS)}")
-    t.add_argument("--epochs", type=_nonneg_int, help="epochs in all (default: the paper's, see `sensecpg list`)")
+    t.add_argument("--epochs", type=_positive_int, help="epochs in all (default: the paper's, see `sensecpg list`)")
     t.add_argument("--pairs", type=_positive_int, default=d.pairs,
                    help=f"PGPE perturbation pairs K; 2K episodes an epoch (default {d.pairs}, the paper's 20 episodes)")
     t.add_argument("--seed", type=_nonneg_int, default=d.seed, help=f"seed of PGPE's sampling (default {d.seed})")
@@ -158,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "writes every file (docs/CLUSTER.md).")
     sp.add_argument("presets", metavar="PRESET", nargs="+", help=f"one or more of: {', '.join(PRESETS)}")
     sp.add_argument("--seeds", default="0", help="e.g. 0-9 or 0,3,5 (default 0)")
-    sp.add_argument("--epochs", type=_nonneg_int, help="epochs of every run (default: each preset's)")
+    sp.add_argument("--epochs", type=_positive_int, help="epochs of every run (default: each preset's)")
     sp.add_argument("--out", default="runs", help="folder of the run folders (default runs/)")
     sp.add_argument("--backend", choices=BACKENDS, default=d.backend, help="local (default) or ray")
     sp.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")

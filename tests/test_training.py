@@ -172,6 +172,10 @@ def test_bad_input_is_refused_and_nothing_is_lost(tmp_path, capsys):
     assert e.value.code == 2
     with pytest.raises(SystemExit):
         cli.main(["train", "crawl-sense", "--pairs", "0"])
+    with pytest.raises(SystemExit):  # no epoch, no mu to evaluate: refused, not a folder holding only config.json
+        cli.main(["train", "crawl-sense", "--epochs", "0", "--out", str(tmp_path / "never")])
+    with pytest.raises(ValueError, match="--epochs must be a positive integer"):
+        train(TrainSettings("crawl-sense", epochs=0, out=str(tmp_path / "never")), progress=False)
     out = tmp_path / "run"
     assert cli.main(["train", "crawl-sense", "--resume", "--out", str(out), "--quiet"]) == 2
     assert "holds no run to resume" in capsys.readouterr().err

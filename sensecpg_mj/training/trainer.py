@@ -159,8 +159,8 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         v = getattr(s, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"--{name} must be a positive integer, got {v!r}")
-    if s.epochs is not None and (isinstance(s.epochs, bool) or not isinstance(s.epochs, int) or s.epochs < 0):
-        raise ValueError(f"--epochs must be a non-negative integer, got {s.epochs!r}")
+    if s.epochs is not None and (isinstance(s.epochs, bool) or not isinstance(s.epochs, int) or s.epochs < 1):
+        raise ValueError(f"--epochs must be a positive integer, got {s.epochs!r}")
     if s.threads is not None and s.threads < 1:
         raise ValueError(f"--threads must be a positive integer, got {s.threads!r}")
     if s.backend not in BACKENDS:
