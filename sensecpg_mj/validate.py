@@ -42,7 +42,7 @@ from sensecpg_mj.reference.pointmass import PointMassModel
 from sensecpg_mj.suite.caterpillar import DataIO, task_spec
 
 __all__ = ["rest", "relaxation", "rtts_step", "grip_pull", "grip_lift", "gait", "GAITS", "GAITS_NO_GRIP", "RATIO_BOUNDS",
-           "PITFALLS", "pitfalls", "closed_loop", "run_all", "main"]
+           "PITFALLS", "wave_displacements", "pitfalls", "closed_loop", "run_all", "main"]
 
 RATIO_BOUNDS = (0.8, 1.25)
 """Allowed ratio of MuJoCo's to the reference model's displacement in a gait. The
@@ -332,6 +332,19 @@ PITFALLS = {
 }
 
 
+def wave_displacements(task: str, lag: float, seconds: float = 10.0, sim: dict | None = None,
+                       reference: dict | None = None) -> tuple[float, float]:
+    """(MuJoCo, reference) displacement of the middle segment under an open-loop wave;
+    `sim` changes MuJoCo's numerics and `reference` the point-mass model's options (a
+    pitfall put back)."""
+    spec = task_spec(task, time_limit=seconds, sim=sim)
+    phases = gaits.travelling_wave(spec.config.body, lag=lag)
+    dx_mj = float(Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases).returns[0])
+    ref = PointMassModel(spec.config, 1, **(reference or {})).run(np.zeros(spec.action_size), spec.n_control_steps,
+                                                                  phases=phases)
+    return dx_mj, float(ref["middle_x"][-1, 0] - ref["middle_x"][0, 0])
+
+
 def pitfalls(seconds: float = 10.0, log=print) -> list[dict]:
     """The displacement ratio of each gait when one known fidelity pitfall is put back:
     the evidence that RATIO_BOUNDS is tight enough to catch each of them."""
@@ -339,12 +352,7 @@ def pitfalls(seconds: float = 10.0, log=print) -> list[dict]:
     for label, (sim, ref_kw) in PITFALLS.items():
         ratios, moved = [], []
         for task, lag in GAITS:
-            spec = task_spec(task, time_limit=seconds, sim=sim)
-            phases = gaits.travelling_wave(spec.config.body, lag=lag)
-            dx_mj = float(Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases).returns[0])
-            ref = PointMassModel(spec.config, 1, **ref_kw).run(np.zeros(spec.action_size), spec.n_control_steps,
-                                                               phases=phases)
-            dx_ref = float(ref["middle_x"][-1, 0] - ref["middle_x"][0, 0])
+            dx_mj, dx_ref = wave_displacements(task, lag, seconds, sim, ref_kw)
             ratios.append(dx_mj / dx_ref if dx_ref else math.nan)
             moved.append((dx_mj, dx_ref))
         caught = [not (RATIO_BOUNDS[0] <= r <= RATIO_BOUNDS[1]) for r in ratios]

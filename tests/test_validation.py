@@ -3,10 +3,7 @@
 import numpy as np
 import pytest
 
-from sensecpg_mj import gaits, validate
-from sensecpg_mj.engine import Engine
-from sensecpg_mj.reference.pointmass import PointMassModel
-from sensecpg_mj.suite import task_spec
+from sensecpg_mj import validate
 
 
 @pytest.mark.parametrize("check", [validate.rest, validate.relaxation, validate.rtts_step, validate.grip_pull,
@@ -21,6 +18,17 @@ def test_relaxation_follows_the_analytic_chain():
     assert r["analytic"] == pytest.approx(0.0337, abs=5e-4)  # c / k-scale time of the 5-mass chain
     assert r["mujoco"] == pytest.approx(r["analytic"], rel=0.05)
     assert r["reference"] == pytest.approx(r["analytic"], rel=0.01)
+
+
+# How far Table 1's open-loop gaits may move from the reference model: set after they were
+# measured to agree within 0.3 %, to catch what the broad gait bound lets through on this
+# body (rolling segments: 0.898 on lag 1.0, docs/measurements/pitfalls.txt).
+TABLE_1_RATIO_TOLERANCE = 0.05
+
+
+def _ratio(task, lag, sim=None, ref=None):
+    dx_mj, dx_ref = validate.wave_displacements(task, lag, 10.0, sim, ref)
+    return dx_mj / dx_ref
 
 
 @pytest.mark.parametrize("task, lag", validate.GAITS)
@@ -38,19 +46,6 @@ def test_open_loop_gaits_agree(task, lag):
         # (docs/DECISIONS.md), so 5 % is a change in the physics, not contact noise.
         assert r["ratio"] == pytest.approx(1.0, abs=TABLE_1_RATIO_TOLERANCE), r
 
-
-# How far Table 1's open-loop gaits may move from the reference model: set after they were
-# measured to agree within 0.3 %, to catch what the broad gait bound lets through on this
-# body (rolling segments: 0.898 on lag 1.0, docs/measurements/pitfalls.txt).
-TABLE_1_RATIO_TOLERANCE = 0.05
-
-
-def _ratio(task, lag, sim=None, ref=None):
-    spec = task_spec(task, time_limit=10.0, sim=sim)
-    phases = gaits.travelling_wave(spec.config.body, lag=lag)
-    dx_mj = Engine(spec, 1, 1).run(np.zeros(16), phases=phases).returns[0]
-    rec = PointMassModel(spec.config, 1, **(ref or {})).run(np.zeros(16), spec.n_control_steps, phases=phases)
-    return dx_mj / (rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
 
 
 def test_rolling_segments_are_caught():
