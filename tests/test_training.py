@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from sensecpg_mj import cli
+from sensecpg_mj import pgpe as pgpe_lib
 from sensecpg_mj.training import trainer
 from sensecpg_mj.training.run import RunFolder
 from sensecpg_mj.training.trainer import Interrupted, TrainSettings, train
@@ -20,13 +21,33 @@ def metrics(path, drop=("seconds",)):
         return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(f)]
 
 
+def _small_budget(tmp_path, **updates):
+    """25 epochs of 5-s episodes of crawl-sense, seed 0: the population's mean reward per epoch."""
+    run = train(TrainSettings("crawl-sense", epochs=25, episode_seconds=5.0, out=str(tmp_path / "r"), seed=0,
+                              evaluate=False, **updates), progress=False)
+    return run, [float(r["mean"]) for r in metrics(run.path)]
+
+
+def _grew_severalfold(mean):
+    return np.mean(mean[-5:]) > 3 * max(np.mean(mean[:5]), 0.01)
+
+
 def test_learning_on_a_small_budget(tmp_path):
     """25 epochs of 5-s episodes: the population's mean reward grows severalfold."""
-    run = train(TrainSettings("crawl-sense", epochs=25, episode_seconds=5.0, out=str(tmp_path / "r"), seed=0,
-                              evaluate=False), progress=False)
-    mean = [float(r["mean"]) for r in metrics(run.path)]
-    assert np.mean(mean[-5:]) > 3 * max(np.mean(mean[:5]), 0.01)
+    run, mean = _small_budget(tmp_path)
+    assert _grew_severalfold(mean)
     assert float(metrics(run.path)[-1]["best"]) > 0.1
+
+
+def test_the_same_budget_without_updates_does_not_learn(tmp_path):
+    """The null control of the test above: with Eqs. (9)-(10)'s learning rates at 0, mu and sigma
+    stay where they start and the same samples' mean reward must not pass the same criterion
+    (measured: 0.002 m in the first 5 epochs, 0.003 m in the last 5)."""
+    run, mean = _small_budget(tmp_path, mu_lr=0.0, sigma_lr=0.0)
+    assert not _grew_severalfold(mean)
+    state = RunFolder(run.path).load_checkpoint()["pgpe"]
+    np.testing.assert_array_equal(state["mu"], 0.0)
+    np.testing.assert_array_equal(state["sigma"], pgpe_lib.SIGMA_INIT)
 
 
 def test_resume_gives_the_same_metrics_as_an_uninterrupted_run(tmp_path):
