@@ -380,6 +380,11 @@ def _reproduce(args) -> int:
         print(f"left: {total / 3600:.1f} h of one core (epochs left x the mean seconds an epoch of the "
               f"preset's finished seeds, measured beside other jobs)"
               + (f"; not measured yet: {', '.join(unknown)}" if unknown else ""))
+        stopped = plan_lib.stopped_runs(items, args.results)
+        if stopped:
+            print("\nstopped mid-way, outside this plan (each continues with its command):")
+            for r in stopped:
+                print(f"  {r['label']}: epoch {r['done']} of {r['epochs']}\n    {r['command']}")
         return 0
     plan_lib.run_plan(items, results=args.results, threads=args.threads, progress=not args.quiet)
     return 0

@@ -101,6 +101,58 @@ def test_the_hours_left_project_the_finished_seeds_cost_onto_the_epochs_left(tmp
     assert "left: 1.9 h of one core" in out and "not measured yet: ground seed 0, ground seed 1, ground seed 2" in out
 
 
+def test_list_shows_a_stopped_ablation_and_its_command_continues_it_exactly(tmp_path, capsys, monkeypatch):
+    """An ablation is outside the plan, so `reproduce` cannot continue it: `--list` names it
+    and prints the `sensecpg train` command that does. That command, run as printed, must
+    pass --resume's checks (every override and PGPE setting repeated) and end where an
+    uninterrupted run of the same settings ends."""
+    import shlex
+    from sensecpg_mj.engine import Engine
+    from sensecpg_mj.training.trainer import Interrupted, TrainSettings, train
+    settings = dict(epochs=3, body={"m_seg": 0.03}, fall_penalty=True, pairs=2, mu_lr=0.1, ranking=True,
+                    episode_seconds=0.5, eval_seconds=1.0, threads=1)
+    whole = train(TrainSettings("crawl-sense", out=str(tmp_path / "whole"), evaluate=False, **settings),
+                  progress=False)
+    stopped = tmp_path / "results" / "crawl-sense-heavy" / "seed0"
+    real_run, calls = Engine.run, {"n": 0}
+
+    def stop_in_epoch_3(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real_run(self, *args, **kwargs)
+
+    monkeypatch.setattr(Engine, "run", stop_in_epoch_3)
+    with pytest.raises(Interrupted):
+        train(TrainSettings("crawl-sense", out=str(stopped), **settings), progress=False)
+    monkeypatch.setattr(Engine, "run", real_run)
+
+    def listed():
+        assert cli.main(["reproduce", "--list", "--seeds", "0", "--only", "crawl-sense",
+                         "--results", str(tmp_path / "results")]) == 0
+        return capsys.readouterr().out
+
+    out = listed()
+    assert ("crawl-sense [m_seg=0.03, fall_penalty=True] (mu_lr=0.1, pairs=2, ranking=True, episode 0.5 s, "
+            "evaluation 1 s): epoch 2 of 3") in out
+    command = next(line.strip() for line in out.splitlines() if line.strip().startswith("sensecpg train"))
+    words = shlex.split(command)
+    assert words[:3] == ["sensecpg", "train", "crawl-sense"] and words[-1] == "--resume"
+    assert cli.main(words[1:] + ["--quiet", "--threads", "1"]) == 0
+    done, ref = RunFolder(stopped).load_checkpoint(), RunFolder(whole.path).load_checkpoint()
+    assert done["epoch"] == ref["epoch"] == 3
+    np.testing.assert_array_equal(done["pgpe"]["mu"], ref["pgpe"]["mu"])
+    assert (stopped / "report.json").exists() and "stopped mid-way" not in listed()
+
+
+def test_a_run_with_a_setting_the_command_line_lacks_gets_no_command(tmp_path):
+    from sensecpg_mj.training.trainer import TrainSettings, resume_command, train
+    run = train(TrainSettings("crawl-sense", epochs=1, pairs=2, episode_seconds=0.5, baseline_gamma=0.5,
+                              evaluate=False, out=str(tmp_path / "r")), progress=False)
+    with pytest.raises(ValueError, match="baseline_gamma=0.5.*TrainSettings"):
+        resume_command(run.read_config(), run.path)
+
+
 # -- the baselines' policy on the engine --------------------------------------------------
 def test_tanh_linear_is_f_max_tanh_of_w_f_plus_b(crawl_spec):
     c = TanhLinear(crawl_spec)

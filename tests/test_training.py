@@ -74,8 +74,10 @@ def test_ctrl_c_saves_and_resume_finishes_identically(tmp_path, monkeypatch):
         return real_run(self, *args, **kwargs)
 
     monkeypatch.setattr(Engine, "run", flaky)
-    with pytest.raises(Interrupted, match="interrupted after epoch 2"):
+    with pytest.raises(Interrupted, match="interrupted after epoch 2") as stopped:
         train(TrainSettings("crawl-sense", epochs=4, out=str(out), **SMALL), progress=False)
+    assert (f"`sensecpg train crawl-sense --seed 0 --epochs 4 --pairs 2 --episode-seconds 0.5 --out "
+            f"{out.as_posix()} --resume`") in str(stopped.value)
     assert RunFolder(out).load_checkpoint()["epoch"] == 2 and len(metrics(out)) == 2
     monkeypatch.setattr(Engine, "run", real_run)
     train(TrainSettings("crawl-sense", epochs=4, out=str(out), resume=True, **SMALL), progress=False)

@@ -29,8 +29,8 @@ from sensecpg_mj.training.presets import PRESETS, get_preset
 from sensecpg_mj.training.run import RunFolder
 from sensecpg_mj.training.sweep import run_folder_done
 
-__all__ = ["Item", "plan", "status", "seconds_left", "run_plan", "parse_seeds", "FIVE_SEGMENT", "MANY_SEGMENT",
-           "BASELINES", "RESULTS"]
+__all__ = ["Item", "plan", "status", "seconds_left", "run_plan", "stopped_runs", "parse_seeds", "FIVE_SEGMENT",
+           "MANY_SEGMENT", "BASELINES", "RESULTS"]
 
 RESULTS = pathlib.Path("results")
 FIVE_SEGMENT = ("crawl-sense", "crawl-local", "crawl-kuramoto", "step-sense", "step-local", "step-kuramoto",
@@ -129,6 +129,26 @@ def seconds_left(item: Item, results: pathlib.Path = RESULTS) -> float | None:
     if not secs:
         return None
     return max(item.epochs - st["done"], 0) * sum(secs) / len(secs)
+
+
+def stopped_runs(items: Iterable[Item], results: pathlib.Path = RESULTS) -> list[dict]:
+    """The runs in `results` outside the plan `items` (ablations, most often) that were
+    stopped mid-way: a checkpoint and no report.json. Each with its label, its epochs done
+    and planned, and the `sensecpg train` command that continues it."""
+    from sensecpg_mj.training.trainer import resume_command, run_label
+
+    planned = {item.folder(results).resolve() for item in items}
+    out = []
+    for ckpt in sorted(pathlib.Path(results).glob("*/seed*/checkpoint.npz")):
+        folder = ckpt.parent
+        if folder.resolve() in planned or (folder / "report.json").exists():
+            continue
+        run = RunFolder(folder)
+        config = run.read_config()
+        rows = run.read_metrics() if run.file("metrics.csv").exists() else []
+        out.append({"folder": folder, "label": run_label(config), "done": len(rows), "epochs": config["epochs"],
+                    "command": resume_command(config, folder)})
+    return out
 
 
 def run_plan(items: list[Item], results: pathlib.Path = RESULTS, threads: int | None = None,

@@ -29,15 +29,16 @@ from sensecpg_mj.training.backends import BACKENDS, make_backend
 from sensecpg_mj.training.presets import Preset, get_preset
 from sensecpg_mj.training.run import RunError, RunFolder
 
-__all__ = ["TrainSettings", "train", "Interrupted", "default_out", "build"]
+__all__ = ["TrainSettings", "train", "Interrupted", "default_out", "build", "run_label", "resume_command"]
 
 
 class Interrupted(KeyboardInterrupt):
     """Training was stopped with Ctrl-C; the last completed epoch is saved."""
 
-    def __init__(self, run: RunFolder, epoch: int, command: str = "train"):
+    def __init__(self, run: RunFolder, epoch: int, command: str = "train", resume: str | None = None):
+        resume = resume or f"sensecpg {command} ... --out {run.path} --resume"
         super().__init__(f"interrupted after epoch {epoch}; the checkpoint in {run.path} is saved: continue with "
-                         f"`sensecpg {command} ... --out {run.path} --resume`")
+                         f"`{resume}`")
         self.run, self.epoch = run, epoch
 
 
@@ -132,6 +133,42 @@ def run_label(config: dict) -> str:
     if preset is not None and config.get("eval_seconds") not in (None, preset.eval_seconds):
         other.append(f"evaluation {config['eval_seconds']:g} s")
     return label + (f" ({', '.join(other)})" if other else "")
+
+
+def resume_command(config: dict, folder: str | os.PathLike) -> str:
+    """The `sensecpg train` command that continues the run of `config` in `folder`: the
+    preset, seed and planned epochs, and every setting --resume requires to agree (the
+    body, terrain and fall-penalty overrides, PGPE's settings where they differ from the
+    defaults, the training and evaluation episodes' lengths where they differ from the
+    preset's)."""
+    from sensecpg_mj.training.presets import PRESETS
+
+    def value(v):
+        return str(v).lower() if isinstance(v, bool) else (v if isinstance(v, str) else repr(v))
+
+    name = config["preset"]["name"]
+    words = ["sensecpg", "train", name, "--seed", str(config["seed"]), "--epochs", str(config["epochs"])]
+    o = config.get("overrides", {})
+    for part in ("body", "terrain"):
+        words += [w for k, v in sorted(o.get(part, {}).items()) for w in (f"--{part}", f"{k}={value(v)}")]
+    if "fall_penalty" in o.get("task", {}):
+        words += ["--fall-penalty", "on" if o["task"]["fall_penalty"] else "off"]
+    defaults = TrainSettings("x")
+    for k, v in sorted(config.get("pgpe", {}).items()):
+        if getattr(defaults, k, v) == v:
+            continue
+        if k == "baseline_gamma":  # TrainSettings has it, the command line does not
+            raise ValueError(f"the run in {folder} has baseline_gamma={v!r}, which `sensecpg train` cannot set: "
+                             f"resume it from Python, with TrainSettings(..., baseline_gamma={v!r}, resume=True)")
+        flag = "--" + k.replace("_", "-")
+        words += [flag] if isinstance(v, bool) else [flag, value(v)]
+    task = config.get("task", {})
+    if task.get("name") in TASK_LENGTHS and task.get("time_limit") not in (None, TASK_LENGTHS[task["name"]]):
+        words += ["--episode-seconds", value(task["time_limit"])]
+    preset = PRESETS.get(name)
+    if preset is not None and config.get("eval_seconds") not in (None, preset.eval_seconds):
+        words += ["--eval-seconds", value(config["eval_seconds"])]
+    return " ".join(words + ["--out", pathlib.Path(folder).as_posix(), "--resume"])
 
 
 # Fields that must agree for --resume to continue a run; `epochs` may grow.
@@ -230,7 +267,11 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
                                 sigma=f"{summary['sigma_mean']:.3f}", refresh=False)
                 bar.update(1)
     except KeyboardInterrupt:
-        raise Interrupted(run, epoch - 1 if epoch > start else start) from None
+        try:
+            command = resume_command(config, run.path)
+        except ValueError:  # a setting the command line cannot give
+            command = None
+        raise Interrupted(run, epoch - 1 if epoch > start else start, resume=command) from None
     finally:
         if bar is not None:
             bar.close()
