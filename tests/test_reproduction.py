@@ -101,31 +101,22 @@ def test_the_hours_left_project_the_finished_seeds_cost_onto_the_epochs_left(tmp
     assert "left: 1.9 h of one core" in out and "not measured yet: ground seed 0, ground seed 1, ground seed 2" in out
 
 
-def test_list_shows_a_stopped_ablation_and_its_command_continues_it_exactly(tmp_path, capsys, monkeypatch):
+def test_list_shows_a_stopped_ablation_and_its_command_continues_it_exactly(tmp_path, capsys, ctrl_c_in_call):
     """An ablation is outside the plan, so `reproduce` cannot continue it: `--list` names it
     and prints the `sensecpg train` command that does. That command, run as printed, must
     pass --resume's checks (every override and PGPE setting repeated) and end where an
     uninterrupted run of the same settings ends."""
     import shlex
-    from sensecpg_mj.engine import Engine
     from sensecpg_mj.training.trainer import Interrupted, TrainSettings, train
     settings = dict(epochs=3, body={"m_seg": 0.03}, fall_penalty=True, pairs=2, mu_lr=0.1, ranking=True,
                     episode_seconds=0.5, eval_seconds=1.0, threads=1)
     whole = train(TrainSettings("crawl-sense", out=str(tmp_path / "whole"), evaluate=False, **settings),
                   progress=False)
     stopped = tmp_path / "results" / "crawl-sense-heavy" / "seed0"
-    real_run, calls = Engine.run, {"n": 0}
-
-    def stop_in_epoch_3(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-        return real_run(self, *args, **kwargs)
-
-    monkeypatch.setattr(Engine, "run", stop_in_epoch_3)
+    ctrl_c_in_call(3)
     with pytest.raises(Interrupted):
         train(TrainSettings("crawl-sense", out=str(stopped), **settings), progress=False)
-    monkeypatch.setattr(Engine, "run", real_run)
+    ctrl_c_in_call(None)
 
     def listed():
         assert cli.main(["reproduce", "--list", "--seeds", "0", "--only", "crawl-sense",

@@ -61,25 +61,15 @@ def test_resume_gives_the_same_metrics_as_an_uninterrupted_run(tmp_path):
     assert a["epoch"] == b["epoch"] == 4
 
 
-def test_ctrl_c_saves_and_resume_finishes_identically(tmp_path, monkeypatch):
+def test_ctrl_c_saves_and_resume_finishes_identically(tmp_path, ctrl_c_in_call):
     out = tmp_path / "run"
-    from sensecpg_mj.engine import Engine
-    real_run = Engine.run
-    calls = {"n": 0}
-
-    def flaky(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-        return real_run(self, *args, **kwargs)
-
-    monkeypatch.setattr(Engine, "run", flaky)
+    ctrl_c_in_call(3)
     with pytest.raises(Interrupted, match="interrupted after epoch 2") as stopped:
         train(TrainSettings("crawl-sense", epochs=4, out=str(out), **SMALL), progress=False)
     assert (f"`sensecpg train crawl-sense --seed 0 --epochs 4 --pairs 2 --episode-seconds 0.5 --out "
             f"{out.as_posix()} --resume`") in str(stopped.value)
     assert RunFolder(out).load_checkpoint()["epoch"] == 2 and len(metrics(out)) == 2
-    monkeypatch.setattr(Engine, "run", real_run)
+    ctrl_c_in_call(None)
     train(TrainSettings("crawl-sense", epochs=4, out=str(out), resume=True, **SMALL), progress=False)
     ref = train(TrainSettings("crawl-sense", epochs=4, out=str(tmp_path / "ref"), **SMALL), progress=False)
     assert metrics(out) == metrics(ref.path)
