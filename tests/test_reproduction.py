@@ -371,6 +371,16 @@ def test_git_keeps_a_five_segment_checkpoint_and_leaves_out_the_large_ones():
         assert ignored(path), path
 
 
+def test_the_sweep_rows_count_a_height_failed_below_the_highest():
+    """A run that climbs 7 and 9 cm and fails 8 cm: highest 9 cm, but 2 of 3 heights."""
+    from sensecpg_mj.reproduction.report import RunInfo, _values
+    rows = [{"step_height_m": h, "climbed_step": c} for h, c in ((0.07, True), (0.08, False), (0.09, True))]
+    info = RunInfo(None, {}, [], None, {"rows": rows})
+    assert _values([info], "highest_step_m") == [0.09]
+    assert _values([info], "sweep_climbed_fraction") == [pytest.approx(2 / 3)]
+    assert _values([RunInfo(None, {}, [], None, None)], "sweep_climbed_fraction") == []
+
+
 def test_learning_summary_of_a_known_curve():
     """The learning table's numbers on a ramp whose milestones are known by hand."""
     from sensecpg_mj.reproduction.report import learning

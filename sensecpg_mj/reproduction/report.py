@@ -109,6 +109,9 @@ def _values(infos: list[RunInfo], key: str) -> list:
             if r.sweep:
                 climbed = [row["step_height_m"] for row in r.sweep["rows"] if row["climbed_step"]]
                 vals.append(max(climbed) if climbed else 0.0)
+        elif key == "sweep_climbed_fraction":
+            if r.sweep and r.sweep["rows"]:
+                vals.append(sum(bool(row["climbed_step"]) for row in r.sweep["rows"]) / len(r.sweep["rows"]))
         elif r.report is not None and r.report.get(key) is not None:
             vals.append(r.report[key])
     return vals
@@ -144,7 +147,9 @@ _ROWS = [
 ]
 _EXTRA_ROWS = {
     "step": [("climbed_step", "climbed the 8 cm step", "climbed_step", None),
-             ("highest_step_m", "highest step climbed in the sweep (cm)", "highest_step_m", "{:.2f}")],
+             ("highest_step_m", "highest step climbed in the sweep (cm)", "highest_step_m", "{:.2f}"),
+             ("sweep_climbed_fraction", "share of the sweep's heights climbed (a run may fail one below its "
+              "highest)", None, "{:.2f}")],
     "gravity": [("fell", "fell off", "fell", None),
                 ("time_on_substrate_s", "time on the substrate (s)", None, "{:.1f}")],
     "many": [("projected_hours", "projected hours for the paper's 2000 epochs (from the measured cost)", None,
