@@ -47,7 +47,6 @@ def test_open_loop_gaits_agree(task, lag):
         assert r["ratio"] == pytest.approx(1.0, abs=TABLE_1_RATIO_TOLERANCE), r
 
 
-
 def test_rolling_segments_are_caught():
     """MuJoCo's segments made to roll (a collision sphere of r_seg instead of a point at
     the centre): Table 1's lag-1.0 wave leaves the 5 % band, and condition A's the broad

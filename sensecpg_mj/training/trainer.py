@@ -113,61 +113,67 @@ def _check_overrides(s: TrainSettings, spec: TaskSpec, base: TaskSpec) -> None:
                          f"nothing would change")
 
 
+def _changes(config: dict) -> tuple[dict, dict, float | None, float | None]:
+    """What a run's config changes from its preset and the paper's settings: the
+    overrides ({"body": {...}, "terrain": {...}, "task": {...}}), PGPE's settings that
+    differ from the defaults, and the training and evaluation episodes' lengths where
+    they differ from the preset's (else None)."""
+    from sensecpg_mj.training.presets import PRESETS
+
+    defaults = TrainSettings("x")
+    pgpe = {k: v for k, v in sorted(config.get("pgpe", {}).items()) if getattr(defaults, k, v) != v}
+    task = config.get("task", {})
+    episode = task.get("time_limit")
+    if task.get("name") not in TASK_LENGTHS or episode == TASK_LENGTHS[task["name"]]:
+        episode = None
+    preset = PRESETS.get(config["preset"]["name"])
+    evaluation = config.get("eval_seconds")
+    if preset is None or evaluation == preset.eval_seconds:
+        evaluation = None
+    return config.get("overrides", {}), pgpe, episode, evaluation
+
+
 def run_label(config: dict) -> str:
     """A run's experiment as the figures and the report name it: the preset, then any
     body or terrain override in [brackets], then what else differs from the paper's
     setting in (parentheses): PGPE's settings, the training episode's length and the
     evaluation's. Runs with the same label are seeds of one experiment."""
-    from sensecpg_mj.training.presets import PRESETS
-
-    defaults = TrainSettings("x")
-    name = config["preset"]["name"]
+    overrides, pgpe, episode, evaluation = _changes(config)
     changed = [f"{k}={v if isinstance(v, str) else repr(v)}"  # seg_damping=full, m_seg=0.03
-               for part in config.get("overrides", {}).values() for k, v in sorted(part.items())]
-    label = name + (f" [{', '.join(changed)}]" if changed else "")
-    other = [f"{k}={v}" for k, v in sorted(config.get("pgpe", {}).items()) if getattr(defaults, k, v) != v]
-    task = config.get("task", {})
-    if task.get("name") in TASK_LENGTHS and task.get("time_limit") not in (None, TASK_LENGTHS[task["name"]]):
-        other.append(f"episode {task['time_limit']:g} s")
-    preset = PRESETS.get(name)
-    if preset is not None and config.get("eval_seconds") not in (None, preset.eval_seconds):
-        other.append(f"evaluation {config['eval_seconds']:g} s")
+               for part in overrides.values() for k, v in sorted(part.items())]
+    label = config["preset"]["name"] + (f" [{', '.join(changed)}]" if changed else "")
+    other = [f"{k}={v}" for k, v in pgpe.items()]
+    if episode is not None:
+        other.append(f"episode {episode:g} s")
+    if evaluation is not None:
+        other.append(f"evaluation {evaluation:g} s")
     return label + (f" ({', '.join(other)})" if other else "")
 
 
 def resume_command(config: dict, folder: str | os.PathLike) -> str:
     """The `sensecpg train` command that continues the run of `config` in `folder`: the
-    preset, seed and planned epochs, and every setting --resume requires to agree (the
-    body, terrain and fall-penalty overrides, PGPE's settings where they differ from the
-    defaults, the training and evaluation episodes' lengths where they differ from the
-    preset's)."""
-    from sensecpg_mj.training.presets import PRESETS
-
+    preset, seed and planned epochs, and every change of `_changes` (--resume requires
+    them to agree). Raises ValueError for a setting the command line cannot give."""
     def value(v):
         return str(v).lower() if isinstance(v, bool) else (v if isinstance(v, str) else repr(v))
 
-    name = config["preset"]["name"]
-    words = ["sensecpg", "train", name, "--seed", str(config["seed"]), "--epochs", str(config["epochs"])]
-    o = config.get("overrides", {})
+    overrides, pgpe, episode, evaluation = _changes(config)
+    words = ["sensecpg", "train", config["preset"]["name"], "--seed", str(config["seed"]),
+             "--epochs", str(config["epochs"])]
     for part in ("body", "terrain"):
-        words += [w for k, v in sorted(o.get(part, {}).items()) for w in (f"--{part}", f"{k}={value(v)}")]
-    if "fall_penalty" in o.get("task", {}):
-        words += ["--fall-penalty", "on" if o["task"]["fall_penalty"] else "off"]
-    defaults = TrainSettings("x")
-    for k, v in sorted(config.get("pgpe", {}).items()):
-        if getattr(defaults, k, v) == v:
-            continue
+        words += [w for k, v in sorted(overrides.get(part, {}).items()) for w in (f"--{part}", f"{k}={value(v)}")]
+    if "fall_penalty" in overrides.get("task", {}):
+        words += ["--fall-penalty", "on" if overrides["task"]["fall_penalty"] else "off"]
+    for k, v in pgpe.items():
         if k == "baseline_gamma":  # TrainSettings has it, the command line does not
             raise ValueError(f"the run in {folder} has baseline_gamma={v!r}, which `sensecpg train` cannot set: "
                              f"resume it from Python, with TrainSettings(..., baseline_gamma={v!r}, resume=True)")
         flag = "--" + k.replace("_", "-")
         words += [flag] if isinstance(v, bool) else [flag, value(v)]
-    task = config.get("task", {})
-    if task.get("name") in TASK_LENGTHS and task.get("time_limit") not in (None, TASK_LENGTHS[task["name"]]):
-        words += ["--episode-seconds", value(task["time_limit"])]
-    preset = PRESETS.get(name)
-    if preset is not None and config.get("eval_seconds") not in (None, preset.eval_seconds):
-        words += ["--eval-seconds", value(config["eval_seconds"])]
+    if episode is not None:
+        words += ["--episode-seconds", value(episode)]
+    if evaluation is not None:
+        words += ["--eval-seconds", value(evaluation)]
     return " ".join(words + ["--out", pathlib.Path(folder).as_posix(), "--resume"])
 
 
