@@ -28,6 +28,23 @@ def test_a_hand_computed_update():
     assert p.baseline == pytest.approx(0.99 * 1.75 + 0.01 * 1.0)
 
 
+
+def test_a_hand_computed_clipup_update():
+    """ClipUp on the same epoch as above, four times: a step of length mu_lr along Eq. (9)'s
+    gradient, heavy-ball momentum 0.9, and the speed clipped at 2 * mu_lr = 0.2."""
+    p = PGPE(2, pairs=2, sigma_init=2.0, mu_lr=0.1, seed=0, optimizer="clipup")
+    g = np.array([1 - 1 / 6, -3.0])  # Eq. (9)'s sum for these rewards (test above)
+    step = 0.1 * g / np.linalg.norm(g)
+    expected_mu = [step, 2.9 * step, 4.9 * step, 5.7 * step]
+    # speeds 0.1, 0.19, 0.271 clipped to 0.2, then reversed: 0.9 * 0.2 - 0.1 = 0.08
+    rewards = [[3.0, 1.0, 1.0, 2.0]] * 3 + [[1.0, 2.0, 3.0, 1.0]]  # the last swaps r+ and r-
+    for r, mu in zip(rewards, expected_mu):
+        p._eps = np.array([[1.0, -2.0], [0.5, 3.0]])
+        p.ask()
+        p.tell(np.array(r))
+        np.testing.assert_allclose(p.mu, mu, rtol=1e-12)
+    np.testing.assert_allclose(p.velocity, 0.8 * step, rtol=1e-12)
+
 @settings(max_examples=30, deadline=None)
 @given(st.integers(1, 6), st.integers(1, 8), st.integers(0, 10**6))
 def test_samples_are_symmetric_pairs(n, k, seed):
@@ -43,12 +60,14 @@ def test_mu_starts_at_zero_and_sigma_at_sigma_init():
     assert np.all(p.mu == 0) and np.all(p.sigma == 2.0) and p.population == 20
 
 
-@pytest.mark.parametrize("options, tol", [({}, 0.05), ({"ranking": True}, 0.05), ({"optimizer": "clipup"}, 0.6)])
+@pytest.mark.parametrize("options, tol", [({}, 0.05), ({"ranking": True}, 0.05), ({"optimizer": "clipup"}, 0.4)])
 @pytest.mark.parametrize("offset", [0.0, 10.0])
 def test_it_maximizes_a_quadratic(options, tol, offset):
     """At the authors' mu rate, 0.1. (At the default 0.2, sigma collapses before mu
     arrives on this function, and mu stops 0.12 short: docs/DECISIONS.md,
-    `python train/learning_rates.py --quadratic`.)"""
+    `python train/learning_rates.py --quadratic`.) ClipUp's step keeps its length near
+    the optimum, so mu circles it at up to the speed cap, 0.2 an epoch, instead of
+    settling: its tolerance is twice that cap (its update is checked exactly above)."""
     c = np.array([1.5, -2.0, 0.5, 3.0, -1.0])
     p = PGPE(5, pairs=10, seed=1, mu_lr=0.1, **options)
     for _ in range(300):
