@@ -28,7 +28,6 @@ def test_a_hand_computed_update():
     assert p.baseline == pytest.approx(0.99 * 1.75 + 0.01 * 1.0)
 
 
-
 def test_a_hand_computed_clipup_update():
     """ClipUp on the same epoch as above, four times: a step of length mu_lr along Eq. (9)'s
     gradient, heavy-ball momentum 0.9, and the speed clipped at 2 * mu_lr = 0.2."""
@@ -44,6 +43,7 @@ def test_a_hand_computed_clipup_update():
         p.tell(np.array(r))
         np.testing.assert_allclose(p.mu, mu, rtol=1e-12)
     np.testing.assert_allclose(p.velocity, 0.8 * step, rtol=1e-12)
+
 
 @settings(max_examples=30, deadline=None)
 @given(st.integers(1, 6), st.integers(1, 8), st.integers(0, 10**6))
