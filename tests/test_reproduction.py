@@ -277,6 +277,13 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     md = (docs / "results.md").read_text()
     assert "0.521 ± 0.082" in md and "`crawl-sense` | runs (seeds) | 10 | 2 (0, 1)" in md
     assert "| `step-sense` | highest step climbed in the sweep (cm) | 8.50 | 0.00 |" in md
+    rep = json.loads((results / "step-sense" / "seed0" / "report.json").read_text())
+    assert (f"| `step-sense` | 0 | {rep['displacement_m']:.3f} | {rep['gait_frequency_hz']:.3f} | "
+            f"{rep['body_lengths_per_cycle']:.4f} | {rep['gait_type']} | no | — |") in md  # the run, row by row
+    assert "| experiment | seed | 5.0 cm | 8.0 cm |" in md  # the sweep run by run, one column a height
+    sweeps = json.loads((docs / "results.json").read_text())["sweeps"]
+    assert [r["step_height_m"] for r in sweeps["step-sense seed 0"]] == [0.05, 0.08]
+    assert set(sweeps) == {"step-sense seed 0", "step-sense [eps_hampered=0.01] seed 0"}
     repro = (docs / "REPRODUCTION.md").read_text()
     assert "old" not in repro and "0.521 ± 0.082" in repro and repro.startswith("# R\n\nprose") and "end" in repro
     assert json.loads((docs / "results.json").read_text())["methods"]["ranking"]["order"] == ["crawl-sense"]
@@ -379,6 +386,21 @@ def test_the_sweep_rows_count_a_height_failed_below_the_highest():
     assert _values([info], "highest_step_m") == [0.09]
     assert _values([info], "sweep_climbed_fraction") == [pytest.approx(2 / 3)]
     assert _values([RunInfo(None, {}, [], None, None)], "sweep_climbed_fraction") == []
+
+
+def test_the_per_run_sweep_table_marks_each_height_climbed_or_not():
+    """Fig. 7 run by run: a run swept on fewer heights than another gets a dash there."""
+    from sensecpg_mj.reproduction.report import RunInfo, sweep_table
+    a = RunInfo(None, {"seed": 3, "preset": {"name": "step-sense"}}, [], {}, {"rows": [
+        {"step_height_m": 0.07, "displacement_m": 3.104, "climbed_step": True},
+        {"step_height_m": 0.08, "displacement_m": 0.271, "climbed_step": False}]})
+    b = RunInfo(None, {"seed": 0, "preset": {"name": "step-local"}}, [], {}, {"rows": [
+        {"step_height_m": 0.08, "displacement_m": 2.5, "climbed_step": True}]})
+    table, data = sweep_table({"step-sense": [a], "step-local": [b], "crawl-sense": [RunInfo(None, {}, [], {}, None)]})
+    assert "| experiment | seed | 7.0 cm | 8.0 cm |" in table
+    assert "| `step-sense` | 3 | 3.10 ✓ | 0.27 ✗ |" in table and "| `step-local` | 0 | — | 2.50 ✓ |" in table
+    assert data["step-sense seed 3"][1] == {"step_height_m": 0.08, "displacement_m": 0.271, "climbed_step": False}
+    assert sweep_table({"crawl-sense": [RunInfo(None, {}, [], {}, None)]}) == ("", {})
 
 
 def test_learning_summary_of_a_known_curve():

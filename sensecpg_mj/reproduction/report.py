@@ -4,7 +4,9 @@ It reads the run folders under RESULTS (config.json, metrics.csv, report.json,
 step_sweep.json, and mu.npz / best.npz for the figures) and writes
 
     DOCS/results.md        one table per experiment: the paper's value beside this project's
-                           (mean +- std over seeds), the ranking of the methods, the figures
+                           (mean +- std over seeds), the ranking of the methods; then tables
+                           run by run (how each learned, its evaluation, its step sweep);
+                           the figures
     DOCS/results.json      the same numbers, machine-readable
     DOCS/figures/*.png     Figs. 3, 5, 7, 10, 11-15 in this project's version
     RUN/figures/*.png      each run's own figures (`sensecpg plot RUN`), where missing
@@ -387,6 +389,57 @@ def learning_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
     return "\n".join(head + rows) + "\n", data
 
 
+def _yes_no(v) -> str:
+    return "—" if v is None else ("yes" if v else "no")
+
+
+def evaluation_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
+    """Each run's evaluation episode (its report.json, the final mu) and its best training
+    sample, one row a run, so that a seed's numbers can be read beside the others'."""
+    rows, data = [], {}
+    f = lambda v, s="{:.3f}": "—" if v is None else s.format(v)  # noqa: E731
+    for infos in runs.values():
+        for i in infos:
+            r, b = i.report, (i.report.get("best_sample") or {})
+            d = {k: r.get(k) for k in ("displacement_m", "gait_frequency_hz", "body_lengths_per_cycle", "gait_type",
+                                       "climbed_step", "fell")}
+            d["best_sample_displacement_m"] = b.get("displacement_m")
+            data[f"{i.preset} seed {i.config['seed']}"] = d
+            rows.append(f"| `{i.preset}` | {i.config['seed']} | {f(d['displacement_m'])} | "
+                        f"{f(d['gait_frequency_hz'])} | {f(d['body_lengths_per_cycle'], '{:.4f}')} | "
+                        f"{d['gait_type'] or '—'} | {_yes_no(d['climbed_step'])} | {_yes_no(d['fell'])} | "
+                        f"{f(d['best_sample_displacement_m'])} |")
+    head = ["**Evaluation, per run** (each run's report.json: one evaluation episode of its final mu; the best "
+            "sample is the best training episode's parameters evaluated the same way)", "",
+            "| experiment | seed | distance (m) | gait frequency (Hz) | body lengths per cycle | gait type | "
+            "climbed the step | fell off | best sample's distance (m) |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    return "\n".join(head + rows) + "\n", data
+
+
+def sweep_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
+    """Fig. 7 run by run: the distance at each height of each run's step_sweep.json, and
+    whether it climbed (every segment past the step's edge); empty without sweeps."""
+    swept = [i for infos in runs.values() for i in infos if i.sweep and i.sweep.get("rows")]
+    if not swept:
+        return "", {}
+    heights = sorted({row["step_height_m"] for i in swept for row in i.sweep["rows"]})
+    rows, data = [], {}
+    for i in swept:
+        by_h = {row["step_height_m"]: row for row in i.sweep["rows"]}
+        data[f"{i.preset} seed {i.config['seed']}"] = [
+            {"step_height_m": h, "displacement_m": by_h[h]["displacement_m"],
+             "climbed_step": bool(by_h[h]["climbed_step"])} for h in heights if h in by_h]
+        cells = [("—" if h not in by_h else
+                  f"{by_h[h]['displacement_m']:.2f} {'✓' if by_h[h]['climbed_step'] else '✗'}") for h in heights]
+        rows.append(f"| `{i.preset}` | {i.config['seed']} | " + " | ".join(cells) + " |")
+    head = ["**Step sweep, per run** (Fig. 7; each run's step_sweep.json: the distance in m of one evaluation "
+            "episode of its final mu on each step height; ✓ climbed, every segment past the step's edge; ✗ not)", "",
+            "| experiment | seed | " + " | ".join(f"{100 * h:.1f} cm" for h in heights) + " |",
+            "|---|---|" + "---|" * len(heights)]
+    return "\n".join(head + rows) + "\n", data
+
+
 def write_report(results, out, log: Callable[[str], None] = print) -> dict:
     """Tables and figures from the runs under `results`, into `out`; returns the summary."""
     results, out = pathlib.Path(results), pathlib.Path(out)
@@ -405,11 +458,13 @@ def write_report(results, out, log: Callable[[str], None] = print) -> dict:
     for key in summary:
         md += [tables[key], ""]
     ltable, ldata = learning_table(runs)
-    md += [ltable, ""]
+    etable, edata = evaluation_table(runs)
+    stable, sdata = sweep_table(runs)
+    md += [ltable, "", etable, ""] + ([stable, ""] if stable else [])
     md += ["## Figures", ""]
     md += [f"![{f.stem}](figures/{f.name})" for f in figs]
     (out / "results.md").write_text("\n".join(md) + "\n")
-    (out / "results.json").write_text(json.dumps({**summary, "learning": ldata}, indent=2, sort_keys=True) + "\n")
+    (out / "results.json").write_text(json.dumps({**summary, "learning": ldata, "evaluation": edata, "sweeps": sdata}, indent=2, sort_keys=True) + "\n")
     repro = out / "REPRODUCTION.md"
     if repro.exists():
         text = repro.read_text()
