@@ -439,7 +439,8 @@ def test_a_run_outside_the_working_folder_is_named_without_the_root():
 @pytest.mark.parametrize("doc", ["README.md", "docs/REPRODUCTION.md", "docs/results.md", "docs/DECISIONS.md"])
 def test_every_figure_and_video_a_document_names_is_committed(doc):
     text = (REPO / doc).read_text()
-    named = set(re.findall(r"(?:docs/|results/[\w.+-]+/seed\d+/)?figures/[\w.+-]+\.png", text)) | set(re.findall(r"videos/[\w.+-]+\.mp4", text))
+    named = (set(re.findall(r"(?:docs/|results/[\w.+-]+/seed\d+/)?figures/[\w.+-]+\.png", text))
+             | set(re.findall(r"videos/[\w.+-]+\.mp4", text)))
     missing = [n for n in sorted(named)
                if not (REPO / "docs" / n.removeprefix("docs/")).exists() and not (REPO / n).exists()]
     assert not missing, f"{doc} names files that are not there (rerun `sensecpg report results/ --out docs/` " \

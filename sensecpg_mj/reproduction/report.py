@@ -434,7 +434,8 @@ def sweep_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
                   f"{by_h[h]['displacement_m']:.2f} {'✓' if by_h[h]['climbed_step'] else '✗'}") for h in heights]
         rows.append(f"| `{i.preset}` | {i.config['seed']} | " + " | ".join(cells) + " |")
     head = ["**Step sweep, per run** (Fig. 7; each run's step_sweep.json: the distance in m of one evaluation "
-            "episode of its final mu on each step height; ✓ climbed, every segment past the step's edge; ✗ not)", "",
+            "episode of its final mu on each step height; ✓ climbed, every segment past the step's edge; ✗ not)",
+            "",
             "| experiment | seed | " + " | ".join(f"{100 * h:.1f} cm" for h in heights) + " |",
             "|---|---|" + "---|" * len(heights)]
     return "\n".join(head + rows) + "\n", data
@@ -464,7 +465,8 @@ def write_report(results, out, log: Callable[[str], None] = print) -> dict:
     md += ["## Figures", ""]
     md += [f"![{f.stem}](figures/{f.name})" for f in figs]
     (out / "results.md").write_text("\n".join(md) + "\n")
-    (out / "results.json").write_text(json.dumps({**summary, "learning": ldata, "evaluation": edata, "sweeps": sdata}, indent=2, sort_keys=True) + "\n")
+    data = {**summary, "learning": ldata, "evaluation": edata, "sweeps": sdata}
+    (out / "results.json").write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
     repro = out / "REPRODUCTION.md"
     if repro.exists():
         text = repro.read_text()
