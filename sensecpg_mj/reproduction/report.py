@@ -366,6 +366,11 @@ def learning(metrics: list[dict]) -> dict:
             "minutes": float(secs.sum() / 60), "median_seconds": float(np.median(secs))}
 
 
+def _cell(v, fmt: str = "{:.3f}") -> str:
+    """A table cell: the value formatted, or a dash where there is none."""
+    return "—" if v is None else fmt.format(v)
+
+
 def learning_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
     rows, data = [], {}
     for infos in runs.values():
@@ -375,10 +380,9 @@ def learning_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
             d = learning(i.metrics)
             name = f"{i.preset} seed {i.config['seed']}"
             data[name] = d
-            f = lambda v, s="{:.3f}": "—" if v is None else s.format(v)  # noqa: E731
-            rows.append(f"| `{i.preset}` | {i.config['seed']} | {d['epochs']} | {f(d['first_mean'])} | "
-                        f"{f(d['last_mean'])} | {f(d['final'])} | {f(d['epoch_50'], '{}')} | "
-                        f"{f(d['epoch_95'], '{}')} | {f(d['best_reward'])} ({d['best_epoch']}) | "
+            rows.append(f"| `{i.preset}` | {i.config['seed']} | {d['epochs']} | {_cell(d['first_mean'])} | "
+                        f"{_cell(d['last_mean'])} | {_cell(d['final'])} | {_cell(d['epoch_50'], '{}')} | "
+                        f"{_cell(d['epoch_95'], '{}')} | {_cell(d['best_reward'])} ({d['best_epoch']}) | "
                         f"{d['minutes']:.1f} | {d['median_seconds']:.2f} |")
     head = ["**Learning, per run** (from each metrics.csv; reward = the population's mean reward of an epoch, "
             f"m per training episode; final = mean of the last {FINAL_EPOCHS} epochs; an RL baseline's epoch "
@@ -397,7 +401,6 @@ def evaluation_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
     """Each run's evaluation episode (its report.json, the final mu) and its best training
     sample, one row a run, so that a seed's numbers can be read beside the others'."""
     rows, data = [], {}
-    f = lambda v, s="{:.3f}": "—" if v is None else s.format(v)  # noqa: E731
     for infos in runs.values():
         for i in infos:
             r, b = i.report, (i.report.get("best_sample") or {})
@@ -405,10 +408,10 @@ def evaluation_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
                                        "climbed_step", "fell")}
             d["best_sample_displacement_m"] = b.get("displacement_m")
             data[f"{i.preset} seed {i.config['seed']}"] = d
-            rows.append(f"| `{i.preset}` | {i.config['seed']} | {f(d['displacement_m'])} | "
-                        f"{f(d['gait_frequency_hz'])} | {f(d['body_lengths_per_cycle'], '{:.4f}')} | "
+            rows.append(f"| `{i.preset}` | {i.config['seed']} | {_cell(d['displacement_m'])} | "
+                        f"{_cell(d['gait_frequency_hz'])} | {_cell(d['body_lengths_per_cycle'], '{:.4f}')} | "
                         f"{d['gait_type'] or '—'} | {_yes_no(d['climbed_step'])} | {_yes_no(d['fell'])} | "
-                        f"{f(d['best_sample_displacement_m'])} |")
+                        f"{_cell(d['best_sample_displacement_m'])} |")
     head = ["**Evaluation, per run** (each run's report.json: one evaluation episode of its final mu; the best "
             "sample is the best training episode's parameters evaluated the same way)", "",
             "| experiment | seed | distance (m) | gait frequency (Hz) | body lengths per cycle | gait type | "
