@@ -364,7 +364,8 @@ def test_a_committed_run_in_training_can_be_resumed(folder):
 
 def test_git_keeps_a_five_segment_checkpoint_and_leaves_out_the_large_ones():
     """A clean clone (the next sitting) holds a stopped 5-segment run's checkpoint; the
-    many-segment checkpoints (MBs), evaluations and videos stay out of git."""
+    many-segment checkpoints (MBs), evaluations and videos stay out of git, and so do the
+    figures of seeds past the first three (`sensecpg report` draws them again)."""
     import subprocess
     if shutil.which("git") is None or not (REPO / ".git").exists():
         pytest.skip("not a git checkout")
@@ -374,8 +375,14 @@ def test_git_keeps_a_five_segment_checkpoint_and_leaves_out_the_large_ones():
     assert not ignored("results/ground/seed7/checkpoint.npz")
     assert not ignored("results/ground/seed7/best.npz")
     for path in ("results/crawl40-sense/seed7/checkpoint.npz", "results/crawl80-sense/seed7/checkpoint.npz",
-                 "results/ground/seed7/evaluation.npz", "runs/crawl-sense/seed0/checkpoint.npz"):
+                 "results/ground/seed7/evaluation.npz", "runs/crawl-sense/seed0/checkpoint.npz",
+                 "results/step-local/seed3/figures/learning_curves.png",
+                 "results/step-local/seed10/figures/learning_curves.png"):
         assert ignored(path), path
+    for seed in (0, 1, 2):
+        assert not ignored(f"results/step-local/seed{seed}/figures/learning_curves.png"), seed
+    for name in ("best.npz", "mu.npz", "metrics.csv", "report.json", "config.json", "step_sweep.json"):
+        assert not ignored(f"results/step-local/seed9/{name}"), name
 
 
 def test_the_sweep_rows_count_a_height_failed_below_the_highest():
