@@ -257,7 +257,8 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     (docs / "figures").mkdir()
     for stale in ("weights_crawl-sense_seed7.png", "weights_crawl-sense-heavy_seed7.png"):  # a seed gone or not best
         (docs / "figures" / stale).write_bytes(b"old")
-    summary = write_report(results, docs, log=lambda s: None)
+    logged = []
+    summary = write_report(results, docs, log=logged.append)
     best = max((0, 1), key=lambda k: json.loads((results / "crawl-sense" / f"seed{k}" / "report.json").read_text())
                ["episode_reward"])
     weights = sorted(f.name for f in (docs / "figures").glob("weights_crawl-sense*"))
@@ -296,6 +297,9 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
             "pca_crawl-sense", "weights_crawl-sense", "weights_step-sense", "phase_differences_step-sense"} <= figs
     for run in ("crawl-sense/seed0", "crawl-sense/seed1", "step-sense/seed0"):
         assert (results / run / "figures" / "learning_curves.png").exists(), run
+        # a clean clone lacks later seeds' figures: drawing them takes minutes, so each is logged
+        assert any(line.startswith(f"  {results / run / 'figures'}/ (") and "run folders without figures" in line
+                   for line in logged), run
     # figures of the committed run came from a fresh evaluation; its report was not rewritten
     assert (results / "step-sense" / "seed0" / "report.json").read_text() == committed_report
 

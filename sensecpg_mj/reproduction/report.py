@@ -320,10 +320,13 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
                     old.unlink()
                     log(f"  removed {old} (no longer among the best {k} of {p})")
             files += drawn
-    for infos in runs.values():  # each run folder gets its own figures, committed beside its results
-        for info in infos:
-            if not info.run.file("figures").exists() and _ensure_record(info):
-                F.plot_runs([info.run.path], info.run.file("figures"))
+    # each run folder gets its own figures (seeds 0 to 2 commit theirs; later seeds' are drawn
+    # here on a clean clone, a fresh evaluation each: minutes, so each one is logged)
+    missing = [i for infos in runs.values() for i in infos if not i.run.file("figures").exists()]
+    for n, info in enumerate(missing, 1):
+        if _ensure_record(info):
+            F.plot_runs([info.run.path], info.run.file("figures"))
+            log(f"  {info.run.file('figures')}/ ({n} of {len(missing)} run folders without figures)")
     t = Terrain(kind="step")
     step_presets = ("step-sense", "step-local", "step-kuramoto")
 
