@@ -380,6 +380,9 @@ def _reproduce(args) -> int:
         print(f"left: {total / 3600:.1f} h of one core (epochs left x the mean seconds an epoch of the "
               f"preset's finished seeds, measured beside other jobs)"
               + (f"; not measured yet: {', '.join(unknown)}" if unknown else ""))
+        stuck = [f"{i.preset} seed {i.seed}" for i in items if plan_lib.cannot_continue(i, args.results)]
+        if stuck:
+            print(f"cannot continue (trained epochs, no checkpoint.npz; projected from epoch 0): {', '.join(stuck)}")
         stopped = plan_lib.stopped_runs(items, args.results)
         if stopped:
             print("\nstopped mid-way, outside this plan (each continues with its command):")

@@ -83,6 +83,8 @@ def _fake_run(folder: pathlib.Path, seconds: list[float], finished: bool) -> Non
     (folder / "metrics.csv").write_text("\n".join(rows) + "\n")
     if finished:
         (folder / "report.json").write_text("{}")
+    else:  # stopped mid-way: its checkpoint continues it (its contents are not read here)
+        (folder / "checkpoint.npz").write_bytes(b"")
 
 
 def test_the_hours_left_project_the_finished_seeds_cost_onto_the_epochs_left(tmp_path, capsys):
@@ -92,13 +94,40 @@ def test_the_hours_left_project_the_finished_seeds_cost_onto_the_epochs_left(tmp
     assert plan_lib.seconds_left(item(0), tmp_path) == 0.0
     assert plan_lib.seconds_left(item(1), tmp_path) == pytest.approx(150 * 20.0)
     assert plan_lib.seconds_left(item(2), tmp_path) == pytest.approx(200 * 20.0)
-    _fake_run(tmp_path / "ceiling" / "seed0", [40.0] * 20, finished=False)  # no finished seed: its own cost
-    assert plan_lib.seconds_left(plan_lib.Item("ceiling", 0, 200), tmp_path) == pytest.approx(180 * 40.0)
+    other = tmp_path / "other"  # out of the listing below, which would read its checkpoint's config
+    _fake_run(other / "ceiling" / "seed0", [40.0] * 20, finished=False)  # no finished seed: its own cost
+    assert plan_lib.seconds_left(plan_lib.Item("ceiling", 0, 200), other) == pytest.approx(180 * 40.0)
     assert plan_lib.seconds_left(plan_lib.Item("ground", 0, 200), tmp_path) is None
     assert cli.main(["reproduce", "--list", "--seeds", "0-2", "--only", "condition-a,ground",
                      "--results", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "left: 1.9 h of one core" in out and "not measured yet: ground seed 0, ground seed 1, ground seed 2" in out
+
+
+def test_the_plan_skips_a_run_it_cannot_continue_and_projects_it_from_epoch_0(tmp_path, monkeypatch, capsys):
+    """A 40- or 80-segment run committed without its checkpoint: `reproduce` leaves its
+    trained epochs as they are and says why, and `--list` projects its whole budget."""
+    import sensecpg_mj.training.trainer as trainer
+    folder = tmp_path / "crawl40-sense" / "seed0"
+    _fake_run(folder, [300.0] * 30, finished=True)  # trained 30 epochs, evaluated, no checkpoint
+    (folder / "config.json").write_text("{}")
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    item = plan_lib.Item("crawl40-sense", 0, 45)
+    assert plan_lib.cannot_continue(item, tmp_path)
+    assert plan_lib.seconds_left(item, tmp_path) == pytest.approx(45 * 300.0)
+    monkeypatch.setattr(trainer, "train", lambda *a, **k: pytest.fail("the plan trained a run it cannot continue"))
+    logged = []
+    plan_lib.run_plan([item], results=tmp_path, progress=False, log=logged.append)
+    assert len(logged) == 1 and "skipped" in logged[0] and "holds 30 trained epochs but no checkpoint.npz" in logged[0]
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+    assert cli.main(["reproduce", "--list", "--seeds", "0", "--only", "crawl40-sense", "--many-seeds", "0",
+                     "--epochs-many", "45", "--results", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "cannot continue (trained epochs, no checkpoint.npz; projected from epoch 0): crawl40-sense seed 0" in out
+    assert "left: 3.8 h of one core" in out
+    (folder / "checkpoint.npz").write_bytes(b"")  # with its checkpoint it continues from epoch 30
+    assert not plan_lib.cannot_continue(item, tmp_path)
+    assert plan_lib.seconds_left(item, tmp_path) == pytest.approx(15 * 300.0)
 
 
 def test_list_shows_a_stopped_ablation_and_its_command_continues_it_exactly(tmp_path, capsys, ctrl_c_in_call):

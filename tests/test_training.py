@@ -85,6 +85,26 @@ def test_a_killed_run_with_an_extra_metrics_row_resumes_cleanly(tmp_path):
     assert [r["epoch"] for r in rows] == ["1", "2", "3"] and rows[-1]["mean"] != "9"
 
 
+def test_resume_without_a_checkpoint_refuses_and_keeps_the_trained_epochs(tmp_path, capsys):
+    """A folder with trained epochs but no checkpoint.npz (a committed 40- or 80-segment
+    run: its checkpoint is not kept) cannot continue them; --resume says so and writes
+    nothing, where it once started over and replaced them. A folder stopped before its
+    first epoch (no metrics yet) still starts over."""
+    out = tmp_path / "run"
+    args = ["train", "crawl-sense", "--epochs", "3", "--pairs", "2", "--episode-seconds", "0.5", "--out", str(out),
+            "--quiet", "--no-evaluate", "--threads", "2"]
+    assert cli.main(args[:3] + ["2"] + args[4:]) == 0
+    (out / "checkpoint.npz").unlink()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert cli.main(args + ["--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "holds 2 trained epochs but no checkpoint.npz, so they cannot be continued" in err and "--force" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    (out / "metrics.csv").write_text("epoch,mean,max,best,sigma_mean,seconds,diverged\n")
+    assert cli.main(args + ["--resume"]) == 0
+    assert [r["epoch"] for r in metrics(out)] == ["1", "2", "3"]
+
+
 def test_run_folder_contents_report_and_figures(tmp_path):
     out = tmp_path / "run"
     assert cli.main(["train", "step-sense", "--epochs", "2", "--pairs", "2", "--episode-seconds", "0.5",

@@ -110,16 +110,27 @@ def status(item: Item, results: pathlib.Path = RESULTS) -> dict:
             "seconds_per_epoch": (sum(secs) / len(secs)) if secs else None}
 
 
+def cannot_continue(item: Item, results: pathlib.Path = RESULTS) -> bool:
+    """Whether the item has trained epochs, fewer than planned, and no checkpoint to
+    continue them from (a committed 40- or 80-segment run: its checkpoint is not kept):
+    the plan skips it, and a longer run of it starts over."""
+    st = status(item, results)
+    return 0 < st["done"] < item.epochs and not (item.folder(results) / "checkpoint.npz").exists()
+
+
 def seconds_left(item: Item, results: pathlib.Path = RESULTS) -> float | None:
     """The projected seconds of one core this item still needs: its epochs left times
     the mean seconds an epoch measured on the finished seeds of the same preset in
     `results` (all their epochs pooled), or on the item's own epochs when no seed of it
-    has finished; None when nothing of it has been measured. 0 for a finished run. The
-    measured epochs ran beside whatever else the machine was doing, so this projects
-    the same conditions, not an idle machine."""
+    has finished; None when nothing of it has been measured. 0 for a finished run; all
+    its epochs for one that cannot continue (`cannot_continue`). The measured epochs
+    ran beside whatever else the machine was doing, so this projects the same
+    conditions, not an idle machine."""
     st = status(item, results)
     if st["evaluated"]:
         return 0.0
+    if cannot_continue(item, results):
+        st["done"] = 0
     secs = []
     for folder in sorted(pathlib.Path(results, item.preset).glob("seed*")):
         if folder != item.folder(results) and run_folder_done(folder, item.epochs):
@@ -155,7 +166,7 @@ def run_plan(items: list[Item], results: pathlib.Path = RESULTS, threads: int | 
              video: bool = False, progress: bool = True, log: Callable[[str], None] = print) -> None:
     """Train every item that is not finished (resuming it), then evaluate it."""
     from sensecpg_mj.training.evaluate import evaluate
-    from sensecpg_mj.training.trainer import TrainSettings, train
+    from sensecpg_mj.training.trainer import TrainSettings, no_checkpoint_message, train
 
     for i, item in enumerate(items, 1):
         st = status(item, results)
@@ -177,10 +188,17 @@ def run_plan(items: list[Item], results: pathlib.Path = RESULTS, threads: int | 
             except ImportError as e:
                 log(f"  skipped: {e}")
             continue
-        log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: epoch {st['done']} of {item.epochs}")
-        run = train(TrainSettings(item.preset, epochs=item.epochs, seed=item.seed, out=str(folder),
-                                  resume=(folder / "config.json").exists(), threads=threads, evaluate=False),
-                    progress=progress, log=log)
+        if cannot_continue(item, results):  # the plan does not overwrite trained epochs
+            log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: skipped: "
+                f"{no_checkpoint_message(folder, st['done'])}")
+            continue
+        if st["done"] >= item.epochs and not (folder / "checkpoint.npz").exists():
+            run = RunFolder(folder)  # trained to the end, its checkpoint not kept: it only needs its evaluation
+        else:
+            log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: epoch {st['done']} of {item.epochs}")
+            run = train(TrainSettings(item.preset, epochs=item.epochs, seed=item.seed, out=str(folder),
+                                      resume=(folder / "config.json").exists(), threads=threads, evaluate=False),
+                        progress=progress, log=log)
         report = evaluate(run, video=video)
         log(f"  {run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
             f"{report['gait_frequency_hz']:.3f} Hz, {report['gait_type']}")

@@ -192,6 +192,13 @@ def build(config: dict):
     return spec, controller, pgpe
 
 
+def no_checkpoint_message(path, done: int) -> str:
+    """Why a run with `done` trained epochs and no checkpoint.npz cannot be resumed, and what to do."""
+    return (f"{path} holds {done} trained epochs but no checkpoint.npz, so they cannot be continued "
+            f"(PGPE's sigma and random state are kept only there); train a new run into another --out, or "
+            f"start this one over with --force, which replaces its metrics, best sample and report")
+
+
 def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = print,
           stop: threading.Event | None = None) -> RunFolder:
     """Train one run; returns its folder. Raises ValueError or RunError on bad input
@@ -223,8 +230,12 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         if mismatch:
             raise RunError(f"--resume: the run in {run.path} was trained with other settings ({', '.join(mismatch)} "
                            f"differ); resume it with the same ones, or start a new run with --force")
-        # a run stopped before its first epoch finished has no checkpoint yet: start it over
+        # a run stopped before its first epoch finished has no checkpoint yet: start it over;
+        # one with trained epochs and no checkpoint cannot continue them (PGPE's sigma and
+        # random state are only in the checkpoint), and starting over would overwrite them
         state = run.load_checkpoint() if run.file("checkpoint.npz").exists() else None
+        if state is None and (done := len(run.read_metrics())):
+            raise RunError(f"--resume: {no_checkpoint_message(run.path, done)}")
         old["epochs"] = max(epochs, old["epochs"])
         old["task"] = config["task"]  # the same physics, now with its numerics written out
         config = old
