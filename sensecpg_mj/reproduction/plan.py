@@ -129,8 +129,7 @@ def seconds_left(item: Item, results: pathlib.Path = RESULTS) -> float | None:
     st = status(item, results)
     if st["evaluated"]:
         return 0.0
-    if cannot_continue(item, results):
-        st["done"] = 0
+    done = 0 if cannot_continue(item, results) else st["done"]
     secs = []
     for folder in sorted(pathlib.Path(results, item.preset).glob("seed*")):
         if folder != item.folder(results) and run_folder_done(folder, item.epochs):
@@ -139,7 +138,7 @@ def seconds_left(item: Item, results: pathlib.Path = RESULTS) -> float | None:
         secs = [float(r["seconds"]) for r in RunFolder(item.folder(results)).read_metrics()]
     if not secs:
         return None
-    return max(item.epochs - st["done"], 0) * sum(secs) / len(secs)
+    return max(item.epochs - done, 0) * sum(secs) / len(secs)
 
 
 def stopped_runs(items: Iterable[Item], results: pathlib.Path = RESULTS) -> list[dict]:
@@ -192,13 +191,10 @@ def run_plan(items: list[Item], results: pathlib.Path = RESULTS, threads: int | 
             log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: skipped: "
                 f"{no_checkpoint_message(folder, st['done'])}")
             continue
-        if st["done"] >= item.epochs and not (folder / "checkpoint.npz").exists():
-            run = RunFolder(folder)  # trained to the end, its checkpoint not kept: it only needs its evaluation
-        else:
-            log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: epoch {st['done']} of {item.epochs}")
-            run = train(TrainSettings(item.preset, epochs=item.epochs, seed=item.seed, out=str(folder),
-                                      resume=(folder / "config.json").exists(), threads=threads, evaluate=False),
-                        progress=progress, log=log)
+        log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: epoch {st['done']} of {item.epochs}")
+        run = train(TrainSettings(item.preset, epochs=item.epochs, seed=item.seed, out=str(folder),
+                                  resume=(folder / "config.json").exists(), threads=threads, evaluate=False),
+                    progress=progress, log=log)
         report = evaluate(run, video=video)
         log(f"  {run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
             f"{report['gait_frequency_hz']:.3f} Hz, {report['gait_type']}")
