@@ -38,7 +38,9 @@
   </default>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.85 0.9 0.95" rgb2="0.55 0.6 0.7" width="256" height="256" />
-    <material name="substrate" rgba="0.55 0.35 0.18 1" />
+    <texture name="substrate" type="2d" builtin="checker" width="256" height="256" rgb1="0.55 0.35 0.18" rgb2="0.47 0.29 0.14" />
+    <material name="substrate" texture="substrate" texrepeat="20 20" texuniform="true" reflectance="0" />
+    <material name="mark" rgba="0.93 0.88 0.75 1" />
     <material name="link" rgba="0.35 0.5 0.3 1" />
   </asset>
   <worldbody>
@@ -46,241 +48,322 @@
     <site name="origin" pos="0 0 0" size="0.001" group="4" />
     <geom name="ground" class="visual" type="plane" pos="0 0 0" size="20 0.5 0.1" material="substrate" />
     <geom name="ground_contact" class="substrate_contact" type="plane" pos="0 0 0.0349" size="20 1 0.1" />
-    <body name="anchor0" mocap="true" pos="0 0 0.035">
+    <geom name="mark0" class="visual" type="box" pos="-20 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark1" class="visual" type="box" pos="-19.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark2" class="visual" type="box" pos="-19 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark3" class="visual" type="box" pos="-18.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark4" class="visual" type="box" pos="-18 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark5" class="visual" type="box" pos="-17.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark6" class="visual" type="box" pos="-17 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark7" class="visual" type="box" pos="-16.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark8" class="visual" type="box" pos="-16 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark9" class="visual" type="box" pos="-15.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark10" class="visual" type="box" pos="-15 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark11" class="visual" type="box" pos="-14.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark12" class="visual" type="box" pos="-14 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark13" class="visual" type="box" pos="-13.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark14" class="visual" type="box" pos="-13 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark15" class="visual" type="box" pos="-12.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark16" class="visual" type="box" pos="-12 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark17" class="visual" type="box" pos="-11.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark18" class="visual" type="box" pos="-11 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark19" class="visual" type="box" pos="-10.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark20" class="visual" type="box" pos="-10 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark21" class="visual" type="box" pos="-9.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark22" class="visual" type="box" pos="-9 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark23" class="visual" type="box" pos="-8.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark24" class="visual" type="box" pos="-8 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark25" class="visual" type="box" pos="-7.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark26" class="visual" type="box" pos="-7 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark27" class="visual" type="box" pos="-6.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark28" class="visual" type="box" pos="-6 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark29" class="visual" type="box" pos="-5.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark30" class="visual" type="box" pos="-5 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark31" class="visual" type="box" pos="-4.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark32" class="visual" type="box" pos="-4 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark33" class="visual" type="box" pos="-3.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark34" class="visual" type="box" pos="-3 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark35" class="visual" type="box" pos="-2.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark36" class="visual" type="box" pos="-2 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark37" class="visual" type="box" pos="-1.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark38" class="visual" type="box" pos="-1 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark39" class="visual" type="box" pos="-0.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark40" class="visual" type="box" pos="0 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark41" class="visual" type="box" pos="0.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark42" class="visual" type="box" pos="1 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark43" class="visual" type="box" pos="1.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark44" class="visual" type="box" pos="2 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark45" class="visual" type="box" pos="2.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark46" class="visual" type="box" pos="3 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark47" class="visual" type="box" pos="3.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark48" class="visual" type="box" pos="4 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark49" class="visual" type="box" pos="4.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark50" class="visual" type="box" pos="5 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark51" class="visual" type="box" pos="5.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark52" class="visual" type="box" pos="6 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark53" class="visual" type="box" pos="6.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark54" class="visual" type="box" pos="7 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark55" class="visual" type="box" pos="7.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark56" class="visual" type="box" pos="8 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark57" class="visual" type="box" pos="8.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark58" class="visual" type="box" pos="9 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark59" class="visual" type="box" pos="9.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark60" class="visual" type="box" pos="10 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark61" class="visual" type="box" pos="10.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark62" class="visual" type="box" pos="11 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark63" class="visual" type="box" pos="11.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark64" class="visual" type="box" pos="12 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark65" class="visual" type="box" pos="12.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark66" class="visual" type="box" pos="13 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark67" class="visual" type="box" pos="13.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark68" class="visual" type="box" pos="14 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark69" class="visual" type="box" pos="14.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark70" class="visual" type="box" pos="15 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark71" class="visual" type="box" pos="15.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark72" class="visual" type="box" pos="16 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark73" class="visual" type="box" pos="16.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark74" class="visual" type="box" pos="17 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark75" class="visual" type="box" pos="17.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark76" class="visual" type="box" pos="18 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark77" class="visual" type="box" pos="18.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark78" class="visual" type="box" pos="19 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark79" class="visual" type="box" pos="19.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark80" class="visual" type="box" pos="20 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <body name="anchor0" mocap="true" pos="100 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>
     <body name="hold0" mocap="true" pos="0 0 -99.965">
       <site name="hold0" size="0.002" group="4" />
     </body>
-    <body name="anchor1" mocap="true" pos="0.07 0 0.035">
+    <body name="anchor1" mocap="true" pos="100.07 0 0.035">
       <site name="anchor1" size="0.002" group="4" />
     </body>
     <body name="hold1" mocap="true" pos="0.07 0 -99.965">
       <site name="hold1" size="0.002" group="4" />
     </body>
-    <body name="anchor2" mocap="true" pos="0.14 0 0.035">
+    <body name="anchor2" mocap="true" pos="100.14 0 0.035">
       <site name="anchor2" size="0.002" group="4" />
     </body>
     <body name="hold2" mocap="true" pos="0.14 0 -99.965">
       <site name="hold2" size="0.002" group="4" />
     </body>
-    <body name="anchor3" mocap="true" pos="0.21 0 0.035">
+    <body name="anchor3" mocap="true" pos="100.21 0 0.035">
       <site name="anchor3" size="0.002" group="4" />
     </body>
     <body name="hold3" mocap="true" pos="0.21 0 -99.965">
       <site name="hold3" size="0.002" group="4" />
     </body>
-    <body name="anchor4" mocap="true" pos="0.28 0 0.035">
+    <body name="anchor4" mocap="true" pos="100.28 0 0.035">
       <site name="anchor4" size="0.002" group="4" />
     </body>
     <body name="hold4" mocap="true" pos="0.28 0 -99.965">
       <site name="hold4" size="0.002" group="4" />
     </body>
-    <body name="anchor5" mocap="true" pos="0.35 0 0.035">
+    <body name="anchor5" mocap="true" pos="100.35 0 0.035">
       <site name="anchor5" size="0.002" group="4" />
     </body>
     <body name="hold5" mocap="true" pos="0.35 0 -99.965">
       <site name="hold5" size="0.002" group="4" />
     </body>
-    <body name="anchor6" mocap="true" pos="0.42 0 0.035">
+    <body name="anchor6" mocap="true" pos="100.42 0 0.035">
       <site name="anchor6" size="0.002" group="4" />
     </body>
     <body name="hold6" mocap="true" pos="0.42 0 -99.965">
       <site name="hold6" size="0.002" group="4" />
     </body>
-    <body name="anchor7" mocap="true" pos="0.49 0 0.035">
+    <body name="anchor7" mocap="true" pos="100.49 0 0.035">
       <site name="anchor7" size="0.002" group="4" />
     </body>
     <body name="hold7" mocap="true" pos="0.49 0 -99.965">
       <site name="hold7" size="0.002" group="4" />
     </body>
-    <body name="anchor8" mocap="true" pos="0.56 0 0.035">
+    <body name="anchor8" mocap="true" pos="100.56 0 0.035">
       <site name="anchor8" size="0.002" group="4" />
     </body>
     <body name="hold8" mocap="true" pos="0.56 0 -99.965">
       <site name="hold8" size="0.002" group="4" />
     </body>
-    <body name="anchor9" mocap="true" pos="0.63 0 0.035">
+    <body name="anchor9" mocap="true" pos="100.63 0 0.035">
       <site name="anchor9" size="0.002" group="4" />
     </body>
     <body name="hold9" mocap="true" pos="0.63 0 -99.965">
       <site name="hold9" size="0.002" group="4" />
     </body>
-    <body name="anchor10" mocap="true" pos="0.7 0 0.035">
+    <body name="anchor10" mocap="true" pos="100.7 0 0.035">
       <site name="anchor10" size="0.002" group="4" />
     </body>
     <body name="hold10" mocap="true" pos="0.7 0 -99.965">
       <site name="hold10" size="0.002" group="4" />
     </body>
-    <body name="anchor11" mocap="true" pos="0.77 0 0.035">
+    <body name="anchor11" mocap="true" pos="100.77 0 0.035">
       <site name="anchor11" size="0.002" group="4" />
     </body>
     <body name="hold11" mocap="true" pos="0.77 0 -99.965">
       <site name="hold11" size="0.002" group="4" />
     </body>
-    <body name="anchor12" mocap="true" pos="0.84 0 0.035">
+    <body name="anchor12" mocap="true" pos="100.84 0 0.035">
       <site name="anchor12" size="0.002" group="4" />
     </body>
     <body name="hold12" mocap="true" pos="0.84 0 -99.965">
       <site name="hold12" size="0.002" group="4" />
     </body>
-    <body name="anchor13" mocap="true" pos="0.91 0 0.035">
+    <body name="anchor13" mocap="true" pos="100.91 0 0.035">
       <site name="anchor13" size="0.002" group="4" />
     </body>
     <body name="hold13" mocap="true" pos="0.91 0 -99.965">
       <site name="hold13" size="0.002" group="4" />
     </body>
-    <body name="anchor14" mocap="true" pos="0.98 0 0.035">
+    <body name="anchor14" mocap="true" pos="100.98 0 0.035">
       <site name="anchor14" size="0.002" group="4" />
     </body>
     <body name="hold14" mocap="true" pos="0.98 0 -99.965">
       <site name="hold14" size="0.002" group="4" />
     </body>
-    <body name="anchor15" mocap="true" pos="1.05 0 0.035">
+    <body name="anchor15" mocap="true" pos="101.05 0 0.035">
       <site name="anchor15" size="0.002" group="4" />
     </body>
     <body name="hold15" mocap="true" pos="1.05 0 -99.965">
       <site name="hold15" size="0.002" group="4" />
     </body>
-    <body name="anchor16" mocap="true" pos="1.12 0 0.035">
+    <body name="anchor16" mocap="true" pos="101.12 0 0.035">
       <site name="anchor16" size="0.002" group="4" />
     </body>
     <body name="hold16" mocap="true" pos="1.12 0 -99.965">
       <site name="hold16" size="0.002" group="4" />
     </body>
-    <body name="anchor17" mocap="true" pos="1.19 0 0.035">
+    <body name="anchor17" mocap="true" pos="101.19 0 0.035">
       <site name="anchor17" size="0.002" group="4" />
     </body>
     <body name="hold17" mocap="true" pos="1.19 0 -99.965">
       <site name="hold17" size="0.002" group="4" />
     </body>
-    <body name="anchor18" mocap="true" pos="1.26 0 0.035">
+    <body name="anchor18" mocap="true" pos="101.26 0 0.035">
       <site name="anchor18" size="0.002" group="4" />
     </body>
     <body name="hold18" mocap="true" pos="1.26 0 -99.965">
       <site name="hold18" size="0.002" group="4" />
     </body>
-    <body name="anchor19" mocap="true" pos="1.33 0 0.035">
+    <body name="anchor19" mocap="true" pos="101.33 0 0.035">
       <site name="anchor19" size="0.002" group="4" />
     </body>
     <body name="hold19" mocap="true" pos="1.33 0 -99.965">
       <site name="hold19" size="0.002" group="4" />
     </body>
-    <body name="anchor20" mocap="true" pos="1.4 0 0.035">
+    <body name="anchor20" mocap="true" pos="101.4 0 0.035">
       <site name="anchor20" size="0.002" group="4" />
     </body>
     <body name="hold20" mocap="true" pos="1.4 0 -99.965">
       <site name="hold20" size="0.002" group="4" />
     </body>
-    <body name="anchor21" mocap="true" pos="1.47 0 0.035">
+    <body name="anchor21" mocap="true" pos="101.47 0 0.035">
       <site name="anchor21" size="0.002" group="4" />
     </body>
     <body name="hold21" mocap="true" pos="1.47 0 -99.965">
       <site name="hold21" size="0.002" group="4" />
     </body>
-    <body name="anchor22" mocap="true" pos="1.54 0 0.035">
+    <body name="anchor22" mocap="true" pos="101.54 0 0.035">
       <site name="anchor22" size="0.002" group="4" />
     </body>
     <body name="hold22" mocap="true" pos="1.54 0 -99.965">
       <site name="hold22" size="0.002" group="4" />
     </body>
-    <body name="anchor23" mocap="true" pos="1.61 0 0.035">
+    <body name="anchor23" mocap="true" pos="101.61 0 0.035">
       <site name="anchor23" size="0.002" group="4" />
     </body>
     <body name="hold23" mocap="true" pos="1.61 0 -99.965">
       <site name="hold23" size="0.002" group="4" />
     </body>
-    <body name="anchor24" mocap="true" pos="1.68 0 0.035">
+    <body name="anchor24" mocap="true" pos="101.68 0 0.035">
       <site name="anchor24" size="0.002" group="4" />
     </body>
     <body name="hold24" mocap="true" pos="1.68 0 -99.965">
       <site name="hold24" size="0.002" group="4" />
     </body>
-    <body name="anchor25" mocap="true" pos="1.75 0 0.035">
+    <body name="anchor25" mocap="true" pos="101.75 0 0.035">
       <site name="anchor25" size="0.002" group="4" />
     </body>
     <body name="hold25" mocap="true" pos="1.75 0 -99.965">
       <site name="hold25" size="0.002" group="4" />
     </body>
-    <body name="anchor26" mocap="true" pos="1.82 0 0.035">
+    <body name="anchor26" mocap="true" pos="101.82 0 0.035">
       <site name="anchor26" size="0.002" group="4" />
     </body>
     <body name="hold26" mocap="true" pos="1.82 0 -99.965">
       <site name="hold26" size="0.002" group="4" />
     </body>
-    <body name="anchor27" mocap="true" pos="1.89 0 0.035">
+    <body name="anchor27" mocap="true" pos="101.89 0 0.035">
       <site name="anchor27" size="0.002" group="4" />
     </body>
     <body name="hold27" mocap="true" pos="1.89 0 -99.965">
       <site name="hold27" size="0.002" group="4" />
     </body>
-    <body name="anchor28" mocap="true" pos="1.96 0 0.035">
+    <body name="anchor28" mocap="true" pos="101.96 0 0.035">
       <site name="anchor28" size="0.002" group="4" />
     </body>
     <body name="hold28" mocap="true" pos="1.96 0 -99.965">
       <site name="hold28" size="0.002" group="4" />
     </body>
-    <body name="anchor29" mocap="true" pos="2.03 0 0.035">
+    <body name="anchor29" mocap="true" pos="102.03 0 0.035">
       <site name="anchor29" size="0.002" group="4" />
     </body>
     <body name="hold29" mocap="true" pos="2.03 0 -99.965">
       <site name="hold29" size="0.002" group="4" />
     </body>
-    <body name="anchor30" mocap="true" pos="2.1 0 0.035">
+    <body name="anchor30" mocap="true" pos="102.1 0 0.035">
       <site name="anchor30" size="0.002" group="4" />
     </body>
     <body name="hold30" mocap="true" pos="2.1 0 -99.965">
       <site name="hold30" size="0.002" group="4" />
     </body>
-    <body name="anchor31" mocap="true" pos="2.17 0 0.035">
+    <body name="anchor31" mocap="true" pos="102.17 0 0.035">
       <site name="anchor31" size="0.002" group="4" />
     </body>
     <body name="hold31" mocap="true" pos="2.17 0 -99.965">
       <site name="hold31" size="0.002" group="4" />
     </body>
-    <body name="anchor32" mocap="true" pos="2.24 0 0.035">
+    <body name="anchor32" mocap="true" pos="102.24 0 0.035">
       <site name="anchor32" size="0.002" group="4" />
     </body>
     <body name="hold32" mocap="true" pos="2.24 0 -99.965">
       <site name="hold32" size="0.002" group="4" />
     </body>
-    <body name="anchor33" mocap="true" pos="2.31 0 0.035">
+    <body name="anchor33" mocap="true" pos="102.31 0 0.035">
       <site name="anchor33" size="0.002" group="4" />
     </body>
     <body name="hold33" mocap="true" pos="2.31 0 -99.965">
       <site name="hold33" size="0.002" group="4" />
     </body>
-    <body name="anchor34" mocap="true" pos="2.38 0 0.035">
+    <body name="anchor34" mocap="true" pos="102.38 0 0.035">
       <site name="anchor34" size="0.002" group="4" />
     </body>
     <body name="hold34" mocap="true" pos="2.38 0 -99.965">
       <site name="hold34" size="0.002" group="4" />
     </body>
-    <body name="anchor35" mocap="true" pos="2.45 0 0.035">
+    <body name="anchor35" mocap="true" pos="102.45 0 0.035">
       <site name="anchor35" size="0.002" group="4" />
     </body>
     <body name="hold35" mocap="true" pos="2.45 0 -99.965">
       <site name="hold35" size="0.002" group="4" />
     </body>
-    <body name="anchor36" mocap="true" pos="2.52 0 0.035">
+    <body name="anchor36" mocap="true" pos="102.52 0 0.035">
       <site name="anchor36" size="0.002" group="4" />
     </body>
     <body name="hold36" mocap="true" pos="2.52 0 -99.965">
       <site name="hold36" size="0.002" group="4" />
     </body>
-    <body name="anchor37" mocap="true" pos="2.59 0 0.035">
+    <body name="anchor37" mocap="true" pos="102.59 0 0.035">
       <site name="anchor37" size="0.002" group="4" />
     </body>
     <body name="hold37" mocap="true" pos="2.59 0 -99.965">
       <site name="hold37" size="0.002" group="4" />
     </body>
-    <body name="anchor38" mocap="true" pos="2.66 0 0.035">
+    <body name="anchor38" mocap="true" pos="102.66 0 0.035">
       <site name="anchor38" size="0.002" group="4" />
     </body>
     <body name="hold38" mocap="true" pos="2.66 0 -99.965">
       <site name="hold38" size="0.002" group="4" />
     </body>
-    <body name="anchor39" mocap="true" pos="2.73 0 0.035">
+    <body name="anchor39" mocap="true" pos="102.73 0 0.035">
       <site name="anchor39" size="0.002" group="4" />
     </body>
     <body name="hold39" mocap="true" pos="2.73 0 -99.965">
@@ -291,7 +374,7 @@
       <joint name="root_z" type="slide" axis="0 0 1" />
       <joint name="root_pitch" type="hinge" axis="0 1 0" />
       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-      <geom name="seg20" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+      <geom name="seg20" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
       <geom name="seg20_contact" class="segment_contact" />
       <site name="seg20" size="0.002" group="4" />
       <camera name="side" mode="trackcom" pos="0 -3.08 0.154" xyaxes="1 0 0 0 0 1" />
@@ -299,153 +382,153 @@
       <body name="seg21" pos="0.07 0 0">
         <joint name="bend20" class="bend" pos="-0.07 0 0" axis="0 1 0" />
         <joint name="link20" class="link" />
-        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-        <geom name="seg21" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+        <geom name="seg21" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
         <geom name="seg21_contact" class="segment_contact" />
         <site name="seg21" size="0.002" group="4" />
         <body name="seg22" pos="0.07 0 0">
           <joint name="bend21" class="bend" pos="-0.07 0 0" axis="0 1 0" />
           <joint name="link21" class="link" />
-          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-          <geom name="seg22" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+          <geom name="seg22" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
           <geom name="seg22_contact" class="segment_contact" />
           <site name="seg22" size="0.002" group="4" />
           <body name="seg23" pos="0.07 0 0">
             <joint name="bend22" class="bend" pos="-0.07 0 0" axis="0 1 0" />
             <joint name="link22" class="link" />
-            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-            <geom name="seg23" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+            <geom name="seg23" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
             <geom name="seg23_contact" class="segment_contact" />
             <site name="seg23" size="0.002" group="4" />
             <body name="seg24" pos="0.07 0 0">
               <joint name="bend23" class="bend" pos="-0.07 0 0" axis="0 1 0" />
               <joint name="link23" class="link" />
-              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-              <geom name="seg24" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+              <geom name="seg24" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
               <geom name="seg24_contact" class="segment_contact" />
               <site name="seg24" size="0.002" group="4" />
               <body name="seg25" pos="0.07 0 0">
                 <joint name="bend24" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                 <joint name="link24" class="link" />
-                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                <geom name="seg25" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                <geom name="seg25" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                 <geom name="seg25_contact" class="segment_contact" />
                 <site name="seg25" size="0.002" group="4" />
                 <body name="seg26" pos="0.07 0 0">
                   <joint name="bend25" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                   <joint name="link25" class="link" />
-                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                  <geom name="seg26" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                  <geom name="seg26" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                   <geom name="seg26_contact" class="segment_contact" />
                   <site name="seg26" size="0.002" group="4" />
                   <body name="seg27" pos="0.07 0 0">
                     <joint name="bend26" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                     <joint name="link26" class="link" />
-                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                    <geom name="seg27" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                    <geom name="seg27" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                     <geom name="seg27_contact" class="segment_contact" />
                     <site name="seg27" size="0.002" group="4" />
                     <body name="seg28" pos="0.07 0 0">
                       <joint name="bend27" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                       <joint name="link27" class="link" />
-                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                      <geom name="seg28" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                      <geom name="seg28" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                       <geom name="seg28_contact" class="segment_contact" />
                       <site name="seg28" size="0.002" group="4" />
                       <body name="seg29" pos="0.07 0 0">
                         <joint name="bend28" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                         <joint name="link28" class="link" />
-                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                        <geom name="seg29" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                        <geom name="seg29" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                         <geom name="seg29_contact" class="segment_contact" />
                         <site name="seg29" size="0.002" group="4" />
                         <body name="seg30" pos="0.07 0 0">
                           <joint name="bend29" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                           <joint name="link29" class="link" />
-                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                          <geom name="seg30" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                          <geom name="seg30" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                           <geom name="seg30_contact" class="segment_contact" />
                           <site name="seg30" size="0.002" group="4" />
                           <body name="seg31" pos="0.07 0 0">
                             <joint name="bend30" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                             <joint name="link30" class="link" />
-                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                            <geom name="seg31" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                            <geom name="seg31" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                             <geom name="seg31_contact" class="segment_contact" />
                             <site name="seg31" size="0.002" group="4" />
                             <body name="seg32" pos="0.07 0 0">
                               <joint name="bend31" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                               <joint name="link31" class="link" />
-                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                              <geom name="seg32" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                              <geom name="seg32" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                               <geom name="seg32_contact" class="segment_contact" />
                               <site name="seg32" size="0.002" group="4" />
                               <body name="seg33" pos="0.07 0 0">
                                 <joint name="bend32" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                 <joint name="link32" class="link" />
-                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                <geom name="seg33" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                <geom name="seg33" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                 <geom name="seg33_contact" class="segment_contact" />
                                 <site name="seg33" size="0.002" group="4" />
                                 <body name="seg34" pos="0.07 0 0">
                                   <joint name="bend33" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                   <joint name="link33" class="link" />
-                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                  <geom name="seg34" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                  <geom name="seg34" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                   <geom name="seg34_contact" class="segment_contact" />
                                   <site name="seg34" size="0.002" group="4" />
                                   <body name="seg35" pos="0.07 0 0">
                                     <joint name="bend34" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                     <joint name="link34" class="link" />
-                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                    <geom name="seg35" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                    <geom name="seg35" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                     <geom name="seg35_contact" class="segment_contact" />
                                     <site name="seg35" size="0.002" group="4" />
                                     <body name="seg36" pos="0.07 0 0">
                                       <joint name="bend35" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                       <joint name="link35" class="link" />
-                                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                      <geom name="seg36" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                      <geom name="seg36" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                       <geom name="seg36_contact" class="segment_contact" />
                                       <site name="seg36" size="0.002" group="4" />
                                       <body name="seg37" pos="0.07 0 0">
                                         <joint name="bend36" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                         <joint name="link36" class="link" />
-                                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                        <geom name="seg37" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                        <geom name="seg37" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                         <geom name="seg37_contact" class="segment_contact" />
                                         <site name="seg37" size="0.002" group="4" />
                                         <body name="seg38" pos="0.07 0 0">
                                           <joint name="bend37" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                           <joint name="link37" class="link" />
-                                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                          <geom name="seg38" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                          <geom name="seg38" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                           <geom name="seg38_contact" class="segment_contact" />
                                           <site name="seg38" size="0.002" group="4" />
                                           <body name="seg39" pos="0.07 0 0">
                                             <joint name="bend38" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                             <joint name="link38" class="link" />
-                                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                            <geom name="seg39" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                            <geom name="seg39" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                             <geom name="seg39_contact" class="segment_contact" />
                                             <site name="seg39" size="0.002" group="4" />
                                           </body>
@@ -469,161 +552,161 @@
       </body>
       <body name="seg19" pos="-0.07 0 0">
         <joint name="link19" class="link" axis="-1 0 0" />
-        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-        <geom name="seg19" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+        <geom name="seg19" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
         <geom name="seg19_contact" class="segment_contact" />
         <site name="seg19" size="0.002" group="4" />
         <body name="seg18" pos="-0.07 0 0">
           <joint name="bend19" class="bend" pos="0.07 0 0" axis="0 -1 0" />
           <joint name="link18" class="link" axis="-1 0 0" />
-          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-          <geom name="seg18" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+          <geom name="seg18" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
           <geom name="seg18_contact" class="segment_contact" />
           <site name="seg18" size="0.002" group="4" />
           <body name="seg17" pos="-0.07 0 0">
             <joint name="bend18" class="bend" pos="0.07 0 0" axis="0 -1 0" />
             <joint name="link17" class="link" axis="-1 0 0" />
-            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-            <geom name="seg17" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+            <geom name="seg17" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
             <geom name="seg17_contact" class="segment_contact" />
             <site name="seg17" size="0.002" group="4" />
             <body name="seg16" pos="-0.07 0 0">
               <joint name="bend17" class="bend" pos="0.07 0 0" axis="0 -1 0" />
               <joint name="link16" class="link" axis="-1 0 0" />
-              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-              <geom name="seg16" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+              <geom name="seg16" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
               <geom name="seg16_contact" class="segment_contact" />
               <site name="seg16" size="0.002" group="4" />
               <body name="seg15" pos="-0.07 0 0">
                 <joint name="bend16" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                 <joint name="link15" class="link" axis="-1 0 0" />
-                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                <geom name="seg15" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                <geom name="seg15" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                 <geom name="seg15_contact" class="segment_contact" />
                 <site name="seg15" size="0.002" group="4" />
                 <body name="seg14" pos="-0.07 0 0">
                   <joint name="bend15" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                   <joint name="link14" class="link" axis="-1 0 0" />
-                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                  <geom name="seg14" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                  <geom name="seg14" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                   <geom name="seg14_contact" class="segment_contact" />
                   <site name="seg14" size="0.002" group="4" />
                   <body name="seg13" pos="-0.07 0 0">
                     <joint name="bend14" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                     <joint name="link13" class="link" axis="-1 0 0" />
-                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                    <geom name="seg13" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                    <geom name="seg13" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                     <geom name="seg13_contact" class="segment_contact" />
                     <site name="seg13" size="0.002" group="4" />
                     <body name="seg12" pos="-0.07 0 0">
                       <joint name="bend13" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                       <joint name="link12" class="link" axis="-1 0 0" />
-                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                      <geom name="seg12" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                      <geom name="seg12" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                       <geom name="seg12_contact" class="segment_contact" />
                       <site name="seg12" size="0.002" group="4" />
                       <body name="seg11" pos="-0.07 0 0">
                         <joint name="bend12" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                         <joint name="link11" class="link" axis="-1 0 0" />
-                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                        <geom name="seg11" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                        <geom name="seg11" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                         <geom name="seg11_contact" class="segment_contact" />
                         <site name="seg11" size="0.002" group="4" />
                         <body name="seg10" pos="-0.07 0 0">
                           <joint name="bend11" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                           <joint name="link10" class="link" axis="-1 0 0" />
-                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                          <geom name="seg10" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                          <geom name="seg10" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                           <geom name="seg10_contact" class="segment_contact" />
                           <site name="seg10" size="0.002" group="4" />
                           <body name="seg9" pos="-0.07 0 0">
                             <joint name="bend10" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                             <joint name="link9" class="link" axis="-1 0 0" />
-                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                            <geom name="seg9" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                            <geom name="seg9" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                             <geom name="seg9_contact" class="segment_contact" />
                             <site name="seg9" size="0.002" group="4" />
                             <body name="seg8" pos="-0.07 0 0">
                               <joint name="bend9" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                               <joint name="link8" class="link" axis="-1 0 0" />
-                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                              <geom name="seg8" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                              <geom name="seg8" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                               <geom name="seg8_contact" class="segment_contact" />
                               <site name="seg8" size="0.002" group="4" />
                               <body name="seg7" pos="-0.07 0 0">
                                 <joint name="bend8" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                 <joint name="link7" class="link" axis="-1 0 0" />
-                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                <geom name="seg7" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                <geom name="seg7" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                 <geom name="seg7_contact" class="segment_contact" />
                                 <site name="seg7" size="0.002" group="4" />
                                 <body name="seg6" pos="-0.07 0 0">
                                   <joint name="bend7" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                   <joint name="link6" class="link" axis="-1 0 0" />
-                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                  <geom name="seg6" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                  <geom name="seg6" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                   <geom name="seg6_contact" class="segment_contact" />
                                   <site name="seg6" size="0.002" group="4" />
                                   <body name="seg5" pos="-0.07 0 0">
                                     <joint name="bend6" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                     <joint name="link5" class="link" axis="-1 0 0" />
-                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                    <geom name="seg5" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                    <geom name="seg5" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                     <geom name="seg5_contact" class="segment_contact" />
                                     <site name="seg5" size="0.002" group="4" />
                                     <body name="seg4" pos="-0.07 0 0">
                                       <joint name="bend5" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                       <joint name="link4" class="link" axis="-1 0 0" />
-                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                      <geom name="seg4" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                      <geom name="seg4" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                       <geom name="seg4_contact" class="segment_contact" />
                                       <site name="seg4" size="0.002" group="4" />
                                       <body name="seg3" pos="-0.07 0 0">
                                         <joint name="bend4" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                         <joint name="link3" class="link" axis="-1 0 0" />
-                                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                        <geom name="seg3" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                        <geom name="seg3" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                         <geom name="seg3_contact" class="segment_contact" />
                                         <site name="seg3" size="0.002" group="4" />
                                         <body name="seg2" pos="-0.07 0 0">
                                           <joint name="bend3" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                           <joint name="link2" class="link" axis="-1 0 0" />
-                                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                          <geom name="seg2" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                          <geom name="seg2" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                           <geom name="seg2_contact" class="segment_contact" />
                                           <site name="seg2" size="0.002" group="4" />
                                           <body name="seg1" pos="-0.07 0 0">
                                             <joint name="bend2" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                             <joint name="link1" class="link" axis="-1 0 0" />
-                                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                            <geom name="seg1" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                            <geom name="seg1" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                             <geom name="seg1_contact" class="segment_contact" />
                                             <site name="seg1" size="0.002" group="4" />
                                             <body name="seg0" pos="-0.07 0 0">
                                               <joint name="bend1" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                               <joint name="link0" class="link" axis="-1 0 0" />
-                                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                              <geom name="seg0" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                              <geom name="seg0" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                               <geom name="seg0_contact" class="segment_contact" />
                                               <site name="seg0" size="0.002" group="4" />
                                             </body>
@@ -809,6 +892,166 @@
       <site site="seg39" />
       <site site="hold39" />
     </spatial>
+    <spatial name="grip0" group="4" width="0.0005">
+      <site site="seg0" />
+      <site site="anchor0" />
+    </spatial>
+    <spatial name="grip1" group="4" width="0.0005">
+      <site site="seg1" />
+      <site site="anchor1" />
+    </spatial>
+    <spatial name="grip2" group="4" width="0.0005">
+      <site site="seg2" />
+      <site site="anchor2" />
+    </spatial>
+    <spatial name="grip3" group="4" width="0.0005">
+      <site site="seg3" />
+      <site site="anchor3" />
+    </spatial>
+    <spatial name="grip4" group="4" width="0.0005">
+      <site site="seg4" />
+      <site site="anchor4" />
+    </spatial>
+    <spatial name="grip5" group="4" width="0.0005">
+      <site site="seg5" />
+      <site site="anchor5" />
+    </spatial>
+    <spatial name="grip6" group="4" width="0.0005">
+      <site site="seg6" />
+      <site site="anchor6" />
+    </spatial>
+    <spatial name="grip7" group="4" width="0.0005">
+      <site site="seg7" />
+      <site site="anchor7" />
+    </spatial>
+    <spatial name="grip8" group="4" width="0.0005">
+      <site site="seg8" />
+      <site site="anchor8" />
+    </spatial>
+    <spatial name="grip9" group="4" width="0.0005">
+      <site site="seg9" />
+      <site site="anchor9" />
+    </spatial>
+    <spatial name="grip10" group="4" width="0.0005">
+      <site site="seg10" />
+      <site site="anchor10" />
+    </spatial>
+    <spatial name="grip11" group="4" width="0.0005">
+      <site site="seg11" />
+      <site site="anchor11" />
+    </spatial>
+    <spatial name="grip12" group="4" width="0.0005">
+      <site site="seg12" />
+      <site site="anchor12" />
+    </spatial>
+    <spatial name="grip13" group="4" width="0.0005">
+      <site site="seg13" />
+      <site site="anchor13" />
+    </spatial>
+    <spatial name="grip14" group="4" width="0.0005">
+      <site site="seg14" />
+      <site site="anchor14" />
+    </spatial>
+    <spatial name="grip15" group="4" width="0.0005">
+      <site site="seg15" />
+      <site site="anchor15" />
+    </spatial>
+    <spatial name="grip16" group="4" width="0.0005">
+      <site site="seg16" />
+      <site site="anchor16" />
+    </spatial>
+    <spatial name="grip17" group="4" width="0.0005">
+      <site site="seg17" />
+      <site site="anchor17" />
+    </spatial>
+    <spatial name="grip18" group="4" width="0.0005">
+      <site site="seg18" />
+      <site site="anchor18" />
+    </spatial>
+    <spatial name="grip19" group="4" width="0.0005">
+      <site site="seg19" />
+      <site site="anchor19" />
+    </spatial>
+    <spatial name="grip20" group="4" width="0.0005">
+      <site site="seg20" />
+      <site site="anchor20" />
+    </spatial>
+    <spatial name="grip21" group="4" width="0.0005">
+      <site site="seg21" />
+      <site site="anchor21" />
+    </spatial>
+    <spatial name="grip22" group="4" width="0.0005">
+      <site site="seg22" />
+      <site site="anchor22" />
+    </spatial>
+    <spatial name="grip23" group="4" width="0.0005">
+      <site site="seg23" />
+      <site site="anchor23" />
+    </spatial>
+    <spatial name="grip24" group="4" width="0.0005">
+      <site site="seg24" />
+      <site site="anchor24" />
+    </spatial>
+    <spatial name="grip25" group="4" width="0.0005">
+      <site site="seg25" />
+      <site site="anchor25" />
+    </spatial>
+    <spatial name="grip26" group="4" width="0.0005">
+      <site site="seg26" />
+      <site site="anchor26" />
+    </spatial>
+    <spatial name="grip27" group="4" width="0.0005">
+      <site site="seg27" />
+      <site site="anchor27" />
+    </spatial>
+    <spatial name="grip28" group="4" width="0.0005">
+      <site site="seg28" />
+      <site site="anchor28" />
+    </spatial>
+    <spatial name="grip29" group="4" width="0.0005">
+      <site site="seg29" />
+      <site site="anchor29" />
+    </spatial>
+    <spatial name="grip30" group="4" width="0.0005">
+      <site site="seg30" />
+      <site site="anchor30" />
+    </spatial>
+    <spatial name="grip31" group="4" width="0.0005">
+      <site site="seg31" />
+      <site site="anchor31" />
+    </spatial>
+    <spatial name="grip32" group="4" width="0.0005">
+      <site site="seg32" />
+      <site site="anchor32" />
+    </spatial>
+    <spatial name="grip33" group="4" width="0.0005">
+      <site site="seg33" />
+      <site site="anchor33" />
+    </spatial>
+    <spatial name="grip34" group="4" width="0.0005">
+      <site site="seg34" />
+      <site site="anchor34" />
+    </spatial>
+    <spatial name="grip35" group="4" width="0.0005">
+      <site site="seg35" />
+      <site site="anchor35" />
+    </spatial>
+    <spatial name="grip36" group="4" width="0.0005">
+      <site site="seg36" />
+      <site site="anchor36" />
+    </spatial>
+    <spatial name="grip37" group="4" width="0.0005">
+      <site site="seg37" />
+      <site site="anchor37" />
+    </spatial>
+    <spatial name="grip38" group="4" width="0.0005">
+      <site site="seg38" />
+      <site site="anchor38" />
+    </spatial>
+    <spatial name="grip39" group="4" width="0.0005">
+      <site site="seg39" />
+      <site site="anchor39" />
+    </spatial>
   </tendon>
   <actuator>
     <position name="rtts1" joint="bend1" kp="0.07" ctrlrange="-1.047 1.047" />
@@ -891,46 +1134,46 @@
     <damper name="damper_x39" class="damper" site="seg39" refsite="origin" gear="1 0 0 0 0 0" />
   </actuator>
   <equality>
-    <connect name="grip0" class="grip" site1="seg0" site2="anchor0" solref="-211103.931438 0" />
-    <connect name="grip1" class="grip" site1="seg1" site2="anchor1" solref="-211096.752741 0" />
-    <connect name="grip2" class="grip" site1="seg2" site2="anchor2" solref="-211096.752741 0" />
-    <connect name="grip3" class="grip" site1="seg3" site2="anchor3" solref="-211096.752741 0" />
-    <connect name="grip4" class="grip" site1="seg4" site2="anchor4" solref="-211096.752741 0" />
-    <connect name="grip5" class="grip" site1="seg5" site2="anchor5" solref="-211096.752741 0" />
-    <connect name="grip6" class="grip" site1="seg6" site2="anchor6" solref="-211096.752741 0" />
-    <connect name="grip7" class="grip" site1="seg7" site2="anchor7" solref="-211096.752741 0" />
-    <connect name="grip8" class="grip" site1="seg8" site2="anchor8" solref="-211096.752741 0" />
-    <connect name="grip9" class="grip" site1="seg9" site2="anchor9" solref="-211096.752741 0" />
-    <connect name="grip10" class="grip" site1="seg10" site2="anchor10" solref="-211096.752741 0" />
-    <connect name="grip11" class="grip" site1="seg11" site2="anchor11" solref="-211096.752741 0" />
-    <connect name="grip12" class="grip" site1="seg12" site2="anchor12" solref="-211096.752741 0" />
-    <connect name="grip13" class="grip" site1="seg13" site2="anchor13" solref="-211096.752741 0" />
-    <connect name="grip14" class="grip" site1="seg14" site2="anchor14" solref="-211096.752741 0" />
-    <connect name="grip15" class="grip" site1="seg15" site2="anchor15" solref="-211096.752741 0" />
-    <connect name="grip16" class="grip" site1="seg16" site2="anchor16" solref="-211096.752741 0" />
-    <connect name="grip17" class="grip" site1="seg17" site2="anchor17" solref="-211096.752741 0" />
-    <connect name="grip18" class="grip" site1="seg18" site2="anchor18" solref="-211096.752741 0" />
-    <connect name="grip19" class="grip" site1="seg19" site2="anchor19" solref="-211089.575997 0" />
-    <connect name="grip20" class="grip" site1="seg20" site2="anchor20" solref="-211089.575997 0" />
-    <connect name="grip21" class="grip" site1="seg21" site2="anchor21" solref="-211096.752741 0" />
-    <connect name="grip22" class="grip" site1="seg22" site2="anchor22" solref="-211096.752741 0" />
-    <connect name="grip23" class="grip" site1="seg23" site2="anchor23" solref="-211096.752741 0" />
-    <connect name="grip24" class="grip" site1="seg24" site2="anchor24" solref="-211096.752741 0" />
-    <connect name="grip25" class="grip" site1="seg25" site2="anchor25" solref="-211096.752741 0" />
-    <connect name="grip26" class="grip" site1="seg26" site2="anchor26" solref="-211096.752741 0" />
-    <connect name="grip27" class="grip" site1="seg27" site2="anchor27" solref="-211096.752741 0" />
-    <connect name="grip28" class="grip" site1="seg28" site2="anchor28" solref="-211096.752741 0" />
-    <connect name="grip29" class="grip" site1="seg29" site2="anchor29" solref="-211096.752741 0" />
-    <connect name="grip30" class="grip" site1="seg30" site2="anchor30" solref="-211096.752741 0" />
-    <connect name="grip31" class="grip" site1="seg31" site2="anchor31" solref="-211096.752741 0" />
-    <connect name="grip32" class="grip" site1="seg32" site2="anchor32" solref="-211096.752741 0" />
-    <connect name="grip33" class="grip" site1="seg33" site2="anchor33" solref="-211096.752741 0" />
-    <connect name="grip34" class="grip" site1="seg34" site2="anchor34" solref="-211096.752741 0" />
-    <connect name="grip35" class="grip" site1="seg35" site2="anchor35" solref="-211096.752741 0" />
-    <connect name="grip36" class="grip" site1="seg36" site2="anchor36" solref="-211096.752741 0" />
-    <connect name="grip37" class="grip" site1="seg37" site2="anchor37" solref="-211096.752741 0" />
-    <connect name="grip38" class="grip" site1="seg38" site2="anchor38" solref="-211096.752741 0" />
-    <connect name="grip39" class="grip" site1="seg39" site2="anchor39" solref="-211103.931438 0" />
+    <tendon name="grip0" class="grip" tendon1="grip0" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip1" class="grip" tendon1="grip1" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip2" class="grip" tendon1="grip2" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip3" class="grip" tendon1="grip3" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip4" class="grip" tendon1="grip4" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip5" class="grip" tendon1="grip5" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip6" class="grip" tendon1="grip6" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip7" class="grip" tendon1="grip7" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip8" class="grip" tendon1="grip8" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip9" class="grip" tendon1="grip9" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip10" class="grip" tendon1="grip10" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip11" class="grip" tendon1="grip11" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip12" class="grip" tendon1="grip12" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip13" class="grip" tendon1="grip13" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip14" class="grip" tendon1="grip14" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip15" class="grip" tendon1="grip15" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip16" class="grip" tendon1="grip16" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip17" class="grip" tendon1="grip17" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip18" class="grip" tendon1="grip18" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip19" class="grip" tendon1="grip19" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip20" class="grip" tendon1="grip20" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip21" class="grip" tendon1="grip21" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip22" class="grip" tendon1="grip22" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip23" class="grip" tendon1="grip23" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip24" class="grip" tendon1="grip24" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip25" class="grip" tendon1="grip25" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip26" class="grip" tendon1="grip26" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip27" class="grip" tendon1="grip27" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip28" class="grip" tendon1="grip28" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip29" class="grip" tendon1="grip29" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip30" class="grip" tendon1="grip30" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip31" class="grip" tendon1="grip31" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip32" class="grip" tendon1="grip32" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip33" class="grip" tendon1="grip33" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip34" class="grip" tendon1="grip34" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip35" class="grip" tendon1="grip35" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip36" class="grip" tendon1="grip36" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip37" class="grip" tendon1="grip37" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip38" class="grip" tendon1="grip38" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip39" class="grip" tendon1="grip39" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
     <tendon name="hold0" class="hold" tendon1="hold0" polycoef="0 0 0 0 0" />
     <tendon name="hold1" class="hold" tendon1="hold1" polycoef="0 0 0 0 0" />
     <tendon name="hold2" class="hold" tendon1="hold2" polycoef="0 0 0 0 0" />
@@ -1053,5 +1296,45 @@
     <force name="hold_force38" site="hold38" />
     <force name="grip_force39" site="anchor39" />
     <force name="hold_force39" site="hold39" />
+    <framelinacc name="acceleration0" objtype="site" objname="seg0" />
+    <framelinacc name="acceleration1" objtype="site" objname="seg1" />
+    <framelinacc name="acceleration2" objtype="site" objname="seg2" />
+    <framelinacc name="acceleration3" objtype="site" objname="seg3" />
+    <framelinacc name="acceleration4" objtype="site" objname="seg4" />
+    <framelinacc name="acceleration5" objtype="site" objname="seg5" />
+    <framelinacc name="acceleration6" objtype="site" objname="seg6" />
+    <framelinacc name="acceleration7" objtype="site" objname="seg7" />
+    <framelinacc name="acceleration8" objtype="site" objname="seg8" />
+    <framelinacc name="acceleration9" objtype="site" objname="seg9" />
+    <framelinacc name="acceleration10" objtype="site" objname="seg10" />
+    <framelinacc name="acceleration11" objtype="site" objname="seg11" />
+    <framelinacc name="acceleration12" objtype="site" objname="seg12" />
+    <framelinacc name="acceleration13" objtype="site" objname="seg13" />
+    <framelinacc name="acceleration14" objtype="site" objname="seg14" />
+    <framelinacc name="acceleration15" objtype="site" objname="seg15" />
+    <framelinacc name="acceleration16" objtype="site" objname="seg16" />
+    <framelinacc name="acceleration17" objtype="site" objname="seg17" />
+    <framelinacc name="acceleration18" objtype="site" objname="seg18" />
+    <framelinacc name="acceleration19" objtype="site" objname="seg19" />
+    <framelinacc name="acceleration20" objtype="site" objname="seg20" />
+    <framelinacc name="acceleration21" objtype="site" objname="seg21" />
+    <framelinacc name="acceleration22" objtype="site" objname="seg22" />
+    <framelinacc name="acceleration23" objtype="site" objname="seg23" />
+    <framelinacc name="acceleration24" objtype="site" objname="seg24" />
+    <framelinacc name="acceleration25" objtype="site" objname="seg25" />
+    <framelinacc name="acceleration26" objtype="site" objname="seg26" />
+    <framelinacc name="acceleration27" objtype="site" objname="seg27" />
+    <framelinacc name="acceleration28" objtype="site" objname="seg28" />
+    <framelinacc name="acceleration29" objtype="site" objname="seg29" />
+    <framelinacc name="acceleration30" objtype="site" objname="seg30" />
+    <framelinacc name="acceleration31" objtype="site" objname="seg31" />
+    <framelinacc name="acceleration32" objtype="site" objname="seg32" />
+    <framelinacc name="acceleration33" objtype="site" objname="seg33" />
+    <framelinacc name="acceleration34" objtype="site" objname="seg34" />
+    <framelinacc name="acceleration35" objtype="site" objname="seg35" />
+    <framelinacc name="acceleration36" objtype="site" objname="seg36" />
+    <framelinacc name="acceleration37" objtype="site" objname="seg37" />
+    <framelinacc name="acceleration38" objtype="site" objname="seg38" />
+    <framelinacc name="acceleration39" objtype="site" objname="seg39" />
   </sensor>
 </mujoco>

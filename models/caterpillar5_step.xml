@@ -38,7 +38,9 @@
   </default>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.85 0.9 0.95" rgb2="0.55 0.6 0.7" width="256" height="256" />
-    <material name="substrate" rgba="0.55 0.35 0.18 1" />
+    <texture name="substrate" type="2d" builtin="checker" width="256" height="256" rgb1="0.55 0.35 0.18" rgb2="0.47 0.29 0.14" />
+    <material name="substrate" texture="substrate" texrepeat="20 20" texuniform="true" reflectance="0" />
+    <material name="mark" rgba="0.93 0.88 0.75 1" />
     <material name="link" rgba="0.35 0.5 0.3 1" />
   </asset>
   <worldbody>
@@ -46,33 +48,74 @@
     <site name="origin" pos="0 0 0" size="0.001" group="4" />
     <geom name="ground" class="visual" type="plane" pos="0 0 0" size="20 0.5 0.1" material="substrate" />
     <geom name="ground_contact" class="substrate_contact" type="plane" pos="0 0 0.0349" size="20 1 0.1" />
+    <geom name="mark0" class="visual" type="box" pos="-20 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark1" class="visual" type="box" pos="-19.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark2" class="visual" type="box" pos="-19 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark3" class="visual" type="box" pos="-18.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark4" class="visual" type="box" pos="-18 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark5" class="visual" type="box" pos="-17.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark6" class="visual" type="box" pos="-17 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark7" class="visual" type="box" pos="-16.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark8" class="visual" type="box" pos="-16 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark9" class="visual" type="box" pos="-15.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark10" class="visual" type="box" pos="-15 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark11" class="visual" type="box" pos="-14.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark12" class="visual" type="box" pos="-14 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark13" class="visual" type="box" pos="-13.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark14" class="visual" type="box" pos="-13 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark15" class="visual" type="box" pos="-12.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark16" class="visual" type="box" pos="-12 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark17" class="visual" type="box" pos="-11.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark18" class="visual" type="box" pos="-11 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark19" class="visual" type="box" pos="-10.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark20" class="visual" type="box" pos="-10 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark21" class="visual" type="box" pos="-9.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark22" class="visual" type="box" pos="-9 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark23" class="visual" type="box" pos="-8.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark24" class="visual" type="box" pos="-8 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark25" class="visual" type="box" pos="-7.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark26" class="visual" type="box" pos="-7 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark27" class="visual" type="box" pos="-6.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark28" class="visual" type="box" pos="-6 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark29" class="visual" type="box" pos="-5.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark30" class="visual" type="box" pos="-5 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark31" class="visual" type="box" pos="-4.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark32" class="visual" type="box" pos="-4 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark33" class="visual" type="box" pos="-3.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark34" class="visual" type="box" pos="-3 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark35" class="visual" type="box" pos="-2.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark36" class="visual" type="box" pos="-2 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark37" class="visual" type="box" pos="-1.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark38" class="visual" type="box" pos="-1 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark39" class="visual" type="box" pos="-0.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark40" class="visual" type="box" pos="0 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
     <geom name="step" class="visual" type="box" pos="10.385 0 0.04" size="10 0.5 0.04" material="substrate" />
     <geom name="step_contact" class="substrate_contact" type="box" pos="10.3501 0 0.05745" size="10 1 0.05745" />
-    <body name="anchor0" mocap="true" pos="0 0 0.035">
+    <body name="anchor0" mocap="true" pos="100 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>
     <body name="hold0" mocap="true" pos="0 0 -99.965">
       <site name="hold0" size="0.002" group="4" />
     </body>
-    <body name="anchor1" mocap="true" pos="0.07 0 0.035">
+    <body name="anchor1" mocap="true" pos="100.07 0 0.035">
       <site name="anchor1" size="0.002" group="4" />
     </body>
     <body name="hold1" mocap="true" pos="0.07 0 -99.965">
       <site name="hold1" size="0.002" group="4" />
     </body>
-    <body name="anchor2" mocap="true" pos="0.14 0 0.035">
+    <body name="anchor2" mocap="true" pos="100.14 0 0.035">
       <site name="anchor2" size="0.002" group="4" />
     </body>
     <body name="hold2" mocap="true" pos="0.14 0 -99.965">
       <site name="hold2" size="0.002" group="4" />
     </body>
-    <body name="anchor3" mocap="true" pos="0.21 0 0.035">
+    <body name="anchor3" mocap="true" pos="100.21 0 0.035">
       <site name="anchor3" size="0.002" group="4" />
     </body>
     <body name="hold3" mocap="true" pos="0.21 0 -99.965">
       <site name="hold3" size="0.002" group="4" />
     </body>
-    <body name="anchor4" mocap="true" pos="0.28 0 0.035">
+    <body name="anchor4" mocap="true" pos="100.28 0 0.035">
       <site name="anchor4" size="0.002" group="4" />
     </body>
     <body name="hold4" mocap="true" pos="0.28 0 -99.965">
@@ -83,7 +126,7 @@
       <joint name="root_z" type="slide" axis="0 0 1" />
       <joint name="root_pitch" type="hinge" axis="0 1 0" />
       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-      <geom name="seg2" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+      <geom name="seg2" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
       <geom name="seg2_contact" class="segment_contact" />
       <site name="seg2" size="0.002" group="4" />
       <camera name="side" mode="trackcom" pos="0 -0.6 0.03" xyaxes="1 0 0 0 0 1" />
@@ -91,34 +134,34 @@
       <body name="seg3" pos="0.07 0 0">
         <joint name="bend2" class="bend" pos="-0.07 0 0" axis="0 1 0" />
         <joint name="link2" class="link" />
-        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-        <geom name="seg3" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+        <geom name="seg3" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
         <geom name="seg3_contact" class="segment_contact" />
         <site name="seg3" size="0.002" group="4" />
         <body name="seg4" pos="0.07 0 0">
           <joint name="bend3" class="bend" pos="-0.07 0 0" axis="0 1 0" />
           <joint name="link3" class="link" />
-          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-          <geom name="seg4" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+          <geom name="seg4" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
           <geom name="seg4_contact" class="segment_contact" />
           <site name="seg4" size="0.002" group="4" />
         </body>
       </body>
       <body name="seg1" pos="-0.07 0 0">
         <joint name="link1" class="link" axis="-1 0 0" />
-        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-        <geom name="seg1" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+        <geom name="seg1" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
         <geom name="seg1_contact" class="segment_contact" />
         <site name="seg1" size="0.002" group="4" />
         <body name="seg0" pos="-0.07 0 0">
           <joint name="bend1" class="bend" pos="0.07 0 0" axis="0 -1 0" />
           <joint name="link0" class="link" axis="-1 0 0" />
-          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-          <geom name="seg0" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+          <geom name="seg0" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
           <geom name="seg0_contact" class="segment_contact" />
           <site name="seg0" size="0.002" group="4" />
         </body>
@@ -146,6 +189,26 @@
       <site site="seg4" />
       <site site="hold4" />
     </spatial>
+    <spatial name="grip0" group="4" width="0.0005">
+      <site site="seg0" />
+      <site site="anchor0" />
+    </spatial>
+    <spatial name="grip1" group="4" width="0.0005">
+      <site site="seg1" />
+      <site site="anchor1" />
+    </spatial>
+    <spatial name="grip2" group="4" width="0.0005">
+      <site site="seg2" />
+      <site site="anchor2" />
+    </spatial>
+    <spatial name="grip3" group="4" width="0.0005">
+      <site site="seg3" />
+      <site site="anchor3" />
+    </spatial>
+    <spatial name="grip4" group="4" width="0.0005">
+      <site site="seg4" />
+      <site site="anchor4" />
+    </spatial>
   </tendon>
   <actuator>
     <position name="rtts1" joint="bend1" kp="0.07" ctrlrange="-1.047 1.047" />
@@ -158,11 +221,11 @@
     <damper name="damper_x4" class="damper" site="seg4" refsite="origin" gear="1 0 0 0 0 0" />
   </actuator>
   <equality>
-    <connect name="grip0" class="grip" site1="seg0" site2="anchor0" solref="-211103.931438 0" />
-    <connect name="grip1" class="grip" site1="seg1" site2="anchor1" solref="-211089.575997 0" />
-    <connect name="grip2" class="grip" site1="seg2" site2="anchor2" solref="-211089.575997 0" />
-    <connect name="grip3" class="grip" site1="seg3" site2="anchor3" solref="-211096.752741 0" />
-    <connect name="grip4" class="grip" site1="seg4" site2="anchor4" solref="-211103.931438 0" />
+    <tendon name="grip0" class="grip" tendon1="grip0" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip1" class="grip" tendon1="grip1" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip2" class="grip" tendon1="grip2" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip3" class="grip" tendon1="grip3" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip4" class="grip" tendon1="grip4" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
     <tendon name="hold0" class="hold" tendon1="hold0" polycoef="0 0 0 0 0" />
     <tendon name="hold1" class="hold" tendon1="hold1" polycoef="0 0 0 0 0" />
     <tendon name="hold2" class="hold" tendon1="hold2" polycoef="0 0 0 0 0" />
@@ -180,5 +243,10 @@
     <force name="hold_force3" site="hold3" />
     <force name="grip_force4" site="anchor4" />
     <force name="hold_force4" site="hold4" />
+    <framelinacc name="acceleration0" objtype="site" objname="seg0" />
+    <framelinacc name="acceleration1" objtype="site" objname="seg1" />
+    <framelinacc name="acceleration2" objtype="site" objname="seg2" />
+    <framelinacc name="acceleration3" objtype="site" objname="seg3" />
+    <framelinacc name="acceleration4" objtype="site" objname="seg4" />
   </sensor>
 </mujoco>

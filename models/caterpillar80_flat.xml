@@ -38,7 +38,9 @@
   </default>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.85 0.9 0.95" rgb2="0.55 0.6 0.7" width="256" height="256" />
-    <material name="substrate" rgba="0.55 0.35 0.18 1" />
+    <texture name="substrate" type="2d" builtin="checker" width="256" height="256" rgb1="0.55 0.35 0.18" rgb2="0.47 0.29 0.14" />
+    <material name="substrate" texture="substrate" texrepeat="20 20" texuniform="true" reflectance="0" />
+    <material name="mark" rgba="0.93 0.88 0.75 1" />
     <material name="link" rgba="0.35 0.5 0.3 1" />
   </asset>
   <worldbody>
@@ -46,481 +48,570 @@
     <site name="origin" pos="0 0 0" size="0.001" group="4" />
     <geom name="ground" class="visual" type="plane" pos="0 0 0" size="22.4 0.5 0.1" material="substrate" />
     <geom name="ground_contact" class="substrate_contact" type="plane" pos="0 0 0.0349" size="22.4 1 0.1" />
-    <body name="anchor0" mocap="true" pos="0 0 0.035">
+    <geom name="mark0" class="visual" type="box" pos="-22 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark1" class="visual" type="box" pos="-21.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark2" class="visual" type="box" pos="-21 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark3" class="visual" type="box" pos="-20.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark4" class="visual" type="box" pos="-20 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark5" class="visual" type="box" pos="-19.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark6" class="visual" type="box" pos="-19 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark7" class="visual" type="box" pos="-18.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark8" class="visual" type="box" pos="-18 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark9" class="visual" type="box" pos="-17.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark10" class="visual" type="box" pos="-17 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark11" class="visual" type="box" pos="-16.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark12" class="visual" type="box" pos="-16 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark13" class="visual" type="box" pos="-15.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark14" class="visual" type="box" pos="-15 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark15" class="visual" type="box" pos="-14.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark16" class="visual" type="box" pos="-14 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark17" class="visual" type="box" pos="-13.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark18" class="visual" type="box" pos="-13 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark19" class="visual" type="box" pos="-12.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark20" class="visual" type="box" pos="-12 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark21" class="visual" type="box" pos="-11.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark22" class="visual" type="box" pos="-11 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark23" class="visual" type="box" pos="-10.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark24" class="visual" type="box" pos="-10 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark25" class="visual" type="box" pos="-9.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark26" class="visual" type="box" pos="-9 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark27" class="visual" type="box" pos="-8.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark28" class="visual" type="box" pos="-8 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark29" class="visual" type="box" pos="-7.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark30" class="visual" type="box" pos="-7 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark31" class="visual" type="box" pos="-6.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark32" class="visual" type="box" pos="-6 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark33" class="visual" type="box" pos="-5.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark34" class="visual" type="box" pos="-5 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark35" class="visual" type="box" pos="-4.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark36" class="visual" type="box" pos="-4 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark37" class="visual" type="box" pos="-3.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark38" class="visual" type="box" pos="-3 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark39" class="visual" type="box" pos="-2.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark40" class="visual" type="box" pos="-2 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark41" class="visual" type="box" pos="-1.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark42" class="visual" type="box" pos="-1 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark43" class="visual" type="box" pos="-0.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark44" class="visual" type="box" pos="0 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark45" class="visual" type="box" pos="0.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark46" class="visual" type="box" pos="1 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark47" class="visual" type="box" pos="1.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark48" class="visual" type="box" pos="2 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark49" class="visual" type="box" pos="2.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark50" class="visual" type="box" pos="3 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark51" class="visual" type="box" pos="3.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark52" class="visual" type="box" pos="4 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark53" class="visual" type="box" pos="4.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark54" class="visual" type="box" pos="5 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark55" class="visual" type="box" pos="5.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark56" class="visual" type="box" pos="6 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark57" class="visual" type="box" pos="6.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark58" class="visual" type="box" pos="7 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark59" class="visual" type="box" pos="7.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark60" class="visual" type="box" pos="8 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark61" class="visual" type="box" pos="8.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark62" class="visual" type="box" pos="9 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark63" class="visual" type="box" pos="9.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark64" class="visual" type="box" pos="10 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark65" class="visual" type="box" pos="10.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark66" class="visual" type="box" pos="11 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark67" class="visual" type="box" pos="11.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark68" class="visual" type="box" pos="12 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark69" class="visual" type="box" pos="12.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark70" class="visual" type="box" pos="13 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark71" class="visual" type="box" pos="13.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark72" class="visual" type="box" pos="14 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark73" class="visual" type="box" pos="14.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark74" class="visual" type="box" pos="15 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark75" class="visual" type="box" pos="15.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark76" class="visual" type="box" pos="16 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark77" class="visual" type="box" pos="16.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark78" class="visual" type="box" pos="17 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark79" class="visual" type="box" pos="17.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark80" class="visual" type="box" pos="18 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark81" class="visual" type="box" pos="18.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark82" class="visual" type="box" pos="19 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark83" class="visual" type="box" pos="19.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark84" class="visual" type="box" pos="20 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark85" class="visual" type="box" pos="20.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark86" class="visual" type="box" pos="21 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <geom name="mark87" class="visual" type="box" pos="21.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
+    <geom name="mark88" class="visual" type="box" pos="22 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <body name="anchor0" mocap="true" pos="100 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>
     <body name="hold0" mocap="true" pos="0 0 -99.965">
       <site name="hold0" size="0.002" group="4" />
     </body>
-    <body name="anchor1" mocap="true" pos="0.07 0 0.035">
+    <body name="anchor1" mocap="true" pos="100.07 0 0.035">
       <site name="anchor1" size="0.002" group="4" />
     </body>
     <body name="hold1" mocap="true" pos="0.07 0 -99.965">
       <site name="hold1" size="0.002" group="4" />
     </body>
-    <body name="anchor2" mocap="true" pos="0.14 0 0.035">
+    <body name="anchor2" mocap="true" pos="100.14 0 0.035">
       <site name="anchor2" size="0.002" group="4" />
     </body>
     <body name="hold2" mocap="true" pos="0.14 0 -99.965">
       <site name="hold2" size="0.002" group="4" />
     </body>
-    <body name="anchor3" mocap="true" pos="0.21 0 0.035">
+    <body name="anchor3" mocap="true" pos="100.21 0 0.035">
       <site name="anchor3" size="0.002" group="4" />
     </body>
     <body name="hold3" mocap="true" pos="0.21 0 -99.965">
       <site name="hold3" size="0.002" group="4" />
     </body>
-    <body name="anchor4" mocap="true" pos="0.28 0 0.035">
+    <body name="anchor4" mocap="true" pos="100.28 0 0.035">
       <site name="anchor4" size="0.002" group="4" />
     </body>
     <body name="hold4" mocap="true" pos="0.28 0 -99.965">
       <site name="hold4" size="0.002" group="4" />
     </body>
-    <body name="anchor5" mocap="true" pos="0.35 0 0.035">
+    <body name="anchor5" mocap="true" pos="100.35 0 0.035">
       <site name="anchor5" size="0.002" group="4" />
     </body>
     <body name="hold5" mocap="true" pos="0.35 0 -99.965">
       <site name="hold5" size="0.002" group="4" />
     </body>
-    <body name="anchor6" mocap="true" pos="0.42 0 0.035">
+    <body name="anchor6" mocap="true" pos="100.42 0 0.035">
       <site name="anchor6" size="0.002" group="4" />
     </body>
     <body name="hold6" mocap="true" pos="0.42 0 -99.965">
       <site name="hold6" size="0.002" group="4" />
     </body>
-    <body name="anchor7" mocap="true" pos="0.49 0 0.035">
+    <body name="anchor7" mocap="true" pos="100.49 0 0.035">
       <site name="anchor7" size="0.002" group="4" />
     </body>
     <body name="hold7" mocap="true" pos="0.49 0 -99.965">
       <site name="hold7" size="0.002" group="4" />
     </body>
-    <body name="anchor8" mocap="true" pos="0.56 0 0.035">
+    <body name="anchor8" mocap="true" pos="100.56 0 0.035">
       <site name="anchor8" size="0.002" group="4" />
     </body>
     <body name="hold8" mocap="true" pos="0.56 0 -99.965">
       <site name="hold8" size="0.002" group="4" />
     </body>
-    <body name="anchor9" mocap="true" pos="0.63 0 0.035">
+    <body name="anchor9" mocap="true" pos="100.63 0 0.035">
       <site name="anchor9" size="0.002" group="4" />
     </body>
     <body name="hold9" mocap="true" pos="0.63 0 -99.965">
       <site name="hold9" size="0.002" group="4" />
     </body>
-    <body name="anchor10" mocap="true" pos="0.7 0 0.035">
+    <body name="anchor10" mocap="true" pos="100.7 0 0.035">
       <site name="anchor10" size="0.002" group="4" />
     </body>
     <body name="hold10" mocap="true" pos="0.7 0 -99.965">
       <site name="hold10" size="0.002" group="4" />
     </body>
-    <body name="anchor11" mocap="true" pos="0.77 0 0.035">
+    <body name="anchor11" mocap="true" pos="100.77 0 0.035">
       <site name="anchor11" size="0.002" group="4" />
     </body>
     <body name="hold11" mocap="true" pos="0.77 0 -99.965">
       <site name="hold11" size="0.002" group="4" />
     </body>
-    <body name="anchor12" mocap="true" pos="0.84 0 0.035">
+    <body name="anchor12" mocap="true" pos="100.84 0 0.035">
       <site name="anchor12" size="0.002" group="4" />
     </body>
     <body name="hold12" mocap="true" pos="0.84 0 -99.965">
       <site name="hold12" size="0.002" group="4" />
     </body>
-    <body name="anchor13" mocap="true" pos="0.91 0 0.035">
+    <body name="anchor13" mocap="true" pos="100.91 0 0.035">
       <site name="anchor13" size="0.002" group="4" />
     </body>
     <body name="hold13" mocap="true" pos="0.91 0 -99.965">
       <site name="hold13" size="0.002" group="4" />
     </body>
-    <body name="anchor14" mocap="true" pos="0.98 0 0.035">
+    <body name="anchor14" mocap="true" pos="100.98 0 0.035">
       <site name="anchor14" size="0.002" group="4" />
     </body>
     <body name="hold14" mocap="true" pos="0.98 0 -99.965">
       <site name="hold14" size="0.002" group="4" />
     </body>
-    <body name="anchor15" mocap="true" pos="1.05 0 0.035">
+    <body name="anchor15" mocap="true" pos="101.05 0 0.035">
       <site name="anchor15" size="0.002" group="4" />
     </body>
     <body name="hold15" mocap="true" pos="1.05 0 -99.965">
       <site name="hold15" size="0.002" group="4" />
     </body>
-    <body name="anchor16" mocap="true" pos="1.12 0 0.035">
+    <body name="anchor16" mocap="true" pos="101.12 0 0.035">
       <site name="anchor16" size="0.002" group="4" />
     </body>
     <body name="hold16" mocap="true" pos="1.12 0 -99.965">
       <site name="hold16" size="0.002" group="4" />
     </body>
-    <body name="anchor17" mocap="true" pos="1.19 0 0.035">
+    <body name="anchor17" mocap="true" pos="101.19 0 0.035">
       <site name="anchor17" size="0.002" group="4" />
     </body>
     <body name="hold17" mocap="true" pos="1.19 0 -99.965">
       <site name="hold17" size="0.002" group="4" />
     </body>
-    <body name="anchor18" mocap="true" pos="1.26 0 0.035">
+    <body name="anchor18" mocap="true" pos="101.26 0 0.035">
       <site name="anchor18" size="0.002" group="4" />
     </body>
     <body name="hold18" mocap="true" pos="1.26 0 -99.965">
       <site name="hold18" size="0.002" group="4" />
     </body>
-    <body name="anchor19" mocap="true" pos="1.33 0 0.035">
+    <body name="anchor19" mocap="true" pos="101.33 0 0.035">
       <site name="anchor19" size="0.002" group="4" />
     </body>
     <body name="hold19" mocap="true" pos="1.33 0 -99.965">
       <site name="hold19" size="0.002" group="4" />
     </body>
-    <body name="anchor20" mocap="true" pos="1.4 0 0.035">
+    <body name="anchor20" mocap="true" pos="101.4 0 0.035">
       <site name="anchor20" size="0.002" group="4" />
     </body>
     <body name="hold20" mocap="true" pos="1.4 0 -99.965">
       <site name="hold20" size="0.002" group="4" />
     </body>
-    <body name="anchor21" mocap="true" pos="1.47 0 0.035">
+    <body name="anchor21" mocap="true" pos="101.47 0 0.035">
       <site name="anchor21" size="0.002" group="4" />
     </body>
     <body name="hold21" mocap="true" pos="1.47 0 -99.965">
       <site name="hold21" size="0.002" group="4" />
     </body>
-    <body name="anchor22" mocap="true" pos="1.54 0 0.035">
+    <body name="anchor22" mocap="true" pos="101.54 0 0.035">
       <site name="anchor22" size="0.002" group="4" />
     </body>
     <body name="hold22" mocap="true" pos="1.54 0 -99.965">
       <site name="hold22" size="0.002" group="4" />
     </body>
-    <body name="anchor23" mocap="true" pos="1.61 0 0.035">
+    <body name="anchor23" mocap="true" pos="101.61 0 0.035">
       <site name="anchor23" size="0.002" group="4" />
     </body>
     <body name="hold23" mocap="true" pos="1.61 0 -99.965">
       <site name="hold23" size="0.002" group="4" />
     </body>
-    <body name="anchor24" mocap="true" pos="1.68 0 0.035">
+    <body name="anchor24" mocap="true" pos="101.68 0 0.035">
       <site name="anchor24" size="0.002" group="4" />
     </body>
     <body name="hold24" mocap="true" pos="1.68 0 -99.965">
       <site name="hold24" size="0.002" group="4" />
     </body>
-    <body name="anchor25" mocap="true" pos="1.75 0 0.035">
+    <body name="anchor25" mocap="true" pos="101.75 0 0.035">
       <site name="anchor25" size="0.002" group="4" />
     </body>
     <body name="hold25" mocap="true" pos="1.75 0 -99.965">
       <site name="hold25" size="0.002" group="4" />
     </body>
-    <body name="anchor26" mocap="true" pos="1.82 0 0.035">
+    <body name="anchor26" mocap="true" pos="101.82 0 0.035">
       <site name="anchor26" size="0.002" group="4" />
     </body>
     <body name="hold26" mocap="true" pos="1.82 0 -99.965">
       <site name="hold26" size="0.002" group="4" />
     </body>
-    <body name="anchor27" mocap="true" pos="1.89 0 0.035">
+    <body name="anchor27" mocap="true" pos="101.89 0 0.035">
       <site name="anchor27" size="0.002" group="4" />
     </body>
     <body name="hold27" mocap="true" pos="1.89 0 -99.965">
       <site name="hold27" size="0.002" group="4" />
     </body>
-    <body name="anchor28" mocap="true" pos="1.96 0 0.035">
+    <body name="anchor28" mocap="true" pos="101.96 0 0.035">
       <site name="anchor28" size="0.002" group="4" />
     </body>
     <body name="hold28" mocap="true" pos="1.96 0 -99.965">
       <site name="hold28" size="0.002" group="4" />
     </body>
-    <body name="anchor29" mocap="true" pos="2.03 0 0.035">
+    <body name="anchor29" mocap="true" pos="102.03 0 0.035">
       <site name="anchor29" size="0.002" group="4" />
     </body>
     <body name="hold29" mocap="true" pos="2.03 0 -99.965">
       <site name="hold29" size="0.002" group="4" />
     </body>
-    <body name="anchor30" mocap="true" pos="2.1 0 0.035">
+    <body name="anchor30" mocap="true" pos="102.1 0 0.035">
       <site name="anchor30" size="0.002" group="4" />
     </body>
     <body name="hold30" mocap="true" pos="2.1 0 -99.965">
       <site name="hold30" size="0.002" group="4" />
     </body>
-    <body name="anchor31" mocap="true" pos="2.17 0 0.035">
+    <body name="anchor31" mocap="true" pos="102.17 0 0.035">
       <site name="anchor31" size="0.002" group="4" />
     </body>
     <body name="hold31" mocap="true" pos="2.17 0 -99.965">
       <site name="hold31" size="0.002" group="4" />
     </body>
-    <body name="anchor32" mocap="true" pos="2.24 0 0.035">
+    <body name="anchor32" mocap="true" pos="102.24 0 0.035">
       <site name="anchor32" size="0.002" group="4" />
     </body>
     <body name="hold32" mocap="true" pos="2.24 0 -99.965">
       <site name="hold32" size="0.002" group="4" />
     </body>
-    <body name="anchor33" mocap="true" pos="2.31 0 0.035">
+    <body name="anchor33" mocap="true" pos="102.31 0 0.035">
       <site name="anchor33" size="0.002" group="4" />
     </body>
     <body name="hold33" mocap="true" pos="2.31 0 -99.965">
       <site name="hold33" size="0.002" group="4" />
     </body>
-    <body name="anchor34" mocap="true" pos="2.38 0 0.035">
+    <body name="anchor34" mocap="true" pos="102.38 0 0.035">
       <site name="anchor34" size="0.002" group="4" />
     </body>
     <body name="hold34" mocap="true" pos="2.38 0 -99.965">
       <site name="hold34" size="0.002" group="4" />
     </body>
-    <body name="anchor35" mocap="true" pos="2.45 0 0.035">
+    <body name="anchor35" mocap="true" pos="102.45 0 0.035">
       <site name="anchor35" size="0.002" group="4" />
     </body>
     <body name="hold35" mocap="true" pos="2.45 0 -99.965">
       <site name="hold35" size="0.002" group="4" />
     </body>
-    <body name="anchor36" mocap="true" pos="2.52 0 0.035">
+    <body name="anchor36" mocap="true" pos="102.52 0 0.035">
       <site name="anchor36" size="0.002" group="4" />
     </body>
     <body name="hold36" mocap="true" pos="2.52 0 -99.965">
       <site name="hold36" size="0.002" group="4" />
     </body>
-    <body name="anchor37" mocap="true" pos="2.59 0 0.035">
+    <body name="anchor37" mocap="true" pos="102.59 0 0.035">
       <site name="anchor37" size="0.002" group="4" />
     </body>
     <body name="hold37" mocap="true" pos="2.59 0 -99.965">
       <site name="hold37" size="0.002" group="4" />
     </body>
-    <body name="anchor38" mocap="true" pos="2.66 0 0.035">
+    <body name="anchor38" mocap="true" pos="102.66 0 0.035">
       <site name="anchor38" size="0.002" group="4" />
     </body>
     <body name="hold38" mocap="true" pos="2.66 0 -99.965">
       <site name="hold38" size="0.002" group="4" />
     </body>
-    <body name="anchor39" mocap="true" pos="2.73 0 0.035">
+    <body name="anchor39" mocap="true" pos="102.73 0 0.035">
       <site name="anchor39" size="0.002" group="4" />
     </body>
     <body name="hold39" mocap="true" pos="2.73 0 -99.965">
       <site name="hold39" size="0.002" group="4" />
     </body>
-    <body name="anchor40" mocap="true" pos="2.8 0 0.035">
+    <body name="anchor40" mocap="true" pos="102.8 0 0.035">
       <site name="anchor40" size="0.002" group="4" />
     </body>
     <body name="hold40" mocap="true" pos="2.8 0 -99.965">
       <site name="hold40" size="0.002" group="4" />
     </body>
-    <body name="anchor41" mocap="true" pos="2.87 0 0.035">
+    <body name="anchor41" mocap="true" pos="102.87 0 0.035">
       <site name="anchor41" size="0.002" group="4" />
     </body>
     <body name="hold41" mocap="true" pos="2.87 0 -99.965">
       <site name="hold41" size="0.002" group="4" />
     </body>
-    <body name="anchor42" mocap="true" pos="2.94 0 0.035">
+    <body name="anchor42" mocap="true" pos="102.94 0 0.035">
       <site name="anchor42" size="0.002" group="4" />
     </body>
     <body name="hold42" mocap="true" pos="2.94 0 -99.965">
       <site name="hold42" size="0.002" group="4" />
     </body>
-    <body name="anchor43" mocap="true" pos="3.01 0 0.035">
+    <body name="anchor43" mocap="true" pos="103.01 0 0.035">
       <site name="anchor43" size="0.002" group="4" />
     </body>
     <body name="hold43" mocap="true" pos="3.01 0 -99.965">
       <site name="hold43" size="0.002" group="4" />
     </body>
-    <body name="anchor44" mocap="true" pos="3.08 0 0.035">
+    <body name="anchor44" mocap="true" pos="103.08 0 0.035">
       <site name="anchor44" size="0.002" group="4" />
     </body>
     <body name="hold44" mocap="true" pos="3.08 0 -99.965">
       <site name="hold44" size="0.002" group="4" />
     </body>
-    <body name="anchor45" mocap="true" pos="3.15 0 0.035">
+    <body name="anchor45" mocap="true" pos="103.15 0 0.035">
       <site name="anchor45" size="0.002" group="4" />
     </body>
     <body name="hold45" mocap="true" pos="3.15 0 -99.965">
       <site name="hold45" size="0.002" group="4" />
     </body>
-    <body name="anchor46" mocap="true" pos="3.22 0 0.035">
+    <body name="anchor46" mocap="true" pos="103.22 0 0.035">
       <site name="anchor46" size="0.002" group="4" />
     </body>
     <body name="hold46" mocap="true" pos="3.22 0 -99.965">
       <site name="hold46" size="0.002" group="4" />
     </body>
-    <body name="anchor47" mocap="true" pos="3.29 0 0.035">
+    <body name="anchor47" mocap="true" pos="103.29 0 0.035">
       <site name="anchor47" size="0.002" group="4" />
     </body>
     <body name="hold47" mocap="true" pos="3.29 0 -99.965">
       <site name="hold47" size="0.002" group="4" />
     </body>
-    <body name="anchor48" mocap="true" pos="3.36 0 0.035">
+    <body name="anchor48" mocap="true" pos="103.36 0 0.035">
       <site name="anchor48" size="0.002" group="4" />
     </body>
     <body name="hold48" mocap="true" pos="3.36 0 -99.965">
       <site name="hold48" size="0.002" group="4" />
     </body>
-    <body name="anchor49" mocap="true" pos="3.43 0 0.035">
+    <body name="anchor49" mocap="true" pos="103.43 0 0.035">
       <site name="anchor49" size="0.002" group="4" />
     </body>
     <body name="hold49" mocap="true" pos="3.43 0 -99.965">
       <site name="hold49" size="0.002" group="4" />
     </body>
-    <body name="anchor50" mocap="true" pos="3.5 0 0.035">
+    <body name="anchor50" mocap="true" pos="103.5 0 0.035">
       <site name="anchor50" size="0.002" group="4" />
     </body>
     <body name="hold50" mocap="true" pos="3.5 0 -99.965">
       <site name="hold50" size="0.002" group="4" />
     </body>
-    <body name="anchor51" mocap="true" pos="3.57 0 0.035">
+    <body name="anchor51" mocap="true" pos="103.57 0 0.035">
       <site name="anchor51" size="0.002" group="4" />
     </body>
     <body name="hold51" mocap="true" pos="3.57 0 -99.965">
       <site name="hold51" size="0.002" group="4" />
     </body>
-    <body name="anchor52" mocap="true" pos="3.64 0 0.035">
+    <body name="anchor52" mocap="true" pos="103.64 0 0.035">
       <site name="anchor52" size="0.002" group="4" />
     </body>
     <body name="hold52" mocap="true" pos="3.64 0 -99.965">
       <site name="hold52" size="0.002" group="4" />
     </body>
-    <body name="anchor53" mocap="true" pos="3.71 0 0.035">
+    <body name="anchor53" mocap="true" pos="103.71 0 0.035">
       <site name="anchor53" size="0.002" group="4" />
     </body>
     <body name="hold53" mocap="true" pos="3.71 0 -99.965">
       <site name="hold53" size="0.002" group="4" />
     </body>
-    <body name="anchor54" mocap="true" pos="3.78 0 0.035">
+    <body name="anchor54" mocap="true" pos="103.78 0 0.035">
       <site name="anchor54" size="0.002" group="4" />
     </body>
     <body name="hold54" mocap="true" pos="3.78 0 -99.965">
       <site name="hold54" size="0.002" group="4" />
     </body>
-    <body name="anchor55" mocap="true" pos="3.85 0 0.035">
+    <body name="anchor55" mocap="true" pos="103.85 0 0.035">
       <site name="anchor55" size="0.002" group="4" />
     </body>
     <body name="hold55" mocap="true" pos="3.85 0 -99.965">
       <site name="hold55" size="0.002" group="4" />
     </body>
-    <body name="anchor56" mocap="true" pos="3.92 0 0.035">
+    <body name="anchor56" mocap="true" pos="103.92 0 0.035">
       <site name="anchor56" size="0.002" group="4" />
     </body>
     <body name="hold56" mocap="true" pos="3.92 0 -99.965">
       <site name="hold56" size="0.002" group="4" />
     </body>
-    <body name="anchor57" mocap="true" pos="3.99 0 0.035">
+    <body name="anchor57" mocap="true" pos="103.99 0 0.035">
       <site name="anchor57" size="0.002" group="4" />
     </body>
     <body name="hold57" mocap="true" pos="3.99 0 -99.965">
       <site name="hold57" size="0.002" group="4" />
     </body>
-    <body name="anchor58" mocap="true" pos="4.06 0 0.035">
+    <body name="anchor58" mocap="true" pos="104.06 0 0.035">
       <site name="anchor58" size="0.002" group="4" />
     </body>
     <body name="hold58" mocap="true" pos="4.06 0 -99.965">
       <site name="hold58" size="0.002" group="4" />
     </body>
-    <body name="anchor59" mocap="true" pos="4.13 0 0.035">
+    <body name="anchor59" mocap="true" pos="104.13 0 0.035">
       <site name="anchor59" size="0.002" group="4" />
     </body>
     <body name="hold59" mocap="true" pos="4.13 0 -99.965">
       <site name="hold59" size="0.002" group="4" />
     </body>
-    <body name="anchor60" mocap="true" pos="4.2 0 0.035">
+    <body name="anchor60" mocap="true" pos="104.2 0 0.035">
       <site name="anchor60" size="0.002" group="4" />
     </body>
     <body name="hold60" mocap="true" pos="4.2 0 -99.965">
       <site name="hold60" size="0.002" group="4" />
     </body>
-    <body name="anchor61" mocap="true" pos="4.27 0 0.035">
+    <body name="anchor61" mocap="true" pos="104.27 0 0.035">
       <site name="anchor61" size="0.002" group="4" />
     </body>
     <body name="hold61" mocap="true" pos="4.27 0 -99.965">
       <site name="hold61" size="0.002" group="4" />
     </body>
-    <body name="anchor62" mocap="true" pos="4.34 0 0.035">
+    <body name="anchor62" mocap="true" pos="104.34 0 0.035">
       <site name="anchor62" size="0.002" group="4" />
     </body>
     <body name="hold62" mocap="true" pos="4.34 0 -99.965">
       <site name="hold62" size="0.002" group="4" />
     </body>
-    <body name="anchor63" mocap="true" pos="4.41 0 0.035">
+    <body name="anchor63" mocap="true" pos="104.41 0 0.035">
       <site name="anchor63" size="0.002" group="4" />
     </body>
     <body name="hold63" mocap="true" pos="4.41 0 -99.965">
       <site name="hold63" size="0.002" group="4" />
     </body>
-    <body name="anchor64" mocap="true" pos="4.48 0 0.035">
+    <body name="anchor64" mocap="true" pos="104.48 0 0.035">
       <site name="anchor64" size="0.002" group="4" />
     </body>
     <body name="hold64" mocap="true" pos="4.48 0 -99.965">
       <site name="hold64" size="0.002" group="4" />
     </body>
-    <body name="anchor65" mocap="true" pos="4.55 0 0.035">
+    <body name="anchor65" mocap="true" pos="104.55 0 0.035">
       <site name="anchor65" size="0.002" group="4" />
     </body>
     <body name="hold65" mocap="true" pos="4.55 0 -99.965">
       <site name="hold65" size="0.002" group="4" />
     </body>
-    <body name="anchor66" mocap="true" pos="4.62 0 0.035">
+    <body name="anchor66" mocap="true" pos="104.62 0 0.035">
       <site name="anchor66" size="0.002" group="4" />
     </body>
     <body name="hold66" mocap="true" pos="4.62 0 -99.965">
       <site name="hold66" size="0.002" group="4" />
     </body>
-    <body name="anchor67" mocap="true" pos="4.69 0 0.035">
+    <body name="anchor67" mocap="true" pos="104.69 0 0.035">
       <site name="anchor67" size="0.002" group="4" />
     </body>
     <body name="hold67" mocap="true" pos="4.69 0 -99.965">
       <site name="hold67" size="0.002" group="4" />
     </body>
-    <body name="anchor68" mocap="true" pos="4.76 0 0.035">
+    <body name="anchor68" mocap="true" pos="104.76 0 0.035">
       <site name="anchor68" size="0.002" group="4" />
     </body>
     <body name="hold68" mocap="true" pos="4.76 0 -99.965">
       <site name="hold68" size="0.002" group="4" />
     </body>
-    <body name="anchor69" mocap="true" pos="4.83 0 0.035">
+    <body name="anchor69" mocap="true" pos="104.83 0 0.035">
       <site name="anchor69" size="0.002" group="4" />
     </body>
     <body name="hold69" mocap="true" pos="4.83 0 -99.965">
       <site name="hold69" size="0.002" group="4" />
     </body>
-    <body name="anchor70" mocap="true" pos="4.9 0 0.035">
+    <body name="anchor70" mocap="true" pos="104.9 0 0.035">
       <site name="anchor70" size="0.002" group="4" />
     </body>
     <body name="hold70" mocap="true" pos="4.9 0 -99.965">
       <site name="hold70" size="0.002" group="4" />
     </body>
-    <body name="anchor71" mocap="true" pos="4.97 0 0.035">
+    <body name="anchor71" mocap="true" pos="104.97 0 0.035">
       <site name="anchor71" size="0.002" group="4" />
     </body>
     <body name="hold71" mocap="true" pos="4.97 0 -99.965">
       <site name="hold71" size="0.002" group="4" />
     </body>
-    <body name="anchor72" mocap="true" pos="5.04 0 0.035">
+    <body name="anchor72" mocap="true" pos="105.04 0 0.035">
       <site name="anchor72" size="0.002" group="4" />
     </body>
     <body name="hold72" mocap="true" pos="5.04 0 -99.965">
       <site name="hold72" size="0.002" group="4" />
     </body>
-    <body name="anchor73" mocap="true" pos="5.11 0 0.035">
+    <body name="anchor73" mocap="true" pos="105.11 0 0.035">
       <site name="anchor73" size="0.002" group="4" />
     </body>
     <body name="hold73" mocap="true" pos="5.11 0 -99.965">
       <site name="hold73" size="0.002" group="4" />
     </body>
-    <body name="anchor74" mocap="true" pos="5.18 0 0.035">
+    <body name="anchor74" mocap="true" pos="105.18 0 0.035">
       <site name="anchor74" size="0.002" group="4" />
     </body>
     <body name="hold74" mocap="true" pos="5.18 0 -99.965">
       <site name="hold74" size="0.002" group="4" />
     </body>
-    <body name="anchor75" mocap="true" pos="5.25 0 0.035">
+    <body name="anchor75" mocap="true" pos="105.25 0 0.035">
       <site name="anchor75" size="0.002" group="4" />
     </body>
     <body name="hold75" mocap="true" pos="5.25 0 -99.965">
       <site name="hold75" size="0.002" group="4" />
     </body>
-    <body name="anchor76" mocap="true" pos="5.32 0 0.035">
+    <body name="anchor76" mocap="true" pos="105.32 0 0.035">
       <site name="anchor76" size="0.002" group="4" />
     </body>
     <body name="hold76" mocap="true" pos="5.32 0 -99.965">
       <site name="hold76" size="0.002" group="4" />
     </body>
-    <body name="anchor77" mocap="true" pos="5.39 0 0.035">
+    <body name="anchor77" mocap="true" pos="105.39 0 0.035">
       <site name="anchor77" size="0.002" group="4" />
     </body>
     <body name="hold77" mocap="true" pos="5.39 0 -99.965">
       <site name="hold77" size="0.002" group="4" />
     </body>
-    <body name="anchor78" mocap="true" pos="5.46 0 0.035">
+    <body name="anchor78" mocap="true" pos="105.46 0 0.035">
       <site name="anchor78" size="0.002" group="4" />
     </body>
     <body name="hold78" mocap="true" pos="5.46 0 -99.965">
       <site name="hold78" size="0.002" group="4" />
     </body>
-    <body name="anchor79" mocap="true" pos="5.53 0 0.035">
+    <body name="anchor79" mocap="true" pos="105.53 0 0.035">
       <site name="anchor79" size="0.002" group="4" />
     </body>
     <body name="hold79" mocap="true" pos="5.53 0 -99.965">
@@ -531,7 +622,7 @@
       <joint name="root_z" type="slide" axis="0 0 1" />
       <joint name="root_pitch" type="hinge" axis="0 1 0" />
       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-      <geom name="seg40" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+      <geom name="seg40" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
       <geom name="seg40_contact" class="segment_contact" />
       <site name="seg40" size="0.002" group="4" />
       <camera name="side" mode="trackcom" pos="0 -6.16 0.308" xyaxes="1 0 0 0 0 1" />
@@ -539,313 +630,313 @@
       <body name="seg41" pos="0.07 0 0">
         <joint name="bend40" class="bend" pos="-0.07 0 0" axis="0 1 0" />
         <joint name="link40" class="link" />
-        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-        <geom name="seg41" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+        <geom name="seg41" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
         <geom name="seg41_contact" class="segment_contact" />
         <site name="seg41" size="0.002" group="4" />
         <body name="seg42" pos="0.07 0 0">
           <joint name="bend41" class="bend" pos="-0.07 0 0" axis="0 1 0" />
           <joint name="link41" class="link" />
-          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-          <geom name="seg42" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+          <geom name="seg42" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
           <geom name="seg42_contact" class="segment_contact" />
           <site name="seg42" size="0.002" group="4" />
           <body name="seg43" pos="0.07 0 0">
             <joint name="bend42" class="bend" pos="-0.07 0 0" axis="0 1 0" />
             <joint name="link42" class="link" />
-            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-            <geom name="seg43" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+            <geom name="seg43" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
             <geom name="seg43_contact" class="segment_contact" />
             <site name="seg43" size="0.002" group="4" />
             <body name="seg44" pos="0.07 0 0">
               <joint name="bend43" class="bend" pos="-0.07 0 0" axis="0 1 0" />
               <joint name="link43" class="link" />
-              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-              <geom name="seg44" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+              <geom name="seg44" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
               <geom name="seg44_contact" class="segment_contact" />
               <site name="seg44" size="0.002" group="4" />
               <body name="seg45" pos="0.07 0 0">
                 <joint name="bend44" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                 <joint name="link44" class="link" />
-                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                <geom name="seg45" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                <geom name="seg45" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                 <geom name="seg45_contact" class="segment_contact" />
                 <site name="seg45" size="0.002" group="4" />
                 <body name="seg46" pos="0.07 0 0">
                   <joint name="bend45" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                   <joint name="link45" class="link" />
-                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                  <geom name="seg46" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                  <geom name="seg46" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                   <geom name="seg46_contact" class="segment_contact" />
                   <site name="seg46" size="0.002" group="4" />
                   <body name="seg47" pos="0.07 0 0">
                     <joint name="bend46" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                     <joint name="link46" class="link" />
-                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                    <geom name="seg47" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                    <geom name="seg47" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                     <geom name="seg47_contact" class="segment_contact" />
                     <site name="seg47" size="0.002" group="4" />
                     <body name="seg48" pos="0.07 0 0">
                       <joint name="bend47" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                       <joint name="link47" class="link" />
-                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                      <geom name="seg48" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                      <geom name="seg48" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                       <geom name="seg48_contact" class="segment_contact" />
                       <site name="seg48" size="0.002" group="4" />
                       <body name="seg49" pos="0.07 0 0">
                         <joint name="bend48" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                         <joint name="link48" class="link" />
-                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                        <geom name="seg49" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                        <geom name="seg49" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                         <geom name="seg49_contact" class="segment_contact" />
                         <site name="seg49" size="0.002" group="4" />
                         <body name="seg50" pos="0.07 0 0">
                           <joint name="bend49" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                           <joint name="link49" class="link" />
-                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                          <geom name="seg50" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                          <geom name="seg50" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                           <geom name="seg50_contact" class="segment_contact" />
                           <site name="seg50" size="0.002" group="4" />
                           <body name="seg51" pos="0.07 0 0">
                             <joint name="bend50" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                             <joint name="link50" class="link" />
-                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                            <geom name="seg51" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                            <geom name="seg51" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                             <geom name="seg51_contact" class="segment_contact" />
                             <site name="seg51" size="0.002" group="4" />
                             <body name="seg52" pos="0.07 0 0">
                               <joint name="bend51" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                               <joint name="link51" class="link" />
-                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                              <geom name="seg52" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                              <geom name="seg52" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                               <geom name="seg52_contact" class="segment_contact" />
                               <site name="seg52" size="0.002" group="4" />
                               <body name="seg53" pos="0.07 0 0">
                                 <joint name="bend52" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                 <joint name="link52" class="link" />
-                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                <geom name="seg53" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                <geom name="seg53" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                 <geom name="seg53_contact" class="segment_contact" />
                                 <site name="seg53" size="0.002" group="4" />
                                 <body name="seg54" pos="0.07 0 0">
                                   <joint name="bend53" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                   <joint name="link53" class="link" />
-                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                  <geom name="seg54" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                  <geom name="seg54" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                   <geom name="seg54_contact" class="segment_contact" />
                                   <site name="seg54" size="0.002" group="4" />
                                   <body name="seg55" pos="0.07 0 0">
                                     <joint name="bend54" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                     <joint name="link54" class="link" />
-                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                    <geom name="seg55" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                    <geom name="seg55" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                     <geom name="seg55_contact" class="segment_contact" />
                                     <site name="seg55" size="0.002" group="4" />
                                     <body name="seg56" pos="0.07 0 0">
                                       <joint name="bend55" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                       <joint name="link55" class="link" />
-                                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                      <geom name="seg56" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                      <geom name="seg56" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                       <geom name="seg56_contact" class="segment_contact" />
                                       <site name="seg56" size="0.002" group="4" />
                                       <body name="seg57" pos="0.07 0 0">
                                         <joint name="bend56" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                         <joint name="link56" class="link" />
-                                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                        <geom name="seg57" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                        <geom name="seg57" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                         <geom name="seg57_contact" class="segment_contact" />
                                         <site name="seg57" size="0.002" group="4" />
                                         <body name="seg58" pos="0.07 0 0">
                                           <joint name="bend57" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                           <joint name="link57" class="link" />
-                                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                          <geom name="seg58" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                          <geom name="seg58" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                           <geom name="seg58_contact" class="segment_contact" />
                                           <site name="seg58" size="0.002" group="4" />
                                           <body name="seg59" pos="0.07 0 0">
                                             <joint name="bend58" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                             <joint name="link58" class="link" />
-                                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                            <geom name="seg59" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                            <geom name="seg59" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                             <geom name="seg59_contact" class="segment_contact" />
                                             <site name="seg59" size="0.002" group="4" />
                                             <body name="seg60" pos="0.07 0 0">
                                               <joint name="bend59" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                               <joint name="link59" class="link" />
-                                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                              <geom name="seg60" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                              <geom name="seg60" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                               <geom name="seg60_contact" class="segment_contact" />
                                               <site name="seg60" size="0.002" group="4" />
                                               <body name="seg61" pos="0.07 0 0">
                                                 <joint name="bend60" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                 <joint name="link60" class="link" />
-                                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                <geom name="seg61" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                <geom name="seg61" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                 <geom name="seg61_contact" class="segment_contact" />
                                                 <site name="seg61" size="0.002" group="4" />
                                                 <body name="seg62" pos="0.07 0 0">
                                                   <joint name="bend61" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                   <joint name="link61" class="link" />
-                                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                  <geom name="seg62" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                  <geom name="seg62" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                   <geom name="seg62_contact" class="segment_contact" />
                                                   <site name="seg62" size="0.002" group="4" />
                                                   <body name="seg63" pos="0.07 0 0">
                                                     <joint name="bend62" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                     <joint name="link62" class="link" />
-                                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                    <geom name="seg63" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                    <geom name="seg63" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                     <geom name="seg63_contact" class="segment_contact" />
                                                     <site name="seg63" size="0.002" group="4" />
                                                     <body name="seg64" pos="0.07 0 0">
                                                       <joint name="bend63" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                       <joint name="link63" class="link" />
-                                                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                      <geom name="seg64" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                      <geom name="seg64" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                       <geom name="seg64_contact" class="segment_contact" />
                                                       <site name="seg64" size="0.002" group="4" />
                                                       <body name="seg65" pos="0.07 0 0">
                                                         <joint name="bend64" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                         <joint name="link64" class="link" />
-                                                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                        <geom name="seg65" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                        <geom name="seg65" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                         <geom name="seg65_contact" class="segment_contact" />
                                                         <site name="seg65" size="0.002" group="4" />
                                                         <body name="seg66" pos="0.07 0 0">
                                                           <joint name="bend65" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                           <joint name="link65" class="link" />
-                                                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                          <geom name="seg66" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                          <geom name="seg66" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                           <geom name="seg66_contact" class="segment_contact" />
                                                           <site name="seg66" size="0.002" group="4" />
                                                           <body name="seg67" pos="0.07 0 0">
                                                             <joint name="bend66" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                             <joint name="link66" class="link" />
-                                                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                            <geom name="seg67" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                            <geom name="seg67" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                             <geom name="seg67_contact" class="segment_contact" />
                                                             <site name="seg67" size="0.002" group="4" />
                                                             <body name="seg68" pos="0.07 0 0">
                                                               <joint name="bend67" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                               <joint name="link67" class="link" />
-                                                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                              <geom name="seg68" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                              <geom name="seg68" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                               <geom name="seg68_contact" class="segment_contact" />
                                                               <site name="seg68" size="0.002" group="4" />
                                                               <body name="seg69" pos="0.07 0 0">
                                                                 <joint name="bend68" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                 <joint name="link68" class="link" />
-                                                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                <geom name="seg69" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                <geom name="seg69" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                 <geom name="seg69_contact" class="segment_contact" />
                                                                 <site name="seg69" size="0.002" group="4" />
                                                                 <body name="seg70" pos="0.07 0 0">
                                                                   <joint name="bend69" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                   <joint name="link69" class="link" />
-                                                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                  <geom name="seg70" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                  <geom name="seg70" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                   <geom name="seg70_contact" class="segment_contact" />
                                                                   <site name="seg70" size="0.002" group="4" />
                                                                   <body name="seg71" pos="0.07 0 0">
                                                                     <joint name="bend70" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                     <joint name="link70" class="link" />
-                                                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                    <geom name="seg71" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                    <geom name="seg71" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                     <geom name="seg71_contact" class="segment_contact" />
                                                                     <site name="seg71" size="0.002" group="4" />
                                                                     <body name="seg72" pos="0.07 0 0">
                                                                       <joint name="bend71" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                       <joint name="link71" class="link" />
-                                                                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                      <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                      <geom name="seg72" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                      <geom name="seg72" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                       <geom name="seg72_contact" class="segment_contact" />
                                                                       <site name="seg72" size="0.002" group="4" />
                                                                       <body name="seg73" pos="0.07 0 0">
                                                                         <joint name="bend72" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                         <joint name="link72" class="link" />
-                                                                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                        <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                        <geom name="seg73" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                        <geom name="seg73" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                         <geom name="seg73_contact" class="segment_contact" />
                                                                         <site name="seg73" size="0.002" group="4" />
                                                                         <body name="seg74" pos="0.07 0 0">
                                                                           <joint name="bend73" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                           <joint name="link73" class="link" />
-                                                                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                          <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                          <geom name="seg74" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                          <geom name="seg74" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                           <geom name="seg74_contact" class="segment_contact" />
                                                                           <site name="seg74" size="0.002" group="4" />
                                                                           <body name="seg75" pos="0.07 0 0">
                                                                             <joint name="bend74" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                             <joint name="link74" class="link" />
-                                                                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                            <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                            <geom name="seg75" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                            <geom name="seg75" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                             <geom name="seg75_contact" class="segment_contact" />
                                                                             <site name="seg75" size="0.002" group="4" />
                                                                             <body name="seg76" pos="0.07 0 0">
                                                                               <joint name="bend75" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                               <joint name="link75" class="link" />
-                                                                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                              <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                              <geom name="seg76" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                              <geom name="seg76" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                               <geom name="seg76_contact" class="segment_contact" />
                                                                               <site name="seg76" size="0.002" group="4" />
                                                                               <body name="seg77" pos="0.07 0 0">
                                                                                 <joint name="bend76" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                                 <joint name="link76" class="link" />
-                                                                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                                <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                                <geom name="seg77" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                                <geom name="seg77" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                                 <geom name="seg77_contact" class="segment_contact" />
                                                                                 <site name="seg77" size="0.002" group="4" />
                                                                                 <body name="seg78" pos="0.07 0 0">
                                                                                   <joint name="bend77" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                                   <joint name="link77" class="link" />
-                                                                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                                  <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                                  <geom name="seg78" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                                  <geom name="seg78" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                                   <geom name="seg78_contact" class="segment_contact" />
                                                                                   <site name="seg78" size="0.002" group="4" />
                                                                                   <body name="seg79" pos="0.07 0 0">
                                                                                     <joint name="bend78" class="bend" pos="-0.07 0 0" axis="0 1 0" />
                                                                                     <joint name="link78" class="link" />
-                                                                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.0042" material="link" />
+                                                                                    <geom class="visual" type="capsule" fromto="-0.07 0 0 0 0 0" size="0.00875" material="link" />
                                                                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                                    <geom name="seg79" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                                    <geom name="seg79" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                                     <geom name="seg79_contact" class="segment_contact" />
                                                                                     <site name="seg79" size="0.002" group="4" />
                                                                                   </body>
@@ -889,321 +980,321 @@
       </body>
       <body name="seg39" pos="-0.07 0 0">
         <joint name="link39" class="link" axis="-1 0 0" />
-        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-        <geom name="seg39" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+        <geom name="seg39" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
         <geom name="seg39_contact" class="segment_contact" />
         <site name="seg39" size="0.002" group="4" />
         <body name="seg38" pos="-0.07 0 0">
           <joint name="bend39" class="bend" pos="0.07 0 0" axis="0 -1 0" />
           <joint name="link38" class="link" axis="-1 0 0" />
-          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-          <geom name="seg38" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+          <geom name="seg38" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
           <geom name="seg38_contact" class="segment_contact" />
           <site name="seg38" size="0.002" group="4" />
           <body name="seg37" pos="-0.07 0 0">
             <joint name="bend38" class="bend" pos="0.07 0 0" axis="0 -1 0" />
             <joint name="link37" class="link" axis="-1 0 0" />
-            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-            <geom name="seg37" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+            <geom name="seg37" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
             <geom name="seg37_contact" class="segment_contact" />
             <site name="seg37" size="0.002" group="4" />
             <body name="seg36" pos="-0.07 0 0">
               <joint name="bend37" class="bend" pos="0.07 0 0" axis="0 -1 0" />
               <joint name="link36" class="link" axis="-1 0 0" />
-              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-              <geom name="seg36" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+              <geom name="seg36" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
               <geom name="seg36_contact" class="segment_contact" />
               <site name="seg36" size="0.002" group="4" />
               <body name="seg35" pos="-0.07 0 0">
                 <joint name="bend36" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                 <joint name="link35" class="link" axis="-1 0 0" />
-                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                <geom name="seg35" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                <geom name="seg35" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                 <geom name="seg35_contact" class="segment_contact" />
                 <site name="seg35" size="0.002" group="4" />
                 <body name="seg34" pos="-0.07 0 0">
                   <joint name="bend35" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                   <joint name="link34" class="link" axis="-1 0 0" />
-                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                  <geom name="seg34" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                  <geom name="seg34" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                   <geom name="seg34_contact" class="segment_contact" />
                   <site name="seg34" size="0.002" group="4" />
                   <body name="seg33" pos="-0.07 0 0">
                     <joint name="bend34" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                     <joint name="link33" class="link" axis="-1 0 0" />
-                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                    <geom name="seg33" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                    <geom name="seg33" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                     <geom name="seg33_contact" class="segment_contact" />
                     <site name="seg33" size="0.002" group="4" />
                     <body name="seg32" pos="-0.07 0 0">
                       <joint name="bend33" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                       <joint name="link32" class="link" axis="-1 0 0" />
-                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                      <geom name="seg32" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                      <geom name="seg32" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                       <geom name="seg32_contact" class="segment_contact" />
                       <site name="seg32" size="0.002" group="4" />
                       <body name="seg31" pos="-0.07 0 0">
                         <joint name="bend32" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                         <joint name="link31" class="link" axis="-1 0 0" />
-                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                        <geom name="seg31" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                        <geom name="seg31" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                         <geom name="seg31_contact" class="segment_contact" />
                         <site name="seg31" size="0.002" group="4" />
                         <body name="seg30" pos="-0.07 0 0">
                           <joint name="bend31" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                           <joint name="link30" class="link" axis="-1 0 0" />
-                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                          <geom name="seg30" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                          <geom name="seg30" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                           <geom name="seg30_contact" class="segment_contact" />
                           <site name="seg30" size="0.002" group="4" />
                           <body name="seg29" pos="-0.07 0 0">
                             <joint name="bend30" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                             <joint name="link29" class="link" axis="-1 0 0" />
-                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                            <geom name="seg29" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                            <geom name="seg29" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                             <geom name="seg29_contact" class="segment_contact" />
                             <site name="seg29" size="0.002" group="4" />
                             <body name="seg28" pos="-0.07 0 0">
                               <joint name="bend29" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                               <joint name="link28" class="link" axis="-1 0 0" />
-                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                              <geom name="seg28" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                              <geom name="seg28" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                               <geom name="seg28_contact" class="segment_contact" />
                               <site name="seg28" size="0.002" group="4" />
                               <body name="seg27" pos="-0.07 0 0">
                                 <joint name="bend28" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                 <joint name="link27" class="link" axis="-1 0 0" />
-                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                <geom name="seg27" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                <geom name="seg27" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                 <geom name="seg27_contact" class="segment_contact" />
                                 <site name="seg27" size="0.002" group="4" />
                                 <body name="seg26" pos="-0.07 0 0">
                                   <joint name="bend27" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                   <joint name="link26" class="link" axis="-1 0 0" />
-                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                  <geom name="seg26" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                  <geom name="seg26" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                   <geom name="seg26_contact" class="segment_contact" />
                                   <site name="seg26" size="0.002" group="4" />
                                   <body name="seg25" pos="-0.07 0 0">
                                     <joint name="bend26" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                     <joint name="link25" class="link" axis="-1 0 0" />
-                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                    <geom name="seg25" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                    <geom name="seg25" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                     <geom name="seg25_contact" class="segment_contact" />
                                     <site name="seg25" size="0.002" group="4" />
                                     <body name="seg24" pos="-0.07 0 0">
                                       <joint name="bend25" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                       <joint name="link24" class="link" axis="-1 0 0" />
-                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                      <geom name="seg24" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                      <geom name="seg24" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                       <geom name="seg24_contact" class="segment_contact" />
                                       <site name="seg24" size="0.002" group="4" />
                                       <body name="seg23" pos="-0.07 0 0">
                                         <joint name="bend24" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                         <joint name="link23" class="link" axis="-1 0 0" />
-                                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                        <geom name="seg23" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                        <geom name="seg23" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                         <geom name="seg23_contact" class="segment_contact" />
                                         <site name="seg23" size="0.002" group="4" />
                                         <body name="seg22" pos="-0.07 0 0">
                                           <joint name="bend23" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                           <joint name="link22" class="link" axis="-1 0 0" />
-                                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                          <geom name="seg22" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                          <geom name="seg22" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                           <geom name="seg22_contact" class="segment_contact" />
                                           <site name="seg22" size="0.002" group="4" />
                                           <body name="seg21" pos="-0.07 0 0">
                                             <joint name="bend22" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                             <joint name="link21" class="link" axis="-1 0 0" />
-                                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                            <geom name="seg21" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                            <geom name="seg21" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                             <geom name="seg21_contact" class="segment_contact" />
                                             <site name="seg21" size="0.002" group="4" />
                                             <body name="seg20" pos="-0.07 0 0">
                                               <joint name="bend21" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                               <joint name="link20" class="link" axis="-1 0 0" />
-                                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                              <geom name="seg20" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                              <geom name="seg20" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                               <geom name="seg20_contact" class="segment_contact" />
                                               <site name="seg20" size="0.002" group="4" />
                                               <body name="seg19" pos="-0.07 0 0">
                                                 <joint name="bend20" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                 <joint name="link19" class="link" axis="-1 0 0" />
-                                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                <geom name="seg19" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                <geom name="seg19" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                 <geom name="seg19_contact" class="segment_contact" />
                                                 <site name="seg19" size="0.002" group="4" />
                                                 <body name="seg18" pos="-0.07 0 0">
                                                   <joint name="bend19" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                   <joint name="link18" class="link" axis="-1 0 0" />
-                                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                  <geom name="seg18" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                  <geom name="seg18" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                   <geom name="seg18_contact" class="segment_contact" />
                                                   <site name="seg18" size="0.002" group="4" />
                                                   <body name="seg17" pos="-0.07 0 0">
                                                     <joint name="bend18" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                     <joint name="link17" class="link" axis="-1 0 0" />
-                                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                    <geom name="seg17" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                    <geom name="seg17" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                     <geom name="seg17_contact" class="segment_contact" />
                                                     <site name="seg17" size="0.002" group="4" />
                                                     <body name="seg16" pos="-0.07 0 0">
                                                       <joint name="bend17" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                       <joint name="link16" class="link" axis="-1 0 0" />
-                                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                      <geom name="seg16" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                      <geom name="seg16" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                       <geom name="seg16_contact" class="segment_contact" />
                                                       <site name="seg16" size="0.002" group="4" />
                                                       <body name="seg15" pos="-0.07 0 0">
                                                         <joint name="bend16" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                         <joint name="link15" class="link" axis="-1 0 0" />
-                                                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                        <geom name="seg15" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                        <geom name="seg15" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                         <geom name="seg15_contact" class="segment_contact" />
                                                         <site name="seg15" size="0.002" group="4" />
                                                         <body name="seg14" pos="-0.07 0 0">
                                                           <joint name="bend15" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                           <joint name="link14" class="link" axis="-1 0 0" />
-                                                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                          <geom name="seg14" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                          <geom name="seg14" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                           <geom name="seg14_contact" class="segment_contact" />
                                                           <site name="seg14" size="0.002" group="4" />
                                                           <body name="seg13" pos="-0.07 0 0">
                                                             <joint name="bend14" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                             <joint name="link13" class="link" axis="-1 0 0" />
-                                                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                            <geom name="seg13" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                            <geom name="seg13" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                             <geom name="seg13_contact" class="segment_contact" />
                                                             <site name="seg13" size="0.002" group="4" />
                                                             <body name="seg12" pos="-0.07 0 0">
                                                               <joint name="bend13" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                               <joint name="link12" class="link" axis="-1 0 0" />
-                                                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                              <geom name="seg12" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                              <geom name="seg12" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                               <geom name="seg12_contact" class="segment_contact" />
                                                               <site name="seg12" size="0.002" group="4" />
                                                               <body name="seg11" pos="-0.07 0 0">
                                                                 <joint name="bend12" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                 <joint name="link11" class="link" axis="-1 0 0" />
-                                                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                <geom name="seg11" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                <geom name="seg11" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                 <geom name="seg11_contact" class="segment_contact" />
                                                                 <site name="seg11" size="0.002" group="4" />
                                                                 <body name="seg10" pos="-0.07 0 0">
                                                                   <joint name="bend11" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                   <joint name="link10" class="link" axis="-1 0 0" />
-                                                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                  <geom name="seg10" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                  <geom name="seg10" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                   <geom name="seg10_contact" class="segment_contact" />
                                                                   <site name="seg10" size="0.002" group="4" />
                                                                   <body name="seg9" pos="-0.07 0 0">
                                                                     <joint name="bend10" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                     <joint name="link9" class="link" axis="-1 0 0" />
-                                                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                    <geom name="seg9" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                    <geom name="seg9" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                     <geom name="seg9_contact" class="segment_contact" />
                                                                     <site name="seg9" size="0.002" group="4" />
                                                                     <body name="seg8" pos="-0.07 0 0">
                                                                       <joint name="bend9" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                       <joint name="link8" class="link" axis="-1 0 0" />
-                                                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                      <geom name="seg8" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                      <geom name="seg8" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                       <geom name="seg8_contact" class="segment_contact" />
                                                                       <site name="seg8" size="0.002" group="4" />
                                                                       <body name="seg7" pos="-0.07 0 0">
                                                                         <joint name="bend8" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                         <joint name="link7" class="link" axis="-1 0 0" />
-                                                                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                        <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                         <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                        <geom name="seg7" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                        <geom name="seg7" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                         <geom name="seg7_contact" class="segment_contact" />
                                                                         <site name="seg7" size="0.002" group="4" />
                                                                         <body name="seg6" pos="-0.07 0 0">
                                                                           <joint name="bend7" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                           <joint name="link6" class="link" axis="-1 0 0" />
-                                                                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                          <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                           <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                          <geom name="seg6" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                          <geom name="seg6" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                           <geom name="seg6_contact" class="segment_contact" />
                                                                           <site name="seg6" size="0.002" group="4" />
                                                                           <body name="seg5" pos="-0.07 0 0">
                                                                             <joint name="bend6" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                             <joint name="link5" class="link" axis="-1 0 0" />
-                                                                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                            <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                             <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                            <geom name="seg5" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                            <geom name="seg5" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                             <geom name="seg5_contact" class="segment_contact" />
                                                                             <site name="seg5" size="0.002" group="4" />
                                                                             <body name="seg4" pos="-0.07 0 0">
                                                                               <joint name="bend5" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                               <joint name="link4" class="link" axis="-1 0 0" />
-                                                                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                              <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                               <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                              <geom name="seg4" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                              <geom name="seg4" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                               <geom name="seg4_contact" class="segment_contact" />
                                                                               <site name="seg4" size="0.002" group="4" />
                                                                               <body name="seg3" pos="-0.07 0 0">
                                                                                 <joint name="bend4" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                                 <joint name="link3" class="link" axis="-1 0 0" />
-                                                                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                                <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                                 <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                                <geom name="seg3" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                                <geom name="seg3" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                                 <geom name="seg3_contact" class="segment_contact" />
                                                                                 <site name="seg3" size="0.002" group="4" />
                                                                                 <body name="seg2" pos="-0.07 0 0">
                                                                                   <joint name="bend3" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                                   <joint name="link2" class="link" axis="-1 0 0" />
-                                                                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                                  <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                                   <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                                  <geom name="seg2" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                                  <geom name="seg2" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                                   <geom name="seg2_contact" class="segment_contact" />
                                                                                   <site name="seg2" size="0.002" group="4" />
                                                                                   <body name="seg1" pos="-0.07 0 0">
                                                                                     <joint name="bend2" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                                     <joint name="link1" class="link" axis="-1 0 0" />
-                                                                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                                    <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                                     <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                                    <geom name="seg1" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                                    <geom name="seg1" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                                     <geom name="seg1_contact" class="segment_contact" />
                                                                                     <site name="seg1" size="0.002" group="4" />
                                                                                     <body name="seg0" pos="-0.07 0 0">
                                                                                       <joint name="bend1" class="bend" pos="0.07 0 0" axis="0 -1 0" />
                                                                                       <joint name="link0" class="link" axis="-1 0 0" />
-                                                                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.0042" material="link" />
+                                                                                      <geom class="visual" type="capsule" fromto="0 0 0 0.07 0 0" size="0.00875" material="link" />
                                                                                       <inertial pos="0 0 0" mass="0.003" diaginertia="1e-09 1e-09 1e-09" />
-                                                                                      <geom name="seg0" class="visual" type="sphere" size="0.035" rgba="0.62 0.85 0.45 1" />
+                                                                                      <geom name="seg0" class="visual" type="sphere" size="0.02625" rgba="0.62 0.85 0.45 1" />
                                                                                       <geom name="seg0_contact" class="segment_contact" />
                                                                                       <site name="seg0" size="0.002" group="4" />
                                                                                     </body>
@@ -1569,6 +1660,326 @@
       <site site="seg79" />
       <site site="hold79" />
     </spatial>
+    <spatial name="grip0" group="4" width="0.0005">
+      <site site="seg0" />
+      <site site="anchor0" />
+    </spatial>
+    <spatial name="grip1" group="4" width="0.0005">
+      <site site="seg1" />
+      <site site="anchor1" />
+    </spatial>
+    <spatial name="grip2" group="4" width="0.0005">
+      <site site="seg2" />
+      <site site="anchor2" />
+    </spatial>
+    <spatial name="grip3" group="4" width="0.0005">
+      <site site="seg3" />
+      <site site="anchor3" />
+    </spatial>
+    <spatial name="grip4" group="4" width="0.0005">
+      <site site="seg4" />
+      <site site="anchor4" />
+    </spatial>
+    <spatial name="grip5" group="4" width="0.0005">
+      <site site="seg5" />
+      <site site="anchor5" />
+    </spatial>
+    <spatial name="grip6" group="4" width="0.0005">
+      <site site="seg6" />
+      <site site="anchor6" />
+    </spatial>
+    <spatial name="grip7" group="4" width="0.0005">
+      <site site="seg7" />
+      <site site="anchor7" />
+    </spatial>
+    <spatial name="grip8" group="4" width="0.0005">
+      <site site="seg8" />
+      <site site="anchor8" />
+    </spatial>
+    <spatial name="grip9" group="4" width="0.0005">
+      <site site="seg9" />
+      <site site="anchor9" />
+    </spatial>
+    <spatial name="grip10" group="4" width="0.0005">
+      <site site="seg10" />
+      <site site="anchor10" />
+    </spatial>
+    <spatial name="grip11" group="4" width="0.0005">
+      <site site="seg11" />
+      <site site="anchor11" />
+    </spatial>
+    <spatial name="grip12" group="4" width="0.0005">
+      <site site="seg12" />
+      <site site="anchor12" />
+    </spatial>
+    <spatial name="grip13" group="4" width="0.0005">
+      <site site="seg13" />
+      <site site="anchor13" />
+    </spatial>
+    <spatial name="grip14" group="4" width="0.0005">
+      <site site="seg14" />
+      <site site="anchor14" />
+    </spatial>
+    <spatial name="grip15" group="4" width="0.0005">
+      <site site="seg15" />
+      <site site="anchor15" />
+    </spatial>
+    <spatial name="grip16" group="4" width="0.0005">
+      <site site="seg16" />
+      <site site="anchor16" />
+    </spatial>
+    <spatial name="grip17" group="4" width="0.0005">
+      <site site="seg17" />
+      <site site="anchor17" />
+    </spatial>
+    <spatial name="grip18" group="4" width="0.0005">
+      <site site="seg18" />
+      <site site="anchor18" />
+    </spatial>
+    <spatial name="grip19" group="4" width="0.0005">
+      <site site="seg19" />
+      <site site="anchor19" />
+    </spatial>
+    <spatial name="grip20" group="4" width="0.0005">
+      <site site="seg20" />
+      <site site="anchor20" />
+    </spatial>
+    <spatial name="grip21" group="4" width="0.0005">
+      <site site="seg21" />
+      <site site="anchor21" />
+    </spatial>
+    <spatial name="grip22" group="4" width="0.0005">
+      <site site="seg22" />
+      <site site="anchor22" />
+    </spatial>
+    <spatial name="grip23" group="4" width="0.0005">
+      <site site="seg23" />
+      <site site="anchor23" />
+    </spatial>
+    <spatial name="grip24" group="4" width="0.0005">
+      <site site="seg24" />
+      <site site="anchor24" />
+    </spatial>
+    <spatial name="grip25" group="4" width="0.0005">
+      <site site="seg25" />
+      <site site="anchor25" />
+    </spatial>
+    <spatial name="grip26" group="4" width="0.0005">
+      <site site="seg26" />
+      <site site="anchor26" />
+    </spatial>
+    <spatial name="grip27" group="4" width="0.0005">
+      <site site="seg27" />
+      <site site="anchor27" />
+    </spatial>
+    <spatial name="grip28" group="4" width="0.0005">
+      <site site="seg28" />
+      <site site="anchor28" />
+    </spatial>
+    <spatial name="grip29" group="4" width="0.0005">
+      <site site="seg29" />
+      <site site="anchor29" />
+    </spatial>
+    <spatial name="grip30" group="4" width="0.0005">
+      <site site="seg30" />
+      <site site="anchor30" />
+    </spatial>
+    <spatial name="grip31" group="4" width="0.0005">
+      <site site="seg31" />
+      <site site="anchor31" />
+    </spatial>
+    <spatial name="grip32" group="4" width="0.0005">
+      <site site="seg32" />
+      <site site="anchor32" />
+    </spatial>
+    <spatial name="grip33" group="4" width="0.0005">
+      <site site="seg33" />
+      <site site="anchor33" />
+    </spatial>
+    <spatial name="grip34" group="4" width="0.0005">
+      <site site="seg34" />
+      <site site="anchor34" />
+    </spatial>
+    <spatial name="grip35" group="4" width="0.0005">
+      <site site="seg35" />
+      <site site="anchor35" />
+    </spatial>
+    <spatial name="grip36" group="4" width="0.0005">
+      <site site="seg36" />
+      <site site="anchor36" />
+    </spatial>
+    <spatial name="grip37" group="4" width="0.0005">
+      <site site="seg37" />
+      <site site="anchor37" />
+    </spatial>
+    <spatial name="grip38" group="4" width="0.0005">
+      <site site="seg38" />
+      <site site="anchor38" />
+    </spatial>
+    <spatial name="grip39" group="4" width="0.0005">
+      <site site="seg39" />
+      <site site="anchor39" />
+    </spatial>
+    <spatial name="grip40" group="4" width="0.0005">
+      <site site="seg40" />
+      <site site="anchor40" />
+    </spatial>
+    <spatial name="grip41" group="4" width="0.0005">
+      <site site="seg41" />
+      <site site="anchor41" />
+    </spatial>
+    <spatial name="grip42" group="4" width="0.0005">
+      <site site="seg42" />
+      <site site="anchor42" />
+    </spatial>
+    <spatial name="grip43" group="4" width="0.0005">
+      <site site="seg43" />
+      <site site="anchor43" />
+    </spatial>
+    <spatial name="grip44" group="4" width="0.0005">
+      <site site="seg44" />
+      <site site="anchor44" />
+    </spatial>
+    <spatial name="grip45" group="4" width="0.0005">
+      <site site="seg45" />
+      <site site="anchor45" />
+    </spatial>
+    <spatial name="grip46" group="4" width="0.0005">
+      <site site="seg46" />
+      <site site="anchor46" />
+    </spatial>
+    <spatial name="grip47" group="4" width="0.0005">
+      <site site="seg47" />
+      <site site="anchor47" />
+    </spatial>
+    <spatial name="grip48" group="4" width="0.0005">
+      <site site="seg48" />
+      <site site="anchor48" />
+    </spatial>
+    <spatial name="grip49" group="4" width="0.0005">
+      <site site="seg49" />
+      <site site="anchor49" />
+    </spatial>
+    <spatial name="grip50" group="4" width="0.0005">
+      <site site="seg50" />
+      <site site="anchor50" />
+    </spatial>
+    <spatial name="grip51" group="4" width="0.0005">
+      <site site="seg51" />
+      <site site="anchor51" />
+    </spatial>
+    <spatial name="grip52" group="4" width="0.0005">
+      <site site="seg52" />
+      <site site="anchor52" />
+    </spatial>
+    <spatial name="grip53" group="4" width="0.0005">
+      <site site="seg53" />
+      <site site="anchor53" />
+    </spatial>
+    <spatial name="grip54" group="4" width="0.0005">
+      <site site="seg54" />
+      <site site="anchor54" />
+    </spatial>
+    <spatial name="grip55" group="4" width="0.0005">
+      <site site="seg55" />
+      <site site="anchor55" />
+    </spatial>
+    <spatial name="grip56" group="4" width="0.0005">
+      <site site="seg56" />
+      <site site="anchor56" />
+    </spatial>
+    <spatial name="grip57" group="4" width="0.0005">
+      <site site="seg57" />
+      <site site="anchor57" />
+    </spatial>
+    <spatial name="grip58" group="4" width="0.0005">
+      <site site="seg58" />
+      <site site="anchor58" />
+    </spatial>
+    <spatial name="grip59" group="4" width="0.0005">
+      <site site="seg59" />
+      <site site="anchor59" />
+    </spatial>
+    <spatial name="grip60" group="4" width="0.0005">
+      <site site="seg60" />
+      <site site="anchor60" />
+    </spatial>
+    <spatial name="grip61" group="4" width="0.0005">
+      <site site="seg61" />
+      <site site="anchor61" />
+    </spatial>
+    <spatial name="grip62" group="4" width="0.0005">
+      <site site="seg62" />
+      <site site="anchor62" />
+    </spatial>
+    <spatial name="grip63" group="4" width="0.0005">
+      <site site="seg63" />
+      <site site="anchor63" />
+    </spatial>
+    <spatial name="grip64" group="4" width="0.0005">
+      <site site="seg64" />
+      <site site="anchor64" />
+    </spatial>
+    <spatial name="grip65" group="4" width="0.0005">
+      <site site="seg65" />
+      <site site="anchor65" />
+    </spatial>
+    <spatial name="grip66" group="4" width="0.0005">
+      <site site="seg66" />
+      <site site="anchor66" />
+    </spatial>
+    <spatial name="grip67" group="4" width="0.0005">
+      <site site="seg67" />
+      <site site="anchor67" />
+    </spatial>
+    <spatial name="grip68" group="4" width="0.0005">
+      <site site="seg68" />
+      <site site="anchor68" />
+    </spatial>
+    <spatial name="grip69" group="4" width="0.0005">
+      <site site="seg69" />
+      <site site="anchor69" />
+    </spatial>
+    <spatial name="grip70" group="4" width="0.0005">
+      <site site="seg70" />
+      <site site="anchor70" />
+    </spatial>
+    <spatial name="grip71" group="4" width="0.0005">
+      <site site="seg71" />
+      <site site="anchor71" />
+    </spatial>
+    <spatial name="grip72" group="4" width="0.0005">
+      <site site="seg72" />
+      <site site="anchor72" />
+    </spatial>
+    <spatial name="grip73" group="4" width="0.0005">
+      <site site="seg73" />
+      <site site="anchor73" />
+    </spatial>
+    <spatial name="grip74" group="4" width="0.0005">
+      <site site="seg74" />
+      <site site="anchor74" />
+    </spatial>
+    <spatial name="grip75" group="4" width="0.0005">
+      <site site="seg75" />
+      <site site="anchor75" />
+    </spatial>
+    <spatial name="grip76" group="4" width="0.0005">
+      <site site="seg76" />
+      <site site="anchor76" />
+    </spatial>
+    <spatial name="grip77" group="4" width="0.0005">
+      <site site="seg77" />
+      <site site="anchor77" />
+    </spatial>
+    <spatial name="grip78" group="4" width="0.0005">
+      <site site="seg78" />
+      <site site="anchor78" />
+    </spatial>
+    <spatial name="grip79" group="4" width="0.0005">
+      <site site="seg79" />
+      <site site="anchor79" />
+    </spatial>
   </tendon>
   <actuator>
     <position name="rtts1" joint="bend1" kp="0.07" ctrlrange="-1.047 1.047" />
@@ -1731,86 +2142,86 @@
     <damper name="damper_x79" class="damper" site="seg79" refsite="origin" gear="1 0 0 0 0 0" />
   </actuator>
   <equality>
-    <connect name="grip0" class="grip" site1="seg0" site2="anchor0" solref="-211103.931438 0" />
-    <connect name="grip1" class="grip" site1="seg1" site2="anchor1" solref="-211096.752741 0" />
-    <connect name="grip2" class="grip" site1="seg2" site2="anchor2" solref="-211096.752741 0" />
-    <connect name="grip3" class="grip" site1="seg3" site2="anchor3" solref="-211096.752741 0" />
-    <connect name="grip4" class="grip" site1="seg4" site2="anchor4" solref="-211096.752741 0" />
-    <connect name="grip5" class="grip" site1="seg5" site2="anchor5" solref="-211096.752741 0" />
-    <connect name="grip6" class="grip" site1="seg6" site2="anchor6" solref="-211096.752741 0" />
-    <connect name="grip7" class="grip" site1="seg7" site2="anchor7" solref="-211096.752741 0" />
-    <connect name="grip8" class="grip" site1="seg8" site2="anchor8" solref="-211096.752741 0" />
-    <connect name="grip9" class="grip" site1="seg9" site2="anchor9" solref="-211096.752741 0" />
-    <connect name="grip10" class="grip" site1="seg10" site2="anchor10" solref="-211096.752741 0" />
-    <connect name="grip11" class="grip" site1="seg11" site2="anchor11" solref="-211096.752741 0" />
-    <connect name="grip12" class="grip" site1="seg12" site2="anchor12" solref="-211096.752741 0" />
-    <connect name="grip13" class="grip" site1="seg13" site2="anchor13" solref="-211096.752741 0" />
-    <connect name="grip14" class="grip" site1="seg14" site2="anchor14" solref="-211096.752742 0" />
-    <connect name="grip15" class="grip" site1="seg15" site2="anchor15" solref="-211096.752741 0" />
-    <connect name="grip16" class="grip" site1="seg16" site2="anchor16" solref="-211096.752741 0" />
-    <connect name="grip17" class="grip" site1="seg17" site2="anchor17" solref="-211096.752741 0" />
-    <connect name="grip18" class="grip" site1="seg18" site2="anchor18" solref="-211096.752742 0" />
-    <connect name="grip19" class="grip" site1="seg19" site2="anchor19" solref="-211096.752742 0" />
-    <connect name="grip20" class="grip" site1="seg20" site2="anchor20" solref="-211096.752742 0" />
-    <connect name="grip21" class="grip" site1="seg21" site2="anchor21" solref="-211096.752742 0" />
-    <connect name="grip22" class="grip" site1="seg22" site2="anchor22" solref="-211096.752742 0" />
-    <connect name="grip23" class="grip" site1="seg23" site2="anchor23" solref="-211096.752741 0" />
-    <connect name="grip24" class="grip" site1="seg24" site2="anchor24" solref="-211096.752741 0" />
-    <connect name="grip25" class="grip" site1="seg25" site2="anchor25" solref="-211096.752741 0" />
-    <connect name="grip26" class="grip" site1="seg26" site2="anchor26" solref="-211096.752741 0" />
-    <connect name="grip27" class="grip" site1="seg27" site2="anchor27" solref="-211096.752741 0" />
-    <connect name="grip28" class="grip" site1="seg28" site2="anchor28" solref="-211096.752741 0" />
-    <connect name="grip29" class="grip" site1="seg29" site2="anchor29" solref="-211096.752741 0" />
-    <connect name="grip30" class="grip" site1="seg30" site2="anchor30" solref="-211096.752742 0" />
-    <connect name="grip31" class="grip" site1="seg31" site2="anchor31" solref="-211096.752742 0" />
-    <connect name="grip32" class="grip" site1="seg32" site2="anchor32" solref="-211096.752742 0" />
-    <connect name="grip33" class="grip" site1="seg33" site2="anchor33" solref="-211096.752742 0" />
-    <connect name="grip34" class="grip" site1="seg34" site2="anchor34" solref="-211096.75274 0" />
-    <connect name="grip35" class="grip" site1="seg35" site2="anchor35" solref="-211096.75274 0" />
-    <connect name="grip36" class="grip" site1="seg36" site2="anchor36" solref="-211096.752743 0" />
-    <connect name="grip37" class="grip" site1="seg37" site2="anchor37" solref="-211096.75274 0" />
-    <connect name="grip38" class="grip" site1="seg38" site2="anchor38" solref="-211096.75274 0" />
-    <connect name="grip39" class="grip" site1="seg39" site2="anchor39" solref="-211089.575998 0" />
-    <connect name="grip40" class="grip" site1="seg40" site2="anchor40" solref="-211089.575997 0" />
-    <connect name="grip41" class="grip" site1="seg41" site2="anchor41" solref="-211096.752743 0" />
-    <connect name="grip42" class="grip" site1="seg42" site2="anchor42" solref="-211096.752741 0" />
-    <connect name="grip43" class="grip" site1="seg43" site2="anchor43" solref="-211096.752742 0" />
-    <connect name="grip44" class="grip" site1="seg44" site2="anchor44" solref="-211096.75274 0" />
-    <connect name="grip45" class="grip" site1="seg45" site2="anchor45" solref="-211096.75274 0" />
-    <connect name="grip46" class="grip" site1="seg46" site2="anchor46" solref="-211096.75274 0" />
-    <connect name="grip47" class="grip" site1="seg47" site2="anchor47" solref="-211096.752742 0" />
-    <connect name="grip48" class="grip" site1="seg48" site2="anchor48" solref="-211096.752742 0" />
-    <connect name="grip49" class="grip" site1="seg49" site2="anchor49" solref="-211096.752741 0" />
-    <connect name="grip50" class="grip" site1="seg50" site2="anchor50" solref="-211096.75274 0" />
-    <connect name="grip51" class="grip" site1="seg51" site2="anchor51" solref="-211096.752741 0" />
-    <connect name="grip52" class="grip" site1="seg52" site2="anchor52" solref="-211096.752742 0" />
-    <connect name="grip53" class="grip" site1="seg53" site2="anchor53" solref="-211096.752741 0" />
-    <connect name="grip54" class="grip" site1="seg54" site2="anchor54" solref="-211096.752741 0" />
-    <connect name="grip55" class="grip" site1="seg55" site2="anchor55" solref="-211096.752741 0" />
-    <connect name="grip56" class="grip" site1="seg56" site2="anchor56" solref="-211096.75274 0" />
-    <connect name="grip57" class="grip" site1="seg57" site2="anchor57" solref="-211096.752741 0" />
-    <connect name="grip58" class="grip" site1="seg58" site2="anchor58" solref="-211096.752741 0" />
-    <connect name="grip59" class="grip" site1="seg59" site2="anchor59" solref="-211096.752741 0" />
-    <connect name="grip60" class="grip" site1="seg60" site2="anchor60" solref="-211096.752742 0" />
-    <connect name="grip61" class="grip" site1="seg61" site2="anchor61" solref="-211096.752741 0" />
-    <connect name="grip62" class="grip" site1="seg62" site2="anchor62" solref="-211096.752741 0" />
-    <connect name="grip63" class="grip" site1="seg63" site2="anchor63" solref="-211096.752741 0" />
-    <connect name="grip64" class="grip" site1="seg64" site2="anchor64" solref="-211096.752741 0" />
-    <connect name="grip65" class="grip" site1="seg65" site2="anchor65" solref="-211096.752741 0" />
-    <connect name="grip66" class="grip" site1="seg66" site2="anchor66" solref="-211096.752741 0" />
-    <connect name="grip67" class="grip" site1="seg67" site2="anchor67" solref="-211096.752741 0" />
-    <connect name="grip68" class="grip" site1="seg68" site2="anchor68" solref="-211096.752741 0" />
-    <connect name="grip69" class="grip" site1="seg69" site2="anchor69" solref="-211096.752741 0" />
-    <connect name="grip70" class="grip" site1="seg70" site2="anchor70" solref="-211096.752741 0" />
-    <connect name="grip71" class="grip" site1="seg71" site2="anchor71" solref="-211096.752742 0" />
-    <connect name="grip72" class="grip" site1="seg72" site2="anchor72" solref="-211096.752742 0" />
-    <connect name="grip73" class="grip" site1="seg73" site2="anchor73" solref="-211096.752741 0" />
-    <connect name="grip74" class="grip" site1="seg74" site2="anchor74" solref="-211096.752741 0" />
-    <connect name="grip75" class="grip" site1="seg75" site2="anchor75" solref="-211096.752741 0" />
-    <connect name="grip76" class="grip" site1="seg76" site2="anchor76" solref="-211096.752741 0" />
-    <connect name="grip77" class="grip" site1="seg77" site2="anchor77" solref="-211096.752741 0" />
-    <connect name="grip78" class="grip" site1="seg78" site2="anchor78" solref="-211096.752741 0" />
-    <connect name="grip79" class="grip" site1="seg79" site2="anchor79" solref="-211103.931438 0" />
+    <tendon name="grip0" class="grip" tendon1="grip0" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip1" class="grip" tendon1="grip1" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip2" class="grip" tendon1="grip2" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip3" class="grip" tendon1="grip3" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip4" class="grip" tendon1="grip4" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip5" class="grip" tendon1="grip5" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip6" class="grip" tendon1="grip6" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip7" class="grip" tendon1="grip7" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip8" class="grip" tendon1="grip8" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip9" class="grip" tendon1="grip9" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip10" class="grip" tendon1="grip10" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip11" class="grip" tendon1="grip11" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip12" class="grip" tendon1="grip12" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip13" class="grip" tendon1="grip13" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip14" class="grip" tendon1="grip14" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip15" class="grip" tendon1="grip15" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip16" class="grip" tendon1="grip16" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip17" class="grip" tendon1="grip17" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip18" class="grip" tendon1="grip18" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip19" class="grip" tendon1="grip19" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip20" class="grip" tendon1="grip20" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip21" class="grip" tendon1="grip21" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip22" class="grip" tendon1="grip22" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip23" class="grip" tendon1="grip23" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip24" class="grip" tendon1="grip24" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip25" class="grip" tendon1="grip25" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip26" class="grip" tendon1="grip26" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip27" class="grip" tendon1="grip27" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip28" class="grip" tendon1="grip28" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip29" class="grip" tendon1="grip29" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip30" class="grip" tendon1="grip30" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip31" class="grip" tendon1="grip31" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip32" class="grip" tendon1="grip32" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip33" class="grip" tendon1="grip33" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip34" class="grip" tendon1="grip34" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip35" class="grip" tendon1="grip35" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip36" class="grip" tendon1="grip36" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip37" class="grip" tendon1="grip37" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip38" class="grip" tendon1="grip38" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip39" class="grip" tendon1="grip39" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip40" class="grip" tendon1="grip40" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip41" class="grip" tendon1="grip41" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip42" class="grip" tendon1="grip42" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip43" class="grip" tendon1="grip43" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip44" class="grip" tendon1="grip44" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip45" class="grip" tendon1="grip45" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip46" class="grip" tendon1="grip46" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip47" class="grip" tendon1="grip47" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip48" class="grip" tendon1="grip48" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip49" class="grip" tendon1="grip49" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip50" class="grip" tendon1="grip50" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip51" class="grip" tendon1="grip51" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip52" class="grip" tendon1="grip52" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip53" class="grip" tendon1="grip53" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip54" class="grip" tendon1="grip54" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip55" class="grip" tendon1="grip55" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip56" class="grip" tendon1="grip56" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip57" class="grip" tendon1="grip57" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip58" class="grip" tendon1="grip58" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip59" class="grip" tendon1="grip59" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip60" class="grip" tendon1="grip60" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip61" class="grip" tendon1="grip61" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip62" class="grip" tendon1="grip62" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip63" class="grip" tendon1="grip63" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip64" class="grip" tendon1="grip64" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip65" class="grip" tendon1="grip65" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip66" class="grip" tendon1="grip66" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip67" class="grip" tendon1="grip67" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip68" class="grip" tendon1="grip68" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip69" class="grip" tendon1="grip69" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip70" class="grip" tendon1="grip70" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip71" class="grip" tendon1="grip71" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip72" class="grip" tendon1="grip72" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip73" class="grip" tendon1="grip73" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip74" class="grip" tendon1="grip74" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip75" class="grip" tendon1="grip75" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip76" class="grip" tendon1="grip76" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip77" class="grip" tendon1="grip77" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip78" class="grip" tendon1="grip78" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
+    <tendon name="grip79" class="grip" tendon1="grip79" polycoef="0 0 0 0 0" solref="-316666.666667 0" />
     <tendon name="hold0" class="hold" tendon1="hold0" polycoef="0 0 0 0 0" />
     <tendon name="hold1" class="hold" tendon1="hold1" polycoef="0 0 0 0 0" />
     <tendon name="hold2" class="hold" tendon1="hold2" polycoef="0 0 0 0 0" />
@@ -2053,5 +2464,85 @@
     <force name="hold_force78" site="hold78" />
     <force name="grip_force79" site="anchor79" />
     <force name="hold_force79" site="hold79" />
+    <framelinacc name="acceleration0" objtype="site" objname="seg0" />
+    <framelinacc name="acceleration1" objtype="site" objname="seg1" />
+    <framelinacc name="acceleration2" objtype="site" objname="seg2" />
+    <framelinacc name="acceleration3" objtype="site" objname="seg3" />
+    <framelinacc name="acceleration4" objtype="site" objname="seg4" />
+    <framelinacc name="acceleration5" objtype="site" objname="seg5" />
+    <framelinacc name="acceleration6" objtype="site" objname="seg6" />
+    <framelinacc name="acceleration7" objtype="site" objname="seg7" />
+    <framelinacc name="acceleration8" objtype="site" objname="seg8" />
+    <framelinacc name="acceleration9" objtype="site" objname="seg9" />
+    <framelinacc name="acceleration10" objtype="site" objname="seg10" />
+    <framelinacc name="acceleration11" objtype="site" objname="seg11" />
+    <framelinacc name="acceleration12" objtype="site" objname="seg12" />
+    <framelinacc name="acceleration13" objtype="site" objname="seg13" />
+    <framelinacc name="acceleration14" objtype="site" objname="seg14" />
+    <framelinacc name="acceleration15" objtype="site" objname="seg15" />
+    <framelinacc name="acceleration16" objtype="site" objname="seg16" />
+    <framelinacc name="acceleration17" objtype="site" objname="seg17" />
+    <framelinacc name="acceleration18" objtype="site" objname="seg18" />
+    <framelinacc name="acceleration19" objtype="site" objname="seg19" />
+    <framelinacc name="acceleration20" objtype="site" objname="seg20" />
+    <framelinacc name="acceleration21" objtype="site" objname="seg21" />
+    <framelinacc name="acceleration22" objtype="site" objname="seg22" />
+    <framelinacc name="acceleration23" objtype="site" objname="seg23" />
+    <framelinacc name="acceleration24" objtype="site" objname="seg24" />
+    <framelinacc name="acceleration25" objtype="site" objname="seg25" />
+    <framelinacc name="acceleration26" objtype="site" objname="seg26" />
+    <framelinacc name="acceleration27" objtype="site" objname="seg27" />
+    <framelinacc name="acceleration28" objtype="site" objname="seg28" />
+    <framelinacc name="acceleration29" objtype="site" objname="seg29" />
+    <framelinacc name="acceleration30" objtype="site" objname="seg30" />
+    <framelinacc name="acceleration31" objtype="site" objname="seg31" />
+    <framelinacc name="acceleration32" objtype="site" objname="seg32" />
+    <framelinacc name="acceleration33" objtype="site" objname="seg33" />
+    <framelinacc name="acceleration34" objtype="site" objname="seg34" />
+    <framelinacc name="acceleration35" objtype="site" objname="seg35" />
+    <framelinacc name="acceleration36" objtype="site" objname="seg36" />
+    <framelinacc name="acceleration37" objtype="site" objname="seg37" />
+    <framelinacc name="acceleration38" objtype="site" objname="seg38" />
+    <framelinacc name="acceleration39" objtype="site" objname="seg39" />
+    <framelinacc name="acceleration40" objtype="site" objname="seg40" />
+    <framelinacc name="acceleration41" objtype="site" objname="seg41" />
+    <framelinacc name="acceleration42" objtype="site" objname="seg42" />
+    <framelinacc name="acceleration43" objtype="site" objname="seg43" />
+    <framelinacc name="acceleration44" objtype="site" objname="seg44" />
+    <framelinacc name="acceleration45" objtype="site" objname="seg45" />
+    <framelinacc name="acceleration46" objtype="site" objname="seg46" />
+    <framelinacc name="acceleration47" objtype="site" objname="seg47" />
+    <framelinacc name="acceleration48" objtype="site" objname="seg48" />
+    <framelinacc name="acceleration49" objtype="site" objname="seg49" />
+    <framelinacc name="acceleration50" objtype="site" objname="seg50" />
+    <framelinacc name="acceleration51" objtype="site" objname="seg51" />
+    <framelinacc name="acceleration52" objtype="site" objname="seg52" />
+    <framelinacc name="acceleration53" objtype="site" objname="seg53" />
+    <framelinacc name="acceleration54" objtype="site" objname="seg54" />
+    <framelinacc name="acceleration55" objtype="site" objname="seg55" />
+    <framelinacc name="acceleration56" objtype="site" objname="seg56" />
+    <framelinacc name="acceleration57" objtype="site" objname="seg57" />
+    <framelinacc name="acceleration58" objtype="site" objname="seg58" />
+    <framelinacc name="acceleration59" objtype="site" objname="seg59" />
+    <framelinacc name="acceleration60" objtype="site" objname="seg60" />
+    <framelinacc name="acceleration61" objtype="site" objname="seg61" />
+    <framelinacc name="acceleration62" objtype="site" objname="seg62" />
+    <framelinacc name="acceleration63" objtype="site" objname="seg63" />
+    <framelinacc name="acceleration64" objtype="site" objname="seg64" />
+    <framelinacc name="acceleration65" objtype="site" objname="seg65" />
+    <framelinacc name="acceleration66" objtype="site" objname="seg66" />
+    <framelinacc name="acceleration67" objtype="site" objname="seg67" />
+    <framelinacc name="acceleration68" objtype="site" objname="seg68" />
+    <framelinacc name="acceleration69" objtype="site" objname="seg69" />
+    <framelinacc name="acceleration70" objtype="site" objname="seg70" />
+    <framelinacc name="acceleration71" objtype="site" objname="seg71" />
+    <framelinacc name="acceleration72" objtype="site" objname="seg72" />
+    <framelinacc name="acceleration73" objtype="site" objname="seg73" />
+    <framelinacc name="acceleration74" objtype="site" objname="seg74" />
+    <framelinacc name="acceleration75" objtype="site" objname="seg75" />
+    <framelinacc name="acceleration76" objtype="site" objname="seg76" />
+    <framelinacc name="acceleration77" objtype="site" objname="seg77" />
+    <framelinacc name="acceleration78" objtype="site" objname="seg78" />
+    <framelinacc name="acceleration79" objtype="site" objname="seg79" />
   </sensor>
 </mujoco>

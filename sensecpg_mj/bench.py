@@ -35,9 +35,9 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from sensecpg_mj import gaits
+from sensecpg_mj import waves
 from sensecpg_mj.engine import Engine
-from sensecpg_mj.suite.caterpillar import task_spec
+from sensecpg_mj.task import task_spec
 
 __all__ = ["measure", "main", "DEFAULT_SEGMENTS"]
 
@@ -68,7 +68,7 @@ def physics_speed(n: int, seconds: float, seed: int = 0, repeat: int = 1, feedba
     `feedback` the wave plus the batch runs' random feedback."""
     spec = task_spec("crawl", n_segments=n, time_limit=seconds, sim=sim)
     eng = Engine(spec, 1, threads=1)
-    phases = gaits.travelling_wave(spec.config.body)
+    phases = waves.travelling_wave(spec.config.body)
     policy = _policy(spec, 1, seed) if feedback else np.zeros(spec.action_size)
     rec = eng.run(policy, phases=phases, record_inputs=True)
     inputs = rec.inputs
@@ -100,7 +100,7 @@ def batch_overhead(n: int, population: int, threads: int, seconds: float, repeat
                    sim: dict | None = None) -> dict:
     spec = task_spec("crawl", n_segments=n, time_limit=seconds, sim=sim)
     eng = Engine(spec, population, threads=threads)
-    phases = np.stack([gaits.travelling_wave(spec.config.body, lag=lag)
+    phases = np.stack([waves.travelling_wave(spec.config.body, lag=lag)
                        for lag in np.linspace(0.3, 1.5, population)])
     policy = _policy(spec, population, seed)
     inputs = eng.run(policy, phases=phases, record_inputs=True).inputs
@@ -205,6 +205,13 @@ def measure(segments=DEFAULT_SEGMENTS, population: int = 20, threads: int = 2, r
     return result
 
 
+
+def _strict_json(x) -> str:
+    """One strict JSON line (NaN and inf as null)."""
+    from sensecpg_mj.training.run import json_safe
+    return json.dumps(json_safe(x), allow_nan=False)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sensecpg_mj.bench", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -250,11 +257,11 @@ def main(argv: list[str] | None = None) -> int:
         if v is not None and not v > 0:
             parser.error(f"--{name.replace('_', '-')} must be positive")
     if args.training:
-        print(json.dumps(training_epochs(args.training, args.threads, args.seed)))
+        print(_strict_json(training_epochs(args.training, args.threads, args.seed)))
         return 0
     result = measure(segments, args.population, args.threads, args.repeat, args.physics_seconds,
                      args.batch_seconds, args.seed, sim=sim)
-    print(json.dumps(result))
+    print(_strict_json(result))
     return 0
 
 

@@ -28,7 +28,7 @@ import threading
 
 __all__ = ["main", "build_parser"]
 
-EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
+EXIT_DIVERGED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
 
 def _number(kind: type, minimum: float, strict: bool, what: str):
@@ -49,11 +49,20 @@ _nonneg_int = _number(int, 0, False, "a non-negative integer")
 _positive_float = _number(float, 0.0, True, "a positive finite number")
 
 
+def _unit_interval(text: str) -> float:
+    v = _number(float, 0.0, False, "a number in [0, 1]")(text)
+    if v > 1.0:
+        raise argparse.ArgumentTypeError(f"must be a number in [0, 1], got {text}")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
     from sensecpg_mj.baselines import sb3 as sb3_lib
     from sensecpg_mj.training.backends import BACKENDS
     from sensecpg_mj.training.presets import PRESETS
     from sensecpg_mj.training.trainer import TrainSettings
+    from sensecpg_mj.reproduction.paper import STEP_HEIGHTS_M
+    from sensecpg_mj.task import EVAL_SECONDS
 
     d = TrainSettings("defaults")
 
@@ -79,10 +88,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--resume", action="store_true", help="continue the run in the folder from its checkpoint")
     t.add_argument("--force", action="store_true", help="overwrite a run that is already in the folder")
     t.add_argument("--video", action="store_true", help="also write video.mp4 of the evaluation episode")
+    t.add_argument("--video-seconds", type=_positive_float, metavar="S",
+                   help="with --video, render only the first S seconds (video_Ss.mp4; rendering takes about a "
+                        "second of wall time per simulated second)")
     t.add_argument("--no-evaluate", dest="evaluate", action="store_false", help="skip the final evaluation")
     t.add_argument("--episode-seconds", type=_positive_float, help="training episode length (default: the task's)")
     t.add_argument("--eval-seconds", type=_positive_float,
-                   help="length of the final evaluation episode (default: the preset's, 100 s)")
+                   help=f"length of the final evaluation episode (default: the preset's, {EVAL_SECONDS:g} s)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     o = t.add_argument_group("ablations: change the preset's body, terrain or fall penalty (the run is labelled with the "
                              "change, and the report keeps it out of the paper's tables)")
@@ -91,6 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "repeat for more")
     o.add_argument("--terrain", action="append", default=[], metavar="KEY=VALUE",
                    help="a terrain field, e.g. step_height=0.09 (the kind cannot change)")
+    o.add_argument("--rtts-reading", choices=("force", "torque"), default=None,
+                   help="how the text's k_RTTS of condition A, B and the ground/ceiling body (0.7, 3.0, 5.0) is "
+                        "read: force, N/rad (the default: times 2 r_seg as a torque constant), or torque, N m/rad "
+                        "(an ablation; it sets --body k_rtts to the text's number; docs/DECISIONS.md)")
     o.add_argument("--fall-penalty", choices=("on", "off"), default=None,
                    help="on: a fall (no segment on the substrate) ends the episode with the paper's penalty, "
                         "-10 (1 - T_on / T_episode); the ceiling has it, the ground not (docs/DECISIONS.md)")
@@ -106,13 +122,18 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--mu-lr", type=_positive_float, default=d.mu_lr, help=f"learning rate of mu (default {d.mu_lr})")
     g.add_argument("--sigma-lr", type=_positive_float, default=d.sigma_lr,
                    help=f"learning rate of sigma (default {d.sigma_lr})")
+    g.add_argument("--baseline-gamma", type=_unit_interval, default=d.baseline_gamma,
+                   help=f"smoothing factor gamma of the reward baseline, b <- (1 - gamma) b + gamma mean(r) (default "
+                        f"{d.baseline_gamma}, the paper's; the authors' later code uses 0.99: an ablation)")
     g.add_argument("--ranking", action="store_true", help="centred-rank fitness shaping (not the paper's method)")
     g.add_argument("--optimizer", choices=["sgd", "clipup"], default=d.optimizer,
                    help="step of mu: sgd (the paper's) or clipup (not the paper's)")
 
     e = sub.add_parser("evaluate", help="evaluate a run's final mu: report.json")
     e.add_argument("run", metavar="RUN", help="a run folder")
-    e.add_argument("--seconds", type=_positive_float, help="episode length (default: the preset's, 100 s)")
+    e.add_argument("--seconds", type=_positive_float,
+                   help=f"episode length (default: the run's evaluation, {EVAL_SECONDS:g} s); another length writes "
+                        "report_Ss.json and evaluation_Ss.npz beside the canonical files, which stay as they are")
     e.add_argument("--video", action="store_true", help="also write video.mp4")
     e.add_argument("--params", choices=["mu", "best"], default="mu",
                    help="mu: the final mean of PGPE (default; from checkpoint.npz, else mu.npz); "
@@ -120,7 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("render", help="render a run's evaluation episode: video.mp4")
     r.add_argument("run", metavar="RUN", help="a run folder (evaluated; evaluates it first if needed)")
-    r.add_argument("--out", help="the MP4 to write (default RUN/video.mp4)")
+    r.add_argument("--out", help="the MP4 to write (default RUN/video.mp4 for the whole episode of mu at real "
+                                 "time; otherwise a name beside it that says what it shows: video_10s.mp4, "
+                                 "video_best.mp4, video_x4.mp4)")
     r.add_argument("--fps", type=_positive_float, default=30.0)
     r.add_argument("--seconds", type=_positive_float, help="only the first SECONDS of the episode (default: all)")
     r.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed x real time (default 1)")
@@ -196,9 +219,11 @@ def build_parser() -> argparse.ArgumentParser:
                                     "step-kuramoto) for one episode on each step height; writes "
                                     "step_sweep.json into each run folder.")
     sw.add_argument("runs", metavar="RUN", nargs="+", help="run folders, or folders that contain runs")
-    sw.add_argument("--heights", default="0.07:0.095:0.005",
-                    help="step heights in metres, START:STOP:STEP or H1,H2,... (default 0.07:0.095:0.005)")
-    sw.add_argument("--seconds", type=_positive_float, default=100.0, help="episode length (default 100 s)")
+    sw.add_argument("--heights", default=None,
+                    help="step heights in metres, START:STOP:STEP or H1,H2,... (default: Fig. 7's, "
+                         f"{','.join(f'{h:g}' for h in STEP_HEIGHTS_M)})")
+    sw.add_argument("--seconds", type=_positive_float, default=EVAL_SECONDS,
+                    help=f"episode length (default {EVAL_SECONDS:g} s)")
 
     rr = sub.add_parser("report", help="every table and figure of the reproduction, from run folders",
                         description="Read the run folders under RESULTS and write OUT/results.md (the paper's "
@@ -238,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(args) -> int:
-    from sensecpg_mj.training.run import RunError, RunFolder
+    from sensecpg_mj.training.run import RunError, RunFolder, json_safe
 
     try:
         if args.command == "list":
@@ -247,16 +272,17 @@ def _main(args) -> int:
             return _train(args)
         if args.command == "evaluate":
             from sensecpg_mj.training.evaluate import evaluate
-            report = evaluate(RunFolder(args.run), seconds=args.seconds, video=args.video, params=args.params)
-            print(json.dumps(report, indent=2))
+            report = evaluate(RunFolder(args.run), seconds=args.seconds, video=args.video, params=args.params,
+                              progress=True)
+            print(json.dumps(json_safe(report), indent=2, allow_nan=False))
             return 0
         if args.command == "render":
             from sensecpg_mj.training.evaluate import evaluate, render_run
             run = RunFolder(args.run)
             if args.params == "mu" and not run.file("evaluation.npz").exists():
-                evaluate(run)
+                evaluate(run, progress=True)
             print(render_run(run, fps=args.fps, out=args.out, seconds=args.seconds, speed=args.speed,
-                             params=args.params))
+                             params=args.params, progress=True))
             return 0
         if args.command == "plot":
             from sensecpg_mj.analysis.figures import plot_runs
@@ -270,9 +296,9 @@ def _main(args) -> int:
         if args.command == "reproduce":
             return _reproduce(args)
         if args.command == "sweep-step":
-            from sensecpg_mj.reproduction.sweep import parse_heights, sweep_step
+            from sensecpg_mj.reproduction.step_sweep import parse_heights, sweep_step
             from sensecpg_mj.training.run import iter_runs
-            heights = parse_heights(args.heights)
+            heights = STEP_HEIGHTS_M if args.heights is None else parse_heights(args.heights)
             runs = iter_runs(args.runs)
             if not runs:
                 raise ValueError(f"no run folders (with a config.json) in {', '.join(args.runs)}")
@@ -306,15 +332,35 @@ def _train(args) -> int:
     from sensecpg_mj.training.trainer import TrainSettings, train
     body = parse_assignments(BodyConfig, args.body, "--body")
     terrain = parse_assignments(Terrain, args.terrain, "--terrain")
+    if args.rtts_reading is not None:
+        body = _rtts_reading(args.experiment, args.rtts_reading, body)
     settings = TrainSettings(experiment=args.experiment, epochs=args.epochs, pairs=args.pairs, seed=args.seed,
                              out=args.out, threads=args.threads, resume=args.resume, force=args.force,
-                             video=args.video, evaluate=args.evaluate, sigma_init=args.sigma_init,
-                             mu_lr=args.mu_lr, sigma_lr=args.sigma_lr, ranking=args.ranking,
+                             video=args.video or args.video_seconds is not None, video_seconds=args.video_seconds,
+                             evaluate=args.evaluate, sigma_init=args.sigma_init,
+                             mu_lr=args.mu_lr, sigma_lr=args.sigma_lr, baseline_gamma=args.baseline_gamma,
+                             ranking=args.ranking,
                              optimizer=args.optimizer, episode_seconds=args.episode_seconds,
                              eval_seconds=args.eval_seconds, backend=args.backend, address=args.address,
                              workers=args.workers, body=body or None, terrain=terrain or None,
                              fall_penalty=None if args.fall_penalty is None else args.fall_penalty == "on")
     return _run_training("train", train, settings, args.quiet)
+
+
+def _rtts_reading(experiment: str, reading: str, body: dict) -> dict:
+    """The --body overrides with k_rtts under the `reading` of the experiment's body condition."""
+    from sensecpg_mj import config as config_lib
+    from sensecpg_mj.task import body_variant
+    from sensecpg_mj.training.presets import get_preset
+    variant = body_variant(get_preset(experiment).task)
+    if variant not in config_lib.PAPER_K_RTTS:
+        raise ValueError(f"--rtts-reading: {experiment}'s body is Table 1's, whose k_RTTS has its own unit; the "
+                         f"reading applies to {', '.join(sorted(config_lib.PAPER_K_RTTS))}")
+    if "k_rtts" in body:
+        raise ValueError("--rtts-reading and --body k_rtts=... both set k_RTTS; give one")
+    if reading == "force":
+        raise ValueError(f"--rtts-reading force is {experiment}'s own reading: nothing would change")
+    return {**body, "k_rtts": config_lib.paper_k_rtts(variant, config_lib.BodyConfig().r_seg, reading)}
 
 
 def _baseline(args) -> int:
@@ -327,12 +373,15 @@ def _baseline(args) -> int:
 
 def _run_training(command: str, fn, settings, quiet: bool) -> int:
     """Run a trainer; Ctrl-C (saved) and a missing optional extra get their own exits."""
-    from sensecpg_mj.training.trainer import Interrupted
+    from sensecpg_mj.training.trainer import AllDiverged, Interrupted
     try:
         run = fn(settings, progress=not quiet)
     except (ImportError, ConnectionError) as e:
         print(f"sensecpg {command}: error: {e}", file=sys.stderr)
         return EXIT_USAGE
+    except AllDiverged as e:
+        print(f"sensecpg {command}: error: {e}", file=sys.stderr)
+        return EXIT_DIVERGED
     except Interrupted as e:
         print(f"sensecpg {command}: {e}", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -31,6 +31,9 @@ __all__ = [
     "condition_b",
     "ground_ceiling",
     "THETA_MIN_FIG8_CAPTION",
+    "PAPER_K_RTTS",
+    "RTTS_READINGS",
+    "paper_k_rtts",
 ]
 
 # Fig. 8's caption says condition B could bend "from -1.407 to 1.570"; the text
@@ -178,26 +181,49 @@ class BodyConfig:
         return dataclasses.replace(self, **changes)
 
 
-def condition_a(n_segments: int = 5) -> BodyConfig:
-    """Body condition A (Fig. 8a): weak RTTS and weak links."""
-    return BodyConfig(n_segments=n_segments, k_rtts=0.7, k_seg=20.0)
+# The k_RTTS that the text gives the body conditions (Different body dynamics, Different
+# environmental conditions). Table 1's k_TS, c_TS and k_RTTS (0.007, 0.007, 0.07) are 2 r_seg
+# times round numbers (0.1, 0.1, 1.0), and the authors' simulator applies the RTTS as a force
+# k (theta_tar - theta) with no lever arm: these numbers are in that force unit, N/rad, and
+# the torque constant of the model is 2 r_seg times them (docs/DECISIONS.md, "The units of
+# the body conditions' k_RTTS").
+PAPER_K_RTTS = {"condition_a": 0.7, "condition_b": 3.0, "ground_ceiling": 5.0}
+RTTS_READINGS = ("force", "torque")
+"""How the text's k_RTTS values are read: "force" (N/rad, the default: times 2 r_seg gives
+the torque constant) or "torque" (N m/rad, as Table 1's unit; an ablation)."""
 
 
-def condition_b(n_segments: int = 5, theta_min: float | None = None) -> BodyConfig:
+def paper_k_rtts(variant_name: str, r_seg: float, reading: str = "force") -> float:
+    """The torque constant k_RTTS (N m/rad) of a body condition of the paper under a reading
+    of its unit (`RTTS_READINGS`)."""
+    if reading not in RTTS_READINGS:
+        raise ValueError(f"the k_RTTS reading must be one of {', '.join(map(repr, RTTS_READINGS))}, got {reading!r}")
+    value = PAPER_K_RTTS[variant_name]
+    return round(value * 2.0 * r_seg, 12) if reading == "force" else value
+
+
+def condition_a(n_segments: int = 5, rtts_reading: str = "force") -> BodyConfig:
+    """Body condition A (Fig. 8a): weak RTTS and weak links ("k_RTTS = 0.7", read as N/rad)."""
+    base = BodyConfig(n_segments=n_segments)
+    return base.replace(k_rtts=paper_k_rtts("condition_a", base.r_seg, rtts_reading), k_seg=20.0)
+
+
+def condition_b(n_segments: int = 5, theta_min: float | None = None, rtts_reading: str = "force") -> BodyConfig:
     """Body condition B (Fig. 8b): strong RTTS and links, bending up to 1.570 rad.
 
     `theta_min` defaults to Table 1's -1.047; pass `THETA_MIN_FIG8_CAPTION` for the
     caption's reading.
     """
     base = BodyConfig(n_segments=n_segments)
-    return base.replace(k_rtts=3.0, k_seg=300.0, theta_max=1.570,
-                        theta_min=base.theta_min if theta_min is None else theta_min)
+    return base.replace(k_rtts=paper_k_rtts("condition_b", base.r_seg, rtts_reading), k_seg=300.0,
+                        theta_max=1.570, theta_min=base.theta_min if theta_min is None else theta_min)
 
 
-def ground_ceiling(n_segments: int = 5) -> BodyConfig:
+def ground_ceiling(n_segments: int = 5, rtts_reading: str = "force") -> BodyConfig:
     """The body of the ground and ceiling experiments (Fig. 9)."""
-    return BodyConfig(n_segments=n_segments, k_seg=300.0, c_seg=10.0, k_rtts=5.0,
-                      theta_grip=math.sin(math.pi / 4), gripper_phase0=1.5 * math.pi)
+    base = BodyConfig(n_segments=n_segments)
+    return base.replace(k_seg=300.0, c_seg=10.0, k_rtts=paper_k_rtts("ground_ceiling", base.r_seg, rtts_reading),
+                        theta_grip=math.sin(math.pi / 4), gripper_phase0=1.5 * math.pi)
 
 
 def table1(n_segments: int = 5) -> BodyConfig:
@@ -213,12 +239,15 @@ VARIANTS = {
 }
 
 
-def variant(name: str, n_segments: int = 5) -> BodyConfig:
-    """A named body variant of the paper; raises ValueError listing the names."""
-    try:
+def variant(name: str, n_segments: int = 5, rtts_reading: str = "force") -> BodyConfig:
+    """A named body variant of the paper; raises ValueError listing the names.
+    `rtts_reading` reads the text's k_RTTS of the body conditions (`RTTS_READINGS`);
+    Table 1's body has its own unit."""
+    if name not in VARIANTS:
+        raise ValueError(f"unknown body variant {name!r}; choose one of {sorted(VARIANTS)}")
+    if name == "table1":
         return VARIANTS[name](n_segments)
-    except KeyError:
-        raise ValueError(f"unknown body variant {name!r}; choose one of {sorted(VARIANTS)}") from None
+    return VARIANTS[name](n_segments, rtts_reading=rtts_reading)
 
 
 def parse_assignments(cls: type, texts: list[str] | tuple[str, ...], what: str) -> dict[str, Any]:
@@ -271,6 +300,8 @@ class Terrain:
     eps_hampered lower; docs/DECISIONS.md, "The step in centre space")."""
     eps_hampered: float = 1.0e-3
     """epsilon_hampered of Eq. (14), m."""
+    ceiling_height: float = 0.5
+    """Height of the ceiling's underside, m (the ceiling task); the body hangs below it."""
 
     def __post_init__(self) -> None:
         if self.kind not in ("flat", "step", "ceiling"):
@@ -278,6 +309,7 @@ class Terrain:
         _check_finite(self)
         _check_range(self, "step_height", 0.0)
         _check_range(self, "eps_hampered", 0.0)
+        _check_range(self, "ceiling_height", 0.0, lo_open=True)
 
     def height(self, x):
         """h(x), the height of the substrate under x (0 off the step)."""
@@ -309,6 +341,13 @@ class SimOptions:
     grip is a spring of stiffness k_grip; the segment's inertia along the held
     directions grows by about 8 % at d = 0.05. See docs/DECISIONS.md, "How the connect
     maps onto k_grip"."""
+    hold_clearance: float | None = 5.0e-4
+    """How far off the substrate's surface (in centre space) a gripping segment is held,
+    m: the z hold's anchors go there, so the segment's soft contact separates and the hold
+    is its only z constraint (no constraint fight, no friction while gripping). It must
+    exceed the hold's own give under load (docs/DECISIONS.md, "The gripper"). None anchors
+    the hold where the segment is, as sensecpg-mj 0.1 did: the hold then fights the
+    contact. It is kept only as the validation's negative control."""
     hold_impedance: float = 0.99
     """solimp d of the tendon equality that holds a gripping segment's z: hard."""
     hold_timeconst: float | None = None
@@ -322,11 +361,12 @@ class SimOptions:
     max_bend: float = 2.5
     """|bending angle| limit, rad: a hinge folded to pi would put a segment's neighbours
     on top of each other."""
-    grip_constraint: Literal["connect", "weld"] = "connect"
-    """The equality that holds a gripping segment: a position-only weld
-    (torquescale 0) or a connect. They are the same constraint (tests check the
-    trajectories agree), but MuJoCo keeps three zero rotational rows for the weld,
-    so connect solves faster (about 10 % at N = 80)."""
+    grip_constraint: Literal["tendon", "connect", "weld"] = "tendon"
+    """The equality that is a gripper's x spring. "tendon" (the default): a horizontal
+    tendon to an anchor HOLD_LENGTH ahead, whose length it keeps, so it acts along x only,
+    as the paper's gripper does. "connect" and a position-only "weld" (torquescale 0), what
+    sensecpg-mj 0.1 used, are the same 3-D spring: they also spring the segment's z against
+    the z hold, which rings at a grip's onset (docs/DECISIONS.md, "The gripper")."""
     touch_tolerance: float = 1.0e-3
     """A segment counts as on the substrate when its centre is within this distance
     of its resting height; covers MuJoCo's soft-contact penetration, m."""
@@ -357,6 +397,8 @@ class SimOptions:
         _check_range(self, "contact_radius", 0.0, lo_open=True)
         _check_range(self, "grip_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
         _check_range(self, "hold_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
+        if self.hold_clearance is not None:
+            _check_range(self, "hold_clearance", 0.0)
         if self.hold_timeconst is not None:
             _check_range(self, "hold_timeconst", 0.0, lo_open=True)
         _check_range(self, "touch_tolerance", 0.0)
@@ -367,8 +409,9 @@ class SimOptions:
         _check_range(self, "impratio", 0.0, lo_open=True)
         _check_range(self, "min_link_fraction", 0.0, 1.0, hi_open=True)
         _check_range(self, "max_bend", 0.0, 3.14159, lo_open=True)
-        if self.grip_constraint not in ("connect", "weld"):
-            raise ValueError(f"SimOptions.grip_constraint must be 'connect' or 'weld', got {self.grip_constraint!r}")
+        if self.grip_constraint not in ("tendon", "connect", "weld"):
+            raise ValueError("SimOptions.grip_constraint must be 'tendon', 'connect' or 'weld', "
+                             f"got {self.grip_constraint!r}")
         if self.solver not in ("Newton", "CG", "PGS"):
             raise ValueError(f"SimOptions.solver must be 'Newton', 'CG' or 'PGS', got {self.solver!r}")
         _check_range(self, "iterations", 1)

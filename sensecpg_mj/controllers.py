@@ -30,7 +30,7 @@ from typing import Callable
 
 import numpy as np
 
-from sensecpg_mj.suite.caterpillar import TaskSpec
+from sensecpg_mj.task import TaskSpec
 
 __all__ = ["Controller", "SenseCPG", "LocalSenseCPG", "Kuramoto", "TanhLinear", "CONTROLLERS", "make_controller",
            "local_mask"]

@@ -16,9 +16,12 @@ Oscillators are ordered RTTS 1..N-2, then grippers 0..N-1; an action is
 [f_cos of every oscillator, then f_sin of every oscillator].
 
 Timing within a control step k (t_k = k * 0.01 s):
-1. `observe` reads the sensors. MuJoCo computes forces, contacts and body
-   positions at the start of a physics substep, so they describe t_k - dt, the
-   start of the last substep (dt = 0.5, 1 or 2 ms): a sensor latency of one substep.
+1. `observe` reads the sensors. The drivers run mj_forward at t_k after the physics
+   (the engine through `batch.step(stage=mjSTAGE_ACC)`, the suite in `after_step`),
+   so forces, contacts and positions describe t_k under the commands that led there,
+   as the paper's simulator reads them. (mj_step alone leaves them at the start of its
+   last substep, a latency of one timestep that made closed-loop gaits depend on the
+   timestep: docs/DECISIONS.md, "The CPG, timing and sensors".)
 2. the policy maps the observation to an action;
 3. `apply` integrates Eq. (1) to phi_{k+1}, sets the RTTS targets from phi_{k+1},
    decides the grips from phi_{k+1} and the contacts of step 1, and moves the
@@ -38,7 +41,7 @@ import numpy as np
 
 from sensecpg_mj.config import CaterpillarConfig
 from sensecpg_mj.layout import Layout
-from sensecpg_mj.model import CEILING_HEIGHT, HOLD_LENGTH
+from sensecpg_mj.model import HOLD_LENGTH
 
 __all__ = ["IO", "CPG", "Observation", "action_size", "sensor_names"]
 
@@ -59,8 +62,8 @@ def sensor_names(cfg: CaterpillarConfig, hamper: bool = False) -> list[str]:
 class IO(Protocol):
     """The MuJoCo arrays the CPG reads and writes, each with a leading batch axis P.
 
-    A `mujoco.batch.Batch` provides them through `bind`; a single MjData through
-    `data.field[None]` views (see `sensecpg_mj.suite.caterpillar.DataIO`).
+    `sensecpg_mj.runtime.IO` provides them: a `mujoco.batch.Batch` through `bind`, a single
+    MjData through `data.field[None]` views.
     """
 
     qpos: np.ndarray            # (P, nq), read
@@ -83,6 +86,7 @@ class Observation:
     touching: np.ndarray        # (P, N) bool: on the substrate
     hampered: np.ndarray        # (P,) bool: Eq. (14) for the head (False off the step)
     copies: np.ndarray          # (P,) which copies of a population these rows are
+    bending_angles: np.ndarray  # (P, N-2) bending angle of interior segments 1..N-2 (positive = bending)
 
 
 class CPG:
@@ -108,7 +112,7 @@ class CPG:
         self._tol = cfg.sim.touch_tolerance
         self._r = b.r_seg
         self._step = t.kind == "step"
-        self._z_rest = CEILING_HEIGHT - b.r_seg if t.kind == "ceiling" else b.r_seg
+        self._z_rest = t.ceiling_height - b.r_seg if t.kind == "ceiling" else b.r_seg
         self.phases = np.zeros((self.p, self.n_osc))
         self.gripping = np.zeros((self.p, self.n), dtype=bool)
         self.anchors = np.zeros((self.p, self.n, 2))
@@ -118,6 +122,7 @@ class CPG:
         # Indices into the MuJoCo arrays; slices where they are contiguous, because this
         # runs every control step and a slice is a view (docs: the benchmark).
         self._seg_bodies = layout.segment_body
+        self._bend_qpos = _index(layout.bend_qpos)
         self._rtts_act = _index(layout.rtts_actuator)
         self._dx = _index(layout.damper_x)
         self._grip_eq = _index(layout.grip_eq)
@@ -128,6 +133,9 @@ class CPG:
         self._sensors_grouped = bool(np.array_equal(layout.grip_sensor, 6 * np.arange(self.n))
                                      and np.array_equal(layout.hold_sensor, layout.grip_sensor + 3))
         self._hold_offset = self._sign * HOLD_LENGTH
+        self._grip_ahead = HOLD_LENGTH if cfg.sim.grip_constraint == "tendon" else 0.0
+        self._az = layout.acceleration_sensor + 2  # z of each segment's accelerometer
+        self._m, self._g = b.m_seg, b.g
         self._n_sensors = b.n_mechanosensors + int(hamper_sensor)
         # Eq. (11) as theta_tar = c0 - c1 cos(phi), and Eq. (1)'s omega dt
         self._c1 = 0.5 * (b.theta_max - b.theta_min)
@@ -161,8 +169,10 @@ class CPG:
         return a
 
     # -- episode ----------------------------------------------------------------
-    def reset(self, io: IO, phases: np.ndarray | None = None) -> None:
-        """Start an episode: initial phases, then targets and grips as `apply` sets them.
+    def reset(self, io: IO, phases: np.ndarray | None = None, rows: np.ndarray | None = None) -> None:
+        """Start an episode: initial phases, then targets and grips as `apply` sets them; of
+        every copy, or of the copies where the (P,) bool `rows` is True (the others keep
+        their phases and grips, and their commands are rewritten by the next `apply`).
 
         `io` must hold the initial state with its derived fields computed (mj_forward).
         """
@@ -173,26 +183,36 @@ class CPG:
         phases = np.broadcast_to(np.asarray(phases, dtype=float), (self.p, self.n_osc))
         if not np.all(np.isfinite(phases)):
             raise ValueError("initial phases must be finite")
-        self.phases = phases.copy()
-        self.gripping[:] = False
-        self.anchors[:] = 0.0
+        if rows is None:
+            self.phases = phases.copy()
+            self.gripping[:] = False
+            self.anchors[:] = 0.0
+        else:
+            rows = np.asarray(rows, dtype=bool)
+            self.phases[rows] = phases[rows]
+            self.gripping[rows] = False
+            self.anchors[rows] = 0.0
         self._update_touching(io)
-        self._drive(io)
+        self._drive(io, rows)
 
     def observe(self, io: IO) -> Observation:
         """Read the sensors (see the module docstring for their timing)."""
         pos = io.xpos[:, self._seg_bodies, ::2]  # (x, z): a view of the gathered rows
         touching = self._update_touching(io, pos)
         torque = io.actuator_force[:, self._rtts_act]  # k_RTTS (theta_tar - theta)
-        # Gripper tension: the force the gripper exerts on its segment, i.e. the forces of
-        # its two equalities (measured at their anchors) and of its damper: in x the spring
-        # and damper -k_grip (x - x_grip) - c_grip xdot, in z the force that holds z. z is
+        # Gripper tension (Eq. 12). In x, the force the gripper exerts on its segment: its
+        # equalities' (measured at their anchors) and its damper's, -k_grip (x - x_grip) -
+        # c_grip xdot. In z, the force that cancels the segment's other z forces, as the paper
+        # freezes z: the hold's force less m a_z, which is zero while the hold keeps z still
+        # and removes the segment's own inertia while the hold settles (a grip's onset). z is
         # measured along the substrate normal, from the substrate to the body.
         sd = io.sensordata
         if self._sensors_grouped:  # strided views: grip x, hold x, grip z, hold z
             fx, fz = sd[:, 0:6 * self.n:6] + sd[:, 3:6 * self.n:6], sd[:, 2:6 * self.n:6] + sd[:, 5:6 * self.n:6]
         else:
             fx, fz = sd[:, self._sx[0]] + sd[:, self._sx[1]], sd[:, self._sz[0]] + sd[:, self._sz[1]]
+        # m a_z = m (accelerometer z - g): the accelerometer reads a - gravity
+        fz = fz - self._m * (sd[:, self._az] - self._g)
         hampered = self._hampered(pos)
         # Eq. (12), with the hamper flag last when the task has one
         ms = np.empty((self.p, self._n_sensors))
@@ -208,7 +228,7 @@ class CPG:
             ms[:, -1] = hampered
         return Observation(mechanosensors=ms, phases=self.phases.copy(), positions=pos,
                            gripping=self.gripping.copy(), touching=touching, hampered=hampered,
-                           copies=self.copies)
+                           copies=self.copies, bending_angles=io.qpos[:, self._bend_qpos])
 
     def apply(self, io: IO, action: np.ndarray) -> None:
         """Advance the oscillators with `action` and write the actuator targets and grips."""
@@ -222,7 +242,7 @@ class CPG:
         self._drive(io)
 
     # -- internals --------------------------------------------------------------
-    def _drive(self, io: IO) -> None:
+    def _drive(self, io: IO, rows: np.ndarray | None = None) -> None:
         b = self.cfg.body
         np.cos(self.phases, out=self._cos)
         np.sin(self.phases, out=self._sin)
@@ -232,6 +252,8 @@ class CPG:
         # paper freezes the segment's z, so it stays on the substrate until release.
         wants = self._sin[:, self.n_rtts:] <= b.theta_grip
         grip = wants & (self.gripping | self.touching)
+        if rows is not None:  # a reset of some copies: the others keep their grips
+            grip = np.where(rows[:, None], grip, self.gripping)
         onset = grip > self.gripping
         if onset.any():
             self._anchor(io, onset)
@@ -257,10 +279,25 @@ class CPG:
             mujoco.mj_kinematics(model, kin)
             segs = np.flatnonzero(onset[r])
             now = kin.xpos[bodies[segs]]
+            # The hold is the only z constraint of a gripping segment: its anchors sit
+            # hold_clearance off the substrate's surface (in centre space), so the segment
+            # is lifted off its soft contact, which then neither fights the hold nor gives
+            # friction (docs/DECISIONS.md, "The gripper").
+            clearance = self.cfg.sim.hold_clearance
+            if clearance is not None:  # None: where the segment is (0.1's fight; a negative control)
+                now[:, 2] = self._z_rest_at(now[:, 0]) + self._sign * clearance
             self.anchors[r, segs] = now[:, ::2]
+            hold = now.copy()
+            now[:, 0] += self._grip_ahead  # the x spring's anchor (ahead of it for the tendon)
             io.mocap_pos[r, self._mocap[segs]] = now
-            now[:, 2] -= self._hold_offset
-            io.mocap_pos[r, self._hold_mocap[segs]] = now
+            hold[:, 2] -= self._hold_offset
+            io.mocap_pos[r, self._hold_mocap[segs]] = hold
+
+    def _z_rest_at(self, x: np.ndarray) -> np.ndarray:
+        """The z of a segment centre resting on the substrate at x (h(x) + r_seg)."""
+        if self._step:
+            return self.cfg.terrain.height(x) + self._z_rest
+        return np.full(np.shape(x), self._z_rest)
 
     def _update_touching(self, io: IO, pos: np.ndarray | None = None) -> np.ndarray:
         if pos is None:

@@ -27,6 +27,7 @@ import concurrent.futures
 import dataclasses
 import math
 import os
+import threading
 from typing import Callable, Sequence, Union
 
 import mujoco
@@ -34,32 +35,23 @@ import mujoco.batch
 import numpy as np
 
 from sensecpg_mj import cpg as cpg_lib
-from sensecpg_mj import model as model_lib
 from sensecpg_mj.layout import Layout
-from sensecpg_mj.suite.caterpillar import TaskSpec, fall_penalty, task_spec
+from sensecpg_mj.runtime import IO, Runtime, observation_dict
+from sensecpg_mj.task import TaskSpec, task_spec
 
-__all__ = ["Engine", "Rollout", "Policy", "per_copy", "constant_policy", "BatchIO"]
+__all__ = ["Engine", "Rollout", "Policy", "per_copy", "constant_policy"]
 
 Policy = Callable[[cpg_lib.Observation], np.ndarray]
 
-# Warnings that mean the physics blew up (bad qpos, qvel, qacc); MuJoCo then resets
-# the simulation and goes on, so they must be caught. batch.warning[..., w, 1] counts
-# warning w; the three are neighbours, so a slice views their counters.
-_DIVERGED = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
-assert _DIVERGED.stop - _DIVERGED.start == 3 and int(mujoco.mjtWarning.mjWARN_BADQVEL) == _DIVERGED.start + 1
+# The stage to compute after a control step's physics: mj_forward at the new state, so the
+# sensors and positions that the CPG reads describe t_k itself (under the commands of the
+# step that led there), as the paper's simulator reads them, rather than the start of the
+# last substep.
+_SENSED = int(mujoco.mjtStage.mjSTAGE_ACC)
 
 
-class BatchIO:
-    """The arrays of a `mujoco.batch.Batch` that the CPG reads and writes."""
-
-    def __init__(self, batch: mujoco.batch.Batch):
-        self.qpos = batch.bind("qpos")
-        self.ctrl = batch.bind("ctrl")
-        self.eq_active = batch.bind("eq_active")
-        self.mocap_pos = batch.bind("mocap_pos")
-        self.xpos = batch.bind("xpos")
-        self.actuator_force = batch.bind("actuator_force")
-        self.sensordata = batch.bind("sensordata")
+class _Stopped(Exception):
+    """A group's episode was abandoned: the main thread was interrupted."""
 
 
 @dataclasses.dataclass
@@ -109,11 +101,8 @@ def per_copy(policies: Sequence[Callable[[dict], np.ndarray]]) -> Policy:
         if obs.copies.max() >= len(policies):
             raise ValueError(f"per_copy got {len(policies)} policies for a population of at least "
                              f"{obs.copies.max() + 1} copies")
-        return np.stack([
-            np.asarray(policies[c]({"mechanosensors": obs.mechanosensors[i], "phases": obs.phases[i],
-                                    "segment_positions": obs.positions[i], "gripping": obs.gripping[i],
-                                    "touching": obs.touching[i]}), dtype=float)
-            for i, c in enumerate(obs.copies)])
+        return np.stack([np.asarray(policies[c](observation_dict(obs, i)), dtype=float)
+                         for i, c in enumerate(obs.copies)])
     return policy
 
 
@@ -124,14 +113,15 @@ class _Group:
         self.copies = copies
         self.n = len(copies)
         self.batch = mujoco.batch.Batch(engine.model, self.n, 1)
-        self.io = BatchIO(self.batch)
-        self.cpg = cpg_lib.CPG(engine.spec.config, engine.layout, self.n, engine.spec.hamper_sensor,
-                               copies=copies)
+        self.io = IO.from_batch(self.batch)
+        self.runtime = Runtime(engine.spec, engine.layout, self.n, copies=copies)
+        self.cpg = self.runtime.cpg
 
     def reset(self, phases: np.ndarray | None) -> cpg_lib.Observation:
         self.batch.reset()
-        self.cpg.reset(self.io, None if phases is None else phases[self.copies])
-        return self.cpg.observe(self.io)
+        self.runtime.reset(self.io, None if phases is None else phases[self.copies])
+        self.batch.forward()  # the first sensors under the first commands, as every later reading
+        return self.runtime.observe(self.io)
 
 
 class Engine:
@@ -155,6 +145,7 @@ class Engine:
         self._pool = (concurrent.futures.ThreadPoolExecutor(self.threads, thread_name_prefix="sensecpg-engine")
                       if self.threads > 1 else None)
         self._replay_batch: mujoco.batch.Batch | None = None
+        self._stop = threading.Event()
         self._n_sub = spec.config.n_substeps
 
     def close(self) -> None:
@@ -206,7 +197,16 @@ class Engine:
         if self._pool is None:
             parts = [self._run_group(*j) for j in jobs]
         else:
-            parts = list(self._pool.map(lambda j: self._run_group(*j), jobs))
+            futures = [self._pool.submit(self._run_group, *j) for j in jobs]
+            try:
+                parts = [f.result() for f in futures]
+            except BaseException:
+                # Ctrl-C or SIGTERM reaches the main thread while the groups' threads step: they
+                # stop at their next control step, so the episode is dropped within milliseconds
+                self._stop.set()
+                concurrent.futures.wait(futures)
+                self._stop.clear()
+                raise
         cat = np.concatenate
         returns = cat([p["returns"] for p in parts])
         rec = inp = None
@@ -220,57 +220,36 @@ class Engine:
 
     def _run_group(self, g: _Group, policy: Policy, t_total: int, phases, record: bool, record_inputs: bool,
                    progress) -> dict:
-        spec, io, cpg, n = self.spec, g.io, g.cpg, g.n
+        io, runtime, n = g.io, g.runtime, g.n
         obs = g.reset(phases)
-        x0 = io.qpos[:, self.layout.root_x].copy()
         diverged_at = np.full(n, -1)
         fell_at = np.full(n, -1)
-        fell_return = np.zeros(n)
-        alive = np.ones(n, dtype=bool)
-        counters = g.batch.warning[:, _DIVERGED, 1]  # a live view
-        warn0 = counters.sum(axis=1)
-        total0 = int(warn0.sum())
         rec = _Recorder(self, g, t_total, obs) if record else None
         inputs = _InputRecorder(self, g, t_total) if record_inputs else None
         ids = None
         for k in range(t_total):
+            if self._stop.is_set():
+                raise _Stopped
             action = policy(obs)
-            cpg.apply(io, action)
+            runtime.act(io, action)
             if inputs is not None:
                 inputs.add(k)
-            g.batch.step(ids, nstep=self._n_sub)
-            obs = cpg.observe(io)
-            stopped = None
-            # one scalar test a step: MuJoCo warns (and resets the copy) before a state can
-            # become non-finite; the sum catches anything else
-            through = model_lib.through_substrate(spec.config, obs.positions) & alive
-            if int(counters.sum()) > total0 or not math.isfinite(io.qpos.sum()) or through.any():
-                bad = alive & ((counters.sum(axis=1) > warn0) | ~np.isfinite(io.qpos).all(axis=1) | through)
-                total0, warn0 = int(counters.sum()), counters.sum(axis=1)
-                diverged_at[bad] = k
-                stopped = bad
-            if spec.fall_penalty:
-                fall = alive & ~obs.touching.any(axis=1)
-                if stopped is not None:
-                    fall &= ~stopped
-                if fall.any():
-                    fell_at[fall] = k
-                    fell_return[fall] = fall_penalty((k + 1) * spec.config.sim.control_dt, spec.time_limit)
-                    stopped = fall if stopped is None else stopped | fall
-            if stopped is not None and stopped.any():
-                alive &= ~stopped
-                ids = None if alive.all() else np.flatnonzero(alive)
+            g.batch.step(ids, nstep=self._n_sub, stage=_SENSED)
+            step = runtime.settle(io)
+            obs = step.observation
+            diverged_at[step.diverged] = k
+            fell_at[step.fell] = k
+            if step.diverged.any() or step.fell.any():
+                ids = None if runtime.alive.all() else np.flatnonzero(runtime.alive)
             if rec is not None:
-                rec.add(k + 1, obs, action, alive)
+                rec.add(k + 1, obs, action, runtime.alive)
             if progress is not None:
                 progress(k + 1, t_total)
             if ids is not None and not len(ids):
                 if rec is not None:
                     rec.fill(k + 1)
                 break
-        returns = io.qpos[:, self.layout.root_x] - x0
-        returns = np.where(fell_at >= 0, fell_return, returns)
-        returns = np.where(diverged_at >= 0, np.nan, returns)
+        returns = runtime.episode_return(io, diverged_at >= 0, fell_at >= 0)
         return {"returns": returns, "diverged_at": diverged_at, "fell_at": fell_at,
                 "record": rec.result() if rec else None, "inputs": inputs.result() if inputs else None}
 

@@ -45,6 +45,9 @@ class Layout:
     """(N,) sensordata address of the force on gripper i's anchor (x, y, z, world frame)."""
     hold_sensor: np.ndarray
     """(N,) sensordata address of the force on the anchor of gripper i's z hold."""
+    acceleration_sensor: np.ndarray
+    """(N,) sensordata address of segment i's acceleration (world frame, an accelerometer's:
+    its coordinate acceleration minus gravity)."""
     bend_qpos: np.ndarray
     """(N-2,) qpos address of the bending hinge of interior segment 1..N-2."""
     link_qpos: np.ndarray
@@ -89,6 +92,7 @@ class Layout:
             hold_mocap=mocap([nm.hold(i) for i in range(n)]),
             grip_sensor=sensor([nm.grip_force(i) for i in range(n)]),
             hold_sensor=sensor([nm.hold_force(i) for i in range(n)]),
+            acceleration_sensor=sensor([nm.acceleration(i) for i in range(n)]),
             bend_qpos=qadr([nm.bend(i) for i in range(1, n - 1)]),
             link_qpos=qadr([nm.link(i) for i in range(n - 1)]),
             root_x=int(model.jnt_qposadr[model.joint("root_x").id]),

@@ -52,10 +52,11 @@ from sensecpg_mj import config as config_lib
 from sensecpg_mj.config import CaterpillarConfig
 
 __all__ = ["to_xml", "names", "STANDARD_MODELS", "write_standard_models", "Names",
-           "substrate_sign", "through_substrate", "depth_into_substrate", "CEILING_HEIGHT", "HOLD_LENGTH", "initial_positions", "segment_probe_xml"]
+           "substrate_sign", "through_substrate", "depth_into_substrate", "implausible",
+           "MAX_SPEED", "MAX_HEIGHT", "MAX_TRAVEL", "CEILING_HEIGHT", "HOLD_LENGTH", "initial_positions", "segment_probe_xml"]
 
-# Height of the ceiling's underside, m; the body hangs below it.
-CEILING_HEIGHT = 0.5
+CEILING_HEIGHT = config_lib.Terrain().ceiling_height
+"""The default ceiling's height (`Terrain.ceiling_height`, its one home), m."""
 # Length of a gripper's z-hold tendon, m. Long, so that it stays vertical while the
 # gripper's x spring deflects (1 cm of x tilts it by 1e-4 rad).
 HOLD_LENGTH = 100.0
@@ -64,6 +65,10 @@ HOLD_LENGTH = 100.0
 _POINT_INERTIA = 1.0e-9
 
 SUBSTRATE_RGBA = "0.55 0.35 0.18 1"  # brown, as in the paper's figures
+SUBSTRATE_RGB2 = "0.47 0.29 0.14"  # the substrate's second checker brown: 5 cm squares show motion
+MARK_RGBA = "0.93 0.88 0.75 1"  # distance marks across the substrate: every 0.5 m, wider every metre
+DRAWN_RADIUS = 0.75
+"""Drawn segment spheres have this fraction of r_seg, so the links between them show."""
 SEGMENT_RGBA = (0.62, 0.85, 0.45, 1.0)
 GRIPPING_RGBA = (0.05, 0.35, 0.08, 1.0)  # dark green: a gripping segment
 
@@ -115,6 +120,10 @@ class Names:
         return f"hold_force{i}"
 
     @staticmethod
+    def acceleration(i: int) -> str:
+        return f"acceleration{i}"
+
+    @staticmethod
     def grip(i: int) -> str:
         return f"grip{i}"
 
@@ -122,21 +131,6 @@ class Names:
     def anchor(i: int) -> str:
         return f"anchor{i}"
 
-    @staticmethod
-    def contact_geom(i: int) -> str:
-        return f"seg{i}_contact"
-
-    @property
-    def segments(self) -> list[str]:
-        return [self.segment(i) for i in range(self.n)]
-
-    @property
-    def bends(self) -> list[str]:
-        return [self.bend(i) for i in range(1, self.n - 1)]
-
-    @property
-    def rtts_actuators(self) -> list[str]:
-        return [self.rtts(i) for i in range(1, self.n - 1)]
 
 
 def names(cfg: CaterpillarConfig) -> Names:
@@ -159,7 +153,7 @@ def depth_into_substrate(cfg: CaterpillarConfig, positions):
     pos = np.asarray(positions)
     x, z, r = pos[..., 0], pos[..., 1], cfg.body.r_seg
     if cfg.terrain.kind == "ceiling":
-        return z - (CEILING_HEIGHT - r)
+        return z - (cfg.terrain.ceiling_height - r)
     depth = r - z  # the ground, everywhere
     if cfg.terrain.kind == "step":
         # In centre space the step is the block x >= step_x, z < h + r_seg; a centre inside
@@ -186,6 +180,32 @@ def through_substrate(cfg: CaterpillarConfig, positions):
     return (depth_into_substrate(cfg, positions) > cfg.body.r_seg).any(axis=-1)
 
 
+# Bounds on what a caterpillar can physically do: beyond them the state is a numerical
+# failure, however finite (docs/DECISIONS.md, "Divergence"). The stiffest bodies of the
+# torque ablation genuinely reach 20-40 m/s and rise 8 m.
+MAX_SPEED = 100.0
+"""m/s: a segment's speed over a control step."""
+MAX_HEIGHT = 100.0
+"""m: beyond this plus ten body lengths from the substrate, or as far along x, a body has left
+any plausible workspace."""
+MAX_TRAVEL = 1.0e4
+"""m: how far along x a body may be from its start."""
+
+
+def implausible(cfg: CaterpillarConfig, positions, previous, dt: float):
+    """(P,) True where a state is physically impossible though finite: a segment's centre
+    farther than MAX_HEIGHT plus ten body lengths from the substrate or MAX_TRAVEL from the
+    origin along x, or moving faster than MAX_SPEED between `previous` and `positions`
+    ((P, N, 2) of (x, z), `dt` apart). A body of 1e-9 kg segments thrown 8 km high is one."""
+    import numpy as np
+
+    pos, prev = np.asarray(positions), np.asarray(previous)
+    height = -depth_into_substrate(cfg, pos)
+    far = (height > MAX_HEIGHT + 10.0 * cfg.body.body_length) | (np.abs(pos[..., 0]) > MAX_TRAVEL)
+    fast = np.hypot(*(pos - prev).transpose(-1, *range(pos.ndim - 1))) > MAX_SPEED * dt
+    return (far | fast | ~np.isfinite(pos).all(axis=-1)).any(axis=-1)
+
+
 def _f(x: float) -> str:
     return format(float(x), ".12g")
 
@@ -200,7 +220,7 @@ def initial_positions(cfg: CaterpillarConfig) -> list[tuple[float, float]]:
     The paper starts segment i at x = 2 r_seg i, z = r_seg (on the ground).
     """
     b = cfg.body
-    z = CEILING_HEIGHT - b.r_seg if cfg.terrain.kind == "ceiling" else b.r_seg
+    z = cfg.terrain.ceiling_height - b.r_seg if cfg.terrain.kind == "ceiling" else b.r_seg
     return [(2.0 * b.r_seg * i, z) for i in range(b.n_segments)]
 
 
@@ -236,7 +256,7 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     ET.SubElement(visual, "headlight", ambient="0.35 0.35 0.35", diffuse="0.5 0.5 0.5")
     # The scale of the scene for the viewer and its clipping planes: the body, not the
     # far anchors of the z holds.
-    z_mid = CEILING_HEIGHT - b.r_seg if t.kind == "ceiling" else b.r_seg
+    z_mid = t.ceiling_height - b.r_seg if t.kind == "ceiling" else b.r_seg
     ET.SubElement(root, "statistic", extent=_f(max(0.5, b.body_length)),
                   center=_v(0.5 * b.body_length, 0, z_mid))
 
@@ -282,7 +302,11 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     asset = ET.SubElement(root, "asset")
     ET.SubElement(asset, "texture", name="sky", type="skybox", builtin="gradient",
                   rgb1="0.85 0.9 0.95", rgb2="0.55 0.6 0.7", width="256", height="256")
-    ET.SubElement(asset, "material", name="substrate", rgba=SUBSTRATE_RGBA)
+    ET.SubElement(asset, "texture", name="substrate", type="2d", builtin="checker", width="256", height="256",
+                  rgb1=SUBSTRATE_RGBA.rsplit(" ", 1)[0], rgb2=SUBSTRATE_RGB2)
+    ET.SubElement(asset, "material", name="substrate", texture="substrate", texrepeat="20 20", texuniform="true",
+                  reflectance="0")
+    ET.SubElement(asset, "material", name="mark", rgba=MARK_RGBA)
     ET.SubElement(asset, "material", name="link", rgba="0.35 0.5 0.3 1")
 
     world = ET.SubElement(root, "worldbody")
@@ -293,7 +317,10 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
 
     pos0 = initial_positions(cfg)
     for i, (x, z) in enumerate(pos0):
-        anc = ET.SubElement(world, "body", name=nm.anchor(i), mocap="true", pos=_v(x, 0, z))
+        # The x spring's anchor: at the segment for a connect or weld, HOLD_LENGTH ahead of it
+        # for the tendon (the default).
+        ahead = HOLD_LENGTH if s.grip_constraint == "tendon" else 0.0
+        anc = ET.SubElement(world, "body", name=nm.anchor(i), mocap="true", pos=_v(x + ahead, 0, z))
         ET.SubElement(anc, "site", name=nm.anchor(i), size="0.002", group="4")
         # The z hold's anchor, HOLD_LENGTH beyond the segment on the substrate's side.
         hold = ET.SubElement(world, "body", name=nm.hold(i), mocap="true", pos=_v(x, 0, z - sign * HOLD_LENGTH))
@@ -330,7 +357,7 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
                                       "axis": front_axis})
         ET.SubElement(body, "joint", {"name": nm.link(i - 1), "class": "link"})
         ET.SubElement(body, "geom", {"class": "visual", "type": "capsule", "fromto": _v(-2 * r, 0, 0, 0, 0, 0),
-                                     "size": _f(0.12 * r), "material": "link"})
+                                     "size": _f(0.25 * r), "material": "link"})
         _segment_contents(body, cfg, i)
         parent = body
     parent = root_body
@@ -344,7 +371,7 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
                                           "pos": _v(2 * r, 0, 0), "axis": back_axis})
         ET.SubElement(body, "joint", {"name": nm.link(i), "class": "link", "axis": "-1 0 0"})
         ET.SubElement(body, "geom", {"class": "visual", "type": "capsule", "fromto": _v(0, 0, 0, 2 * r, 0, 0),
-                                     "size": _f(0.12 * r), "material": "link"})
+                                     "size": _f(0.25 * r), "material": "link"})
         _segment_contents(body, cfg, i)
         parent = body
 
@@ -363,6 +390,11 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
         line = ET.SubElement(tendon, "spatial", name=nm.hold(i), group="4", width="0.0005")
         ET.SubElement(line, "site", site=nm.segment(i))
         ET.SubElement(line, "site", site=nm.hold(i))
+    if s.grip_constraint == "tendon":
+        for i in range(n):
+            line = ET.SubElement(tendon, "spatial", name=nm.grip(i), group="4", width="0.0005")
+            ET.SubElement(line, "site", site=nm.segment(i))
+            ET.SubElement(line, "site", site=nm.anchor(i))
 
     actuator = ET.SubElement(root, "actuator")
     for i in range(1, n - 1):
@@ -375,6 +407,11 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     equality = ET.SubElement(root, "equality")
     grips = []
     for i in range(n):
+        if s.grip_constraint == "tendon":
+            # the x spring: a horizontal tendon to the anchor ahead, whose length it keeps
+            attrs = {"name": nm.grip(i), "class": "grip", "tendon1": nm.grip(i), "polycoef": "0 0 0 0 0"}
+            grips.append(ET.SubElement(equality, "tendon", attrs))
+            continue
         attrs = {"name": nm.grip(i), "class": "grip", "site1": nm.segment(i), "site2": nm.anchor(i)}
         if s.grip_constraint == "weld":
             attrs["torquescale"] = "0"  # position only
@@ -390,6 +427,10 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
         # The forces the two equalities exert on the segment, measured at their anchors.
         ET.SubElement(sensor, "force", name=nm.grip_force(i), site=nm.anchor(i))
         ET.SubElement(sensor, "force", name=nm.hold_force(i), site=nm.hold(i))
+    for i in range(n):
+        # The segment's acceleration (world frame, plus -gravity, as an accelerometer reads):
+        # the hold's force less m a is the force that cancels the segment's other forces.
+        ET.SubElement(sensor, "framelinacc", name=nm.acceleration(i), objtype="site", objname=nm.segment(i))
 
     ET.indent(root, space="  ")
     # (XML comments may not contain a double hyphen, so the command's flag is not spelled here.)
@@ -417,7 +458,10 @@ def _set_grip_stiffness(root: ET.Element, grips: list[ET.Element], cfg: Caterpil
     m = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
     d = cfg.sim.grip_impedance
     for i, g in enumerate(grips):
-        w = m.body_invweight0[m.body(Names.segment(i)).id, 0]
+        if cfg.sim.grip_constraint == "tendon":
+            w = m.tendon_invweight0[m.tendon(Names.grip(i)).id]
+        else:
+            w = m.body_invweight0[m.body(Names.segment(i)).id, 0]
         g.set("solref", _v(-cfg.body.k_grip * (1.0 - d) * w, 0))
 
 
@@ -426,7 +470,7 @@ def _segment_contents(body: ET.Element, cfg: CaterpillarConfig, i: int) -> None:
     ET.SubElement(body, "inertial", pos="0 0 0", mass=_f(b.m_seg),
                   diaginertia=_v(_POINT_INERTIA, _POINT_INERTIA, _POINT_INERTIA))
     # rgba rather than a material, so a renderer can recolour gripping segments.
-    ET.SubElement(body, "geom", {"name": f"seg{i}", "class": "visual", "type": "sphere", "size": _f(b.r_seg),
+    ET.SubElement(body, "geom", {"name": f"seg{i}", "class": "visual", "type": "sphere", "size": _f(DRAWN_RADIUS * b.r_seg),
                                  "rgba": _v(*SEGMENT_RGBA)})
     ET.SubElement(body, "geom", {"name": f"seg{i}_contact", "class": "segment_contact"})
     ET.SubElement(body, "site", name=f"seg{i}", size="0.002", group="4")
@@ -439,18 +483,23 @@ def _add_substrate(world: ET.Element, cfg: CaterpillarConfig, rho: float) -> Non
     extent = max(20.0, 4 * b.body_length)
     off = r - rho
     if t.kind == "ceiling":
-        zc = CEILING_HEIGHT
+        zc = t.ceiling_height
         ET.SubElement(world, "geom", {"name": "ceiling", "class": "visual", "type": "box",
                                       "pos": _v(0, 0, zc + 0.01), "size": _v(extent, 0.5, 0.01),
                                       "material": "substrate"})
         ET.SubElement(world, "geom", {"name": "ceiling_contact", "class": "substrate_contact",
                                       "type": "plane", "pos": _v(0, 0, zc - off), "quat": "0 1 0 0",
                                       "size": _v(extent, 1, 0.1)})
+        _add_marks(world, extent, zc - 0.0005)
+        # the underside faces away from the sun: light it from below
+        ET.SubElement(world, "light", name="below", pos=_v(0, -1, zc - 3), dir=_v(0, 0.3, 1), directional="true",
+                      diffuse="0.6 0.6 0.6")
         return
     ET.SubElement(world, "geom", {"name": "ground", "class": "visual", "type": "plane",
                                   "pos": "0 0 0", "size": _v(extent, 0.5, 0.1), "material": "substrate"})
     ET.SubElement(world, "geom", {"name": "ground_contact", "class": "substrate_contact", "type": "plane",
                                   "pos": _v(0, 0, off), "size": _v(extent, 1, 0.1)})
+    _add_marks(world, extent, 0.0005, below=t.step_x + r if t.kind == "step" else None)
     if t.kind == "step":
         h, xs = t.step_height, t.step_x
         half = extent / 2
@@ -465,6 +514,19 @@ def _add_substrate(world: ET.Element, cfg: CaterpillarConfig, rho: float) -> Non
         ET.SubElement(world, "geom", {"name": "step_contact", "class": "substrate_contact", "type": "box",
                                       "pos": _v(xs + rho + half, 0, top / 2),
                                       "size": _v(half, 1, top / 2)})
+
+
+def _add_marks(world: ET.Element, extent: float, z: float, below: float | None = None) -> None:
+    """Distance marks across the substrate, drawn only: every 0.5 m from the origin, the
+    whole metres twice as wide (before `below`, where the step begins)."""
+    n = int(extent / 0.5)
+    for k in range(-n, n + 1):
+        x = 0.5 * k
+        if below is not None and x >= below:
+            break
+        width = 0.006 if k % 2 == 0 else 0.003
+        ET.SubElement(world, "geom", {"name": f"mark{k + n}", "class": "visual", "type": "box", "pos": _v(x, 0, z),
+                                      "size": _v(width, 0.3, 0.0005), "material": "mark"})
 
 
 def segment_probe_xml(cfg: CaterpillarConfig | None = None) -> str:

@@ -34,7 +34,7 @@ import numpy as np
 
 from sensecpg_mj.controllers import make_controller
 from sensecpg_mj.pgpe import PGPE
-from sensecpg_mj.suite.caterpillar import TASK_NAMES, task_spec
+from sensecpg_mj.task import TASK_NAMES, task_spec
 from sensecpg_mj.training.backends import make_backend
 from sensecpg_mj.training.presets import PRESETS
 
@@ -143,6 +143,13 @@ def projection(tasks: dict, efficiency: float, cores: int = 64, seeds: int = 10)
                     "budgets, over 64 cores at the efficiency measured with 2 workers"}
 
 
+
+def _strict_json(x) -> str:
+    """One strict JSON line (NaN and inf as null)."""
+    from sensecpg_mj.training.run import json_safe
+    return json.dumps(json_safe(x), allow_nan=False)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m sensecpg_mj.scaling", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -176,7 +183,7 @@ def main(argv=None) -> int:
         pr = out["projection"]
         print(f"PROJECTION: the paper's full budgets ({pr['core_hours']:.0f} core-hours) on {args.cores} cores at "
               f"efficiency {eff:.2f}: {pr['wall_hours']:.1f} h")
-    print(json.dumps(out))
+    print(_strict_json(out))
     return 0
 
 

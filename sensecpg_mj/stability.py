@@ -3,7 +3,7 @@ it is: the measurements behind `config.default_timestep`.
 
 For each body (Table 1, condition A, condition B, the ground/ceiling body) and each
 candidate timestep, a population runs for 100 s: four open-loop travelling waves
-(sensecpg_mj.gaits) with grips, and random SenseCPG feedback policies whose
+(sensecpg_mj.waves) with grips, and random SenseCPG feedback policies whose
 weights are drawn like PGPE's first epoch (normal, sigma 2), which drive the
 oscillators hard and switch the grips often. A timestep passes when no copy
 diverges.
@@ -26,10 +26,10 @@ import time
 
 import numpy as np
 
-from sensecpg_mj import gaits
+from sensecpg_mj import waves
 from sensecpg_mj import model as model_lib
 from sensecpg_mj.engine import Engine
-from sensecpg_mj.suite.caterpillar import task_spec
+from sensecpg_mj.task import task_spec
 
 __all__ = ["BODIES", "check", "main"]
 
@@ -44,9 +44,9 @@ def check(task: str, timestep: float, *, n_segments: int | None = None, seconds:
     spec = task_spec(task, time_limit=seconds, sim={**(sim or {}), "timestep": timestep}, n_segments=n_segments)
     body = spec.config.body
     p = len(WAVE_LAGS) + n_random
-    phases = np.tile(gaits.travelling_wave(body), (p, 1))
+    phases = np.tile(waves.travelling_wave(body), (p, 1))
     for k, lag in enumerate(WAVE_LAGS):
-        phases[k] = gaits.travelling_wave(body, lag=lag)
+        phases[k] = waves.travelling_wave(body, lag=lag)
     rng = np.random.default_rng(seed)
     w = rng.normal(scale=2.0, size=(p, spec.action_size, spec.n_mechanosensors))
     b = rng.normal(scale=2.0, size=(p, spec.action_size))
@@ -92,7 +92,7 @@ def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2) -
     out = {}
     for dt in timesteps:
         spec = task_spec(task, time_limit=seconds, sim={"timestep": dt, "contact_timeconst": tc})
-        phases = np.stack([gaits.travelling_wave(spec.config.body, lag=lag) for lag in WAVE_LAGS])
+        phases = np.stack([waves.travelling_wave(spec.config.body, lag=lag) for lag in WAVE_LAGS])
         r = Engine(spec, len(WAVE_LAGS), threads=threads).run(np.zeros(spec.action_size), phases=phases)
         out[dt] = r.returns
     ref = out[timesteps[-1]]
@@ -102,6 +102,13 @@ def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2) -
         rows.append({"task": task, "timestep": dt, "returns": [round(float(x), 4) for x in out[dt]],
                      "rel_error": [round(float(x), 3) for x in err]})
     return {"task": task, "lags": list(WAVE_LAGS), "rows": rows}
+
+
+
+def _strict_json(x) -> str:
+    """One strict JSON line (NaN and inf as null)."""
+    from sensecpg_mj.training.run import json_safe
+    return json.dumps(json_safe(x), allow_nan=False)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
             out.append(acc)
             for row in acc["rows"]:
                 print(f"{name:<12} {row['timestep']:>9.5f}  {row['returns']}  | {row['rel_error']}", flush=True)
-        print(json.dumps({"accuracy": out}))
+        print(_strict_json({"accuracy": out}))
         return 0
     results = []
     print(f"{'body':<12} {'N':>3} {'timestep':>9} {'contact':>8} {'diverged':>9} {'first (s)':>9} "
@@ -162,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
             deep = "-" if r["deepest_penetration_m"] is None else f"{r['deepest_penetration_m']:.4f}"
             print(f"{name:<12} {r['segments']:>3} {dt:>9.5f} {r['contact_timeconst']:>8.4f} {r['diverged']:>4}/{r['copies']:<4} "
                   f"{first:>9} {short:>17} {deep:>11} {r['wall_s']:>8.1f}  {r['wave_returns']}", flush=True)
-    print(json.dumps({"stability": results}))
+    print(_strict_json({"stability": results}))
     return 0
 
 

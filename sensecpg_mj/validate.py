@@ -15,12 +15,15 @@ tests/test_validation.py asserts them.
   bodies: the same gripping sequence, the same direction and a displacement ratio
   within [0.8, 1.25] (docs/DECISIONS.md explains the bound).
 
-`--run RUN` instead runs a trained controller (a run folder's mu.npz or best.npz)
-closed loop in both models, each reading its own mechanosensors, and reports what
-each body does (`closed_loop`). Closed-loop trajectories part ways within a few
-cycles, so this is a description, with no bound: it tells whether a behaviour seen
-in MuJoCo (for example a body that jumps and flips) also happens in the point-mass
-model under the same parameters.
+* sensors: on the same open-loop waves, each mechanosensor's time series (Eq. 12)
+  against the reference's, channel by channel (`sensors`, `SENSOR_BOUNDS`);
+* closed loop (`--closed-loop`): trained controllers of every kind, each model reading
+  its own sensors, for 20 s from the same start: the displacement ratio in the gait
+  bound, the grip pattern and every sensor channel's statistics (`closed_loop_gate`).
+  Its last output line is JSON, one entry per controller.
+
+`--run RUN` instead runs one trained controller (a run folder's mu.npz or best.npz)
+closed loop in both models and describes what each body does (`closed_loop`).
 """
 
 from __future__ import annotations
@@ -34,25 +37,27 @@ import mujoco
 import numpy as np
 
 from sensecpg_mj import cpg as cpg_lib
-from sensecpg_mj import gaits, model as model_lib
+from sensecpg_mj import model as model_lib, waves
 from sensecpg_mj.config import SEG_DAMPING, BodyConfig, CaterpillarConfig
 from sensecpg_mj.engine import Engine
 from sensecpg_mj.layout import Layout
 from sensecpg_mj.reference.pointmass import PointMassModel
-from sensecpg_mj.suite.caterpillar import DataIO, task_spec
+from sensecpg_mj.runtime import IO
+from sensecpg_mj.task import task_spec
 
 __all__ = ["rest", "relaxation", "rtts_step", "grip_pull", "grip_lift", "gait", "GAITS", "GAITS_NO_GRIP", "RATIO_BOUNDS",
+           "sensors", "SENSOR_BOUNDS", "SENSOR_GAITS", "closed_loop_compare", "closed_loop_gate", "CLOSED_LOOP_RUNS",
            "PITFALLS", "wave_displacements", "pitfalls", "closed_loop", "run_all", "main"]
 
 RATIO_BOUNDS = (0.8, 1.25)
 """Allowed ratio of MuJoCo's to the reference model's displacement in a gait. The
 two models differ by design in how contact and friction are resolved (MuJoCo's soft
-constraints against the paper's clamp-and-cancel rules), so the ratio is not 1; the
-bound is tight enough that putting back three of the known fidelity pitfalls moves
-some gait outside it (damping the full relative velocity, dropping the viscous
-term, rolling segments); `python -m sensecpg_mj.validate --pitfalls` shows it. The
-fourth, a springy z hold, changes the gaits by less than the bound and is tested
-directly by `grip_lift` (docs/DECISIONS.md)."""
+constraints against the paper's clamp-and-cancel rules), so the ratio is not exactly 1
+(it is within 1.3 % on every wave of `GAITS`); the bound is tight enough that putting back
+two of the known fidelity pitfalls moves some gait outside it (damping the full relative
+velocity, dropping the viscous term; `python -m sensecpg_mj.validate --pitfalls`). The two
+others change these gaits by less than the bound and are tested directly: a springy z hold
+by `grip_lift`, rolling segments by the segment probe (tests/test_model.py)."""
 
 # (task, lag): the open-loop waves compared; all are periodic (not chaotic) in both
 # models, as `python -m sensecpg_mj.stability --accuracy` shows.
@@ -80,7 +85,7 @@ class _Probe:
         self.d = mujoco.MjData(self.m)
         self.layout = Layout.from_model(self.m, cfg)
         self.cpg = cpg_lib.CPG(cfg, self.layout, 1)
-        self.io = DataIO(self.d)
+        self.io = IO.from_data(self.d)
         if in_air:
             self.d.qpos[self.layout.root_z] = 1.0
         mujoco.mj_forward(self.m, self.d)
@@ -258,7 +263,7 @@ def grip_lift(force: float = 0.5, seconds: float = 0.5) -> dict:
     steps = int(round(seconds / cfg.sim.control_dt))
     mj = _Probe(cfg)
     mj.reset(phases)
-    z0 = mj.positions()[mid, 1]
+    z0 = body.r_seg + cfg.sim.hold_clearance  # where MuJoCo's hold keeps it, off its soft contact
     mj.d.xfrc_applied[mj.layout.segment_body[mid], 2] = force
     mj.step(steps)
     lift_mj = float(mj.positions()[mid, 1] - z0)
@@ -301,7 +306,7 @@ def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None)
     contact model) and releases (set by the phase alone) are reported.
     """
     spec = task_spec(task, time_limit=seconds, body=body)
-    phases = gaits.travelling_wave(spec.config.body, lag=lag)
+    phases = waves.travelling_wave(spec.config.body, lag=lag)
     mj = Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases, record=True)
     ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
     g_mj, g_ref = mj.record["gripping"][:, 0], ref["gripping"][:, 0]
@@ -324,6 +329,177 @@ def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None)
             "bound": f"same grip sequence, same sign, ratio in {list(RATIO_BOUNDS)}", "ok": bool(ok)}
 
 
+SENSOR_GROUPS = {"T_s": "RTTS torque", "F_gx": "gripper x tension", "F_gz": "gripper z tension"}
+
+SENSOR_SETTLE_STEPS = 4
+"""Control steps around each touch-down and each grip's onset (in either model: from the
+step before to this many after) left out of the sensor comparison of open-loop waves. The
+reference stops a landing segment at once (its contact clamps z and zeroes the downward
+speed, so its neighbours' link dampers jerk the gripping segments' z tensions by up to 1 N
+in that step) and freezes a gripping segment's z at once; MuJoCo's soft contact stops it over
+a few milliseconds, a few millimetres deep, and its hold then brings a segment that grips as
+it lands to its held height over a few tens of milliseconds, the z tensions of it and its
+gripping neighbours swinging by up to about 1 N meanwhile (docs/DECISIONS.md, "The
+gripper"). The largest |F_gz| inside those windows is reported (`onset_peak_F_gz`)."""
+
+SENSOR_BOUNDS = {"T_s": 0.1, "F_gx": 0.2, "F_gz": 0.3}
+"""Open-loop waves, outside the settling windows: the largest RMS difference of a channel's
+time series between the two models, as a fraction of its group's RMS in the reference (the
+group: the N-2 RTTS torques, the N x tensions or the N z tensions; a group's scale, because
+a channel that the wave barely loads, such as the middle gripper's, has no scale of its
+own). Why these bounds: the gaits agree to 1 % with the grips in the same sequence, so the
+torques, set by the bending, agree to a few per cent of their scale; the tensions differ
+where a grip begins or ends a control step apart in the two models (a grip's onset waits for
+a touch-down, which MuJoCo's soft contact can shift by 0.01 s): a release a step early
+drops a tension that the other model still reads, for one step. The mean of every channel
+must also agree within `SENSOR_MEAN_BOUND` of the group's RMS. Reading F_gz with the hold
+fighting the contact (`hold_clearance=None`, sensecpg-mj 0.1) misses both by far."""
+
+SENSOR_MEAN_BOUND = 0.1
+
+
+def _sensor_groups(names: list[str]) -> dict[str, np.ndarray]:
+    return {g: np.array([i for i, n in enumerate(names) if n.startswith(g)]) for g in SENSOR_GROUPS}
+
+
+def _settling(events: np.ndarray, steps: int) -> np.ndarray:
+    """(T,) True from the control step before any segment's event (a rising edge of the (T, N)
+    bools: a touch-down or a grip's onset) to `steps` steps after it."""
+    g = np.asarray(events, dtype=bool)
+    onset = np.zeros(len(g), dtype=bool)
+    onset[1:] = (g[1:] & ~g[:-1]).any(axis=1)
+    out = onset.copy()
+    out[:-1] |= onset[1:]
+    for k in range(1, steps):
+        out[k:] |= onset[:-k]
+    return out
+
+
+def sensors(task: str, lag: float, seconds: float = 10.0, sim: dict | None = None) -> dict:
+    """An open-loop wave in both models: each sensor channel's time series against the
+    reference's (`SENSOR_BOUNDS`), outside the windows in which a new grip settles
+    (`SENSOR_SETTLE_STEPS`); `onset_peak` compares the largest |F_gz| inside them. `sim`
+    changes MuJoCo's numerics (a negative control)."""
+    spec = task_spec(task, time_limit=seconds, sim=sim)
+    phases = waves.travelling_wave(spec.config.body, lag=lag)
+    mj = Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases, record=True).record
+    ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
+    a, b = mj["mechanosensors"][:, 0], ref["mechanosensors"][:, 0]
+    settling = np.zeros(spec.n_control_steps + 1, dtype=bool)
+    for rec in (mj, ref):
+        for key in ("touching", "gripping"):
+            settling |= _settling(rec[key][:, 0], SENSOR_SETTLE_STEPS)
+    keep = ~settling
+    names = spec.sensor_names
+    channels, worst = [], {}
+    for group, idx in _sensor_groups(names).items():
+        scale = float(np.sqrt(np.mean(b[:, idx] ** 2)))
+        for i in idx:
+            rms = float(np.sqrt(np.mean((a[keep, i] - b[keep, i]) ** 2))) / scale
+            mean = abs(float(a[:, i].mean() - b[:, i].mean())) / scale
+            channels.append({"sensor": names[i], "rms_difference": rms, "mean_difference": mean,
+                             "ok": rms <= SENSOR_BOUNDS[group] and mean <= SENSOR_MEAN_BOUND})
+            worst[group] = max(worst.get(group, 0.0), rms)
+    gz = _sensor_groups(names)["F_gz"]
+    peak = {"mujoco": float(np.abs(a[settling][:, gz]).max()) if settling.any() else 0.0,
+            "reference": float(np.abs(b[settling][:, gz]).max()) if settling.any() else 0.0}
+    label = f"sensors {task} lag {lag}" + (" " + ",".join(f"{k}={v}" for k, v in sim.items()) if sim else "")
+    return {"name": label, "quantity": "worst RMS difference / group RMS", "mujoco": max(worst.values()),
+            "reference": 0.0, "worst": worst, "channels": channels, "settling_fraction": float(settling.mean()),
+            "onset_peak_F_gz": peak, "bound": f"per group {SENSOR_BOUNDS}, means within {SENSOR_MEAN_BOUND}",
+            "ok": all(c["ok"] for c in channels)}
+
+
+SENSOR_GAITS = (("crawl", 0.5), ("crawl", 1.0), ("condition_a", 1.0), ("condition_b", 1.57))
+
+# -- the closed loop -------------------------------------------------------------------------
+CLOSED_LOOP_SECONDS = 20.0
+
+CLOSED_LOOP_RUNS = (
+    "results-v0.2/crawl-sense/seed0", "results-v0.2/crawl-local/seed0", "results-v0.2/crawl-kuramoto/seed0",
+    "results/step-sense/seed0", "results/step-local/seed0", "results/step-kuramoto/seed0",
+    "results-v0.2/condition-a/seed0", "results-v0.2/condition-b/seed0", "results-v0.2/ground/seed0",
+)
+"""The trained controllers of the closed-loop gate: SenseCPG, LocalSenseCPG and Kuramoto on
+`crawl` and `climb_step`, and SenseCPG on the bodies A, B and the ground. The step
+controllers were trained on sensecpg-mj 0.1 (superseded); they are controllers of Table 1's
+body on the step all the same, which is what the gate needs."""
+
+GRIP_DUTY_BOUND = 0.1
+"""Closed loop: each segment's fraction of the time gripping may differ by this much."""
+CLOSED_SENSOR_MEAN_BOUND = 2 * SENSOR_MEAN_BOUND
+CLOSED_SENSOR_BOUNDS = {group: 2 * bound for group, bound in SENSOR_BOUNDS.items()}
+"""Closed loop: each channel's mean over the run may differ by `CLOSED_SENSOR_MEAN_BOUND`,
+and its 10th and 90th percentiles outside the settling windows of touch-downs and grip
+onsets (`SENSOR_SETTLE_STEPS`, each model its own) by these, as fractions of its group's
+RMS in the reference. Closed-loop trajectories are not compared step by step: a controller
+that switches on its sensors amplifies the models' small differences (a grip's onset a
+control step apart) into a phase offset that grows over the cycles, so the two series drift
+apart in time while describing the same gait. Their statistics, which describe the gait,
+must agree; the bounds are twice the open-loop waves' (`SENSOR_MEAN_BOUND`,
+`SENSOR_BOUNDS`), for that drift."""
+
+
+def closed_loop_compare(run_path, params: str = "mu", seconds: float = CLOSED_LOOP_SECONDS,
+                        sim: dict | None = None) -> dict:
+    """One trained controller closed loop in both models from the same start: the
+    displacement ratio (`RATIO_BOUNDS`), each segment's grip duty (`GRIP_DUTY_BOUND`) and each
+    sensor channel's mean and RMS (`CLOSED_SENSOR_BOUNDS`). `sim` changes MuJoCo's numerics."""
+    from sensecpg_mj.controllers import make_controller
+    from sensecpg_mj.training.evaluate import evaluation_spec, final_mu
+    from sensecpg_mj.training.run import RunFolder
+
+    run = RunFolder(run_path)
+    config = run.read_config()
+    theta = final_mu(run)[0] if params == "mu" else run.load_params("best.npz")[0]
+    spec = evaluation_spec(config, seconds)
+    if sim:
+        spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim=sim))
+    policy = make_controller(config["controller"], spec).policy(theta)
+    mj = Engine(spec, 1, threads=1).run(policy, record=True).record
+    ref = PointMassModel(spec.config, 1, hamper_sensor=spec.hamper_sensor).run(
+        lambda obs: policy(cpg_lib.Observation(**obs, copies=np.array([0]))), spec.n_control_steps)
+    dx_mj = float(mj["middle_x"][-1, 0] - mj["middle_x"][0, 0])
+    dx_ref = float(ref["middle_x"][-1, 0] - ref["middle_x"][0, 0])
+    ratio = dx_mj / dx_ref if dx_ref else math.nan
+    duty_mj, duty_ref = mj["gripping"][:, 0].mean(axis=0), ref["gripping"][:, 0].mean(axis=0)
+    grips_ok = bool(np.abs(duty_mj - duty_ref).max() <= GRIP_DUTY_BOUND)
+    a, b = mj["mechanosensors"][:, 0], ref["mechanosensors"][:, 0]
+    quiet = [~(_settling(r["touching"][:, 0], SENSOR_SETTLE_STEPS) | _settling(r["gripping"][:, 0], SENSOR_SETTLE_STEPS))
+             for r in (mj, ref)]
+    names = spec.sensor_names
+    worst = {"mean": 0.0, "spread": 0.0}
+    sensors_ok = True
+    for group, idx in _sensor_groups(names).items():
+        scale = max(float(np.sqrt(np.mean(b[:, idx] ** 2))), 1e-12)
+        for i in idx:
+            mean = abs(float(a[:, i].mean() - b[:, i].mean())) / scale
+            spread = float(np.abs(np.percentile(a[quiet[0], i], [10, 90])
+                                  - np.percentile(b[quiet[1], i], [10, 90])).max()) / scale
+            worst["mean"], worst["spread"] = max(worst["mean"], mean), max(worst["spread"], spread)
+            sensors_ok &= mean <= CLOSED_SENSOR_MEAN_BOUND and spread <= CLOSED_SENSOR_BOUNDS[group]
+    ratio_ok = bool(np.sign(dx_mj) == np.sign(dx_ref) and RATIO_BOUNDS[0] <= ratio <= RATIO_BOUNDS[1])
+    return {"run": str(run_path), "controller": config["controller"], "task": spec.name, "mujoco_m": dx_mj,
+            "reference_m": dx_ref, "ratio": ratio, "grip_duty_difference": float(np.abs(duty_mj - duty_ref).max()),
+            "sensor_mean_difference": worst["mean"], "sensor_spread_difference": worst["spread"],
+            "grips_ok": grips_ok, "sensors_ok": bool(sensors_ok), "ok": bool(ratio_ok and grips_ok and sensors_ok)}
+
+
+def closed_loop_gate(runs=CLOSED_LOOP_RUNS, seconds: float = CLOSED_LOOP_SECONDS, log=print,
+                     sim: dict | None = None) -> list[dict]:
+    """`closed_loop_compare` for each run; prints one row each."""
+    rows = []
+    log(f"{'run':<36} {'controller':<9} {'task':<12} {'mujoco':>8} {'reference':>9} {'ratio':>6} "
+        f"{'duty':>5} {'mean':>5} {'p10-90':>6}  ok")
+    for run in runs:
+        r = closed_loop_compare(run, seconds=seconds, sim=sim)
+        rows.append(r)
+        log(f"{r['run']:<36} {r['controller']:<9} {r['task']:<12} {r['mujoco_m']:>+8.3f} {r['reference_m']:>+9.3f} "
+            f"{r['ratio']:>6.3f} {r['grip_duty_difference']:>5.3f} {r['sensor_mean_difference']:>5.3f} "
+            f"{r['sensor_spread_difference']:>6.3f}  {'OK' if r['ok'] else 'FAIL'}")
+    return rows
+
+
 PITFALLS = {
     "reference damps the full relative velocity": ({}, {"damping": "full"}),
     "reference without the viscous term": ({}, {"viscous": False}),
@@ -338,7 +514,7 @@ def wave_displacements(task: str, lag: float, seconds: float = 10.0, sim: dict |
     `sim` changes MuJoCo's numerics and `reference` the point-mass model's options (a
     pitfall put back)."""
     spec = task_spec(task, time_limit=seconds, sim=sim)
-    phases = gaits.travelling_wave(spec.config.body, lag=lag)
+    phases = waves.travelling_wave(spec.config.body, lag=lag)
     dx_mj = float(Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases).returns[0])
     ref = PointMassModel(spec.config, 1, **(reference or {})).run(np.zeros(spec.action_size), spec.n_control_steps,
                                                                   phases=phases)
@@ -368,11 +544,11 @@ def closed_loop(run_path, params: str = "best", seconds: float = 20.0, damping: 
     MuJoCo and in the point-mass model: per model the middle segment's displacement, the
     highest a segment's centre rose above its rest height r_seg (over the body, and per
     segment from the tail, segment 0, to the head), the fraction of the time
-    the body was turned over, and the gait type (`sensecpg_mj.analysis.gait`). `damping`, if given,
+    the body was turned over, and the gait type (`sensecpg_mj.gait`). `damping`, if given,
     replaces the body's intersegment damper (`BodyConfig.seg_damping`) in both models:
     "axial" (the paper's Kelvin-Voigt element) or "full" (the whole relative velocity, as
     the authors' code does)."""
-    from sensecpg_mj.analysis import gait as gait_lib
+    from sensecpg_mj import gait as gait_lib
     from sensecpg_mj.controllers import make_controller
     from sensecpg_mj.training.evaluate import evaluation_spec, final_mu
     from sensecpg_mj.training.run import RunFolder
@@ -422,6 +598,10 @@ def run_all(seconds: float = 10.0, log=print, damping: str | None = None) -> lis
     for task, lag in GAITS_NO_GRIP:
         results.append(gait(task, lag, seconds, body={**NO_GRIP, **extra}))
         _row(results[-1], log)
+    if damping is None:
+        for task, lag in SENSOR_GAITS:
+            results.append(sensors(task, lag, seconds))
+            _row(results[-1], log)
     return results
 
 
@@ -437,10 +617,19 @@ def _row(r: dict, log) -> None:
                  f"{r['max_release_difference_s']:.2f} s")
     elif "analytic" in r:
         extra = f"analytic {_fmt(r['analytic'])}"
+    elif "worst" in r:
+        extra = "worst per group " + ", ".join(f"{k} {v:.3f}" for k, v in r["worst"].items())
     elif "max_difference" in r:
         extra = f"max difference {r['max_difference']:.4f}"
     log(f"{r['name']:<26} {r['quantity']:<36} mujoco {_fmt(r['mujoco']):>10}  reference {_fmt(r['reference']):>10}"
         f"  {'OK  ' if r['ok'] else 'FAIL'}  {extra}")
+
+
+
+def _strict_json(x) -> str:
+    """One strict JSON line (NaN and inf as null)."""
+    from sensecpg_mj.training.run import json_safe
+    return json.dumps(json_safe(x), allow_nan=False)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -450,6 +639,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="also print the results as one JSON line")
     parser.add_argument("--pitfalls", action="store_true",
                         help="instead, show how far each known fidelity pitfall moves the gait ratios")
+    parser.add_argument("--closed-loop", nargs="*", metavar="RUN", default=None,
+                        help="instead, the closed-loop gate: trained controllers (run folders; default: "
+                             "the gate's list, CLOSED_LOOP_RUNS) in both models for 20 s (--seconds)")
     parser.add_argument("--run", metavar="RUN",
                         help="instead, run this run folder's trained controller closed loop in both models "
                              "(flat-ground tasks; --seconds, default 10)")
@@ -464,6 +656,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--seconds must be positive")
     if args.pitfalls and args.damping is not None:
         parser.error("--damping applies to the gait comparisons and --run, not to --pitfalls")
+    if args.closed_loop is not None:
+        from sensecpg_mj.training.run import RunError
+        seconds = args.seconds if args.seconds != parser.get_default("seconds") else CLOSED_LOOP_SECONDS
+        try:
+            rows = closed_loop_gate(args.closed_loop or CLOSED_LOOP_RUNS, seconds)
+        except (RunError, ValueError, FileNotFoundError) as e:
+            parser.error(str(e))
+        print(_strict_json([{k: r[k] for k in ("run", "controller", "task", "mujoco_m", "reference_m", "ratio",
+                                             "sensors_ok", "grips_ok", "ok")} for r in rows]))
+        return 0 if all(r["ok"] for r in rows) else 1
     if args.run:
         from sensecpg_mj.training.run import RunError
         try:
@@ -478,16 +680,16 @@ def main(argv: list[str] | None = None) -> int:
                   f"{m['gait_type']}; highest rise per segment, tail to head: "
                   + " ".join(f"{z:.3f}" for z in m["highest_rise_per_segment_m"]) + " m")
         if args.json:
-            print(json.dumps(r))
+            print(_strict_json(r))
         return 0
     if args.pitfalls:
         rows = pitfalls(args.seconds)
         if args.json:
-            print(json.dumps(rows))
+            print(_strict_json(rows))
         return 0
     results = run_all(args.seconds, damping=args.damping)
     if args.json:
-        print(json.dumps(results))
+        print(_strict_json(results))
     return 0 if all(r["ok"] for r in results) else 1
 
 

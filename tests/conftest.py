@@ -5,14 +5,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import pytest
 
-from sensecpg_mj import gaits
+from sensecpg_mj import waves
 from sensecpg_mj.suite import task_spec
 
 
 @pytest.fixture
 def wave():
     """Initial phases of the default open-loop travelling wave for a body."""
-    return lambda body, **kw: gaits.travelling_wave(body, **kw)
+    return lambda body, **kw: waves.travelling_wave(body, **kw)
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ from sensecpg_mj.baselines import sb3  # noqa: E402
 from sensecpg_mj.baselines.env import make_env  # noqa: E402
 from sensecpg_mj.controllers import make_controller  # noqa: E402
 from sensecpg_mj.cpg import Observation  # noqa: E402
-from sensecpg_mj.suite.caterpillar import task_spec  # noqa: E402
+from sensecpg_mj.task import task_spec  # noqa: E402
 from sensecpg_mj.training.run import RunError  # noqa: E402
 
 
@@ -46,7 +46,7 @@ def test_the_agents_policy_is_the_tanh_linear_controller(algo):
     agent, _ = model.predict(f.astype(np.float32), deterministic=True)
     obs = Observation(mechanosensors=f, phases=np.zeros((4, 8)), positions=np.zeros((4, 5, 2)),
                       gripping=np.zeros((4, 5), bool), touching=np.zeros((4, 5), bool), hampered=np.zeros(4, bool),
-                      copies=np.arange(4))
+                      copies=np.arange(4), bending_angles=np.zeros((4, 3)))
     ours = ctrl.policy(np.repeat(theta[None], 4, axis=0))(obs) / spec.config.body.f_max
     np.testing.assert_allclose(ours, agent, atol=2e-6)
     env.close()

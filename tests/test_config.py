@@ -35,15 +35,23 @@ def test_counts_follow_eq_12():
 
 
 def test_named_variants():
+    # The text's k_RTTS (0.7, 3.0, 5.0) read as N/rad: the torque constant is 2 r_seg times it
     a = config.condition_a()
-    assert (a.k_rtts, a.k_seg) == (0.7, 20.0) and a.theta_max == 1.047
+    assert (a.k_rtts, a.k_seg) == (0.049, 20.0) and a.theta_max == 1.047
+    assert a.k_rtts < config.BodyConfig().k_rtts  # "weakened", as the text says
     b = config.condition_b()
-    assert (b.k_rtts, b.k_seg, b.theta_max, b.theta_min) == (3.0, 300.0, 1.570, -1.047)
+    assert (b.k_rtts, b.k_seg, b.theta_max, b.theta_min) == (0.21, 300.0, 1.570, -1.047)
     assert config.condition_b(theta_min=config.THETA_MIN_FIG8_CAPTION).theta_min == -1.407
     gc = config.ground_ceiling()
-    assert (gc.k_seg, gc.c_seg, gc.k_rtts) == (300.0, 10.0, 5.0)
+    assert (gc.k_seg, gc.c_seg, gc.k_rtts) == (300.0, 10.0, 0.35)
     assert math.isclose(gc.theta_grip, math.sin(math.pi / 4))
     assert math.isclose(gc.gripper_phase0, 1.5 * math.pi)
+    # the torque reading, the ablation: the text's numbers as they stand
+    assert config.condition_a(rtts_reading="torque").k_rtts == 0.7
+    assert config.variant("condition_b", rtts_reading="torque").k_rtts == 3.0
+    assert config.ground_ceiling(rtts_reading="torque").k_rtts == 5.0
+    with pytest.raises(ValueError, match="'force', 'torque'"):
+        config.condition_a(rtts_reading="newton")
     # everything not named stays Table 1
     for v in (a, b, gc):
         assert v.k_ts == 0.007 and v.m_seg == 0.003
@@ -130,12 +138,17 @@ def test_key_value_assignments_take_the_fields_types_and_refuse_bad_items():
             config.parse_assignments(BodyConfig, items, "--body")
 
 
-def test_the_stiff_bodies_get_a_finer_timestep_and_the_stiffest_stable_contact():
-    soft = {name: CaterpillarConfig(body=config.variant(name)) for name in ("table1", "condition_a")}
-    stiff = {name: CaterpillarConfig(body=config.variant(name)) for name in ("condition_b", "ground_ceiling")}
-    assert soft["table1"].timestep == 0.002 and soft["condition_a"].timestep == 0.001
-    assert all(c.contact_timeconst == 0.005 for c in soft.values())
-    assert all(c.timestep == 0.0005 and c.contact_timeconst == 2 * c.timestep for c in stiff.values())
+def test_the_timestep_and_the_contacts_follow_the_rtts_stiffness():
+    bodies = {name: CaterpillarConfig(body=config.variant(name)) for name in config.VARIANTS}
+    # the force reading's bodies: 2 ms for k_RTTS <= 0.1, 1 ms up to 1, all with 5 ms contacts
+    assert bodies["table1"].timestep == bodies["condition_a"].timestep == 0.002
+    assert bodies["condition_b"].timestep == bodies["ground_ceiling"].timestep == 0.001
+    assert all(c.contact_timeconst == 0.005 for c in bodies.values())
+    # the torque reading's stiff bodies get 0.5 ms and the stiffest stable contact
+    stiff = [CaterpillarConfig(body=config.variant(name, rtts_reading="torque"))
+             for name in ("condition_b", "ground_ceiling")]
+    assert all(c.timestep == 0.0005 and c.contact_timeconst == 2 * c.timestep for c in stiff)
+    assert CaterpillarConfig(body=config.variant("condition_a", rtts_reading="torque")).timestep == 0.001
     chosen = CaterpillarConfig(body=config.variant("condition_b"), sim=SimOptions(contact_timeconst=0.003))
     assert chosen.contact_timeconst == 0.003  # an explicit value wins
     with pytest.raises(ValueError, match="contact_timeconst"):
@@ -145,7 +158,7 @@ def test_the_stiff_bodies_get_a_finer_timestep_and_the_stiffest_stable_contact()
 def test_a_saved_none_timestep_is_read_with_the_rule_it_ran_with():
     for variant_name, then in (("table1", 0.002), ("condition_a", 0.001), ("condition_b", 0.001),
                                ("ground_ceiling", 0.0005)):
-        d = CaterpillarConfig(body=config.variant(variant_name)).to_dict()
+        d = CaterpillarConfig(body=config.variant(variant_name, rtts_reading="torque")).to_dict()
         d["sim"]["timestep"] = None
         assert CaterpillarConfig.from_dict(d).timestep == then, variant_name
 

@@ -16,7 +16,7 @@ def fake_obs(spec, p, rng, copies=None):
                        phases=rng.uniform(0, 10, size=(p, spec.config.body.n_oscillators)),
                        positions=np.zeros((p, n, 2)), gripping=np.zeros((p, n), bool),
                        touching=np.zeros((p, n), bool), hampered=np.zeros(p, bool),
-                       copies=np.arange(p) if copies is None else copies)
+                       copies=np.arange(p) if copies is None else copies, bending_angles=np.zeros((p, n - 2)))
 
 
 def test_parameter_counts():

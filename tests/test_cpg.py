@@ -8,10 +8,11 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from sensecpg_mj import cpg as cpg_lib
-from sensecpg_mj import model
+from sensecpg_mj import config, model
+from sensecpg_mj.model import initial_positions
 from sensecpg_mj.config import BodyConfig, CaterpillarConfig
 from sensecpg_mj.layout import Layout
-from sensecpg_mj.suite.caterpillar import DataIO
+from sensecpg_mj.runtime import IO
 
 
 def setup(cfg=None, hamper=False):
@@ -33,7 +34,7 @@ def eq_1(phi, f_cos, f_sin, omega):  # the paper's Eq. (1)
 
 def test_rtts_targets_span_warping_to_bending():
     cfg, m, d, lay, c = setup()
-    io = DataIO(d)
+    io = IO.from_data(d)
     for phi, target in [(0.0, -1.047), (math.pi, 1.047), (math.pi / 2, 0.0)]:
         c.reset(io, np.concatenate([np.full(3, phi), np.zeros(5)]))
         np.testing.assert_allclose(d.ctrl[lay.rtts_actuator], target, atol=1e-12)
@@ -49,7 +50,7 @@ def test_action_layout_and_sensor_names():
 
 def test_phases_follow_eq_1_and_targets_eq_11():
     cfg, m, d, lay, c = setup()
-    io = DataIO(d)
+    io = IO.from_data(d)
     c.reset(io)
     rng = np.random.default_rng(0)
     phi = c.phases.copy()
@@ -64,7 +65,7 @@ def test_phases_follow_eq_1_and_targets_eq_11():
 
 def test_actions_are_clipped_and_checked():
     _, _, d, _, c = setup()
-    c.reset(DataIO(d))
+    c.reset(IO.from_data(d))
     np.testing.assert_array_equal(c.check_action(np.full(16, 5.0)), np.ones((1, 16)))
     np.testing.assert_array_equal(c.check_action(np.full(16, -5.0)), -np.ones((1, 16)))
     with pytest.raises(ValueError, match=r"shape \(15,\), expected \(16,\)"):
@@ -78,7 +79,7 @@ def test_actions_are_clipped_and_checked():
 def test_gripper_rule(grip_phases, lifted):
     """Grip while sin(phi_grip) <= theta_grip, starting only on the substrate."""
     cfg, m, d, lay, c = setup()
-    io = DataIO(d)
+    io = IO.from_data(d)
     lifted = np.array(lifted)
     # lift chosen segments 5 mm off the ground by raising the whole body and resting the others
     # is not possible kinematically; instead move the collision state through xpos directly.
@@ -93,17 +94,21 @@ def test_gripper_rule(grip_phases, lifted):
     expect_dx = np.where(wants & ~lifted, cfg.body.c_grip, np.where(~lifted, cfg.body.eta_viscosity, 0.0))
     np.testing.assert_array_equal(d.ctrl[lay.damper_x], expect_dx)
     np.testing.assert_array_equal(d.eq_active[lay.hold_eq].astype(bool), wants & ~lifted)
-    # the anchors of new grips sit at the segments, the z holds' anchors right below them
+    # the anchors of new grips sit hold_clearance above the segments' resting height: the x
+    # spring's a tendon's length ahead of the segment, the z hold's as far below it
     held = c.gripping[0]
     pos = lay.segment_positions(d.qpos[None])[0]
-    np.testing.assert_allclose(d.mocap_pos[lay.anchor_mocap][held][:, [0, 2]], pos[held], atol=1e-15)
-    below = pos[held] - [0.0, model.HOLD_LENGTH]
+    want = np.stack([pos[held, 0], np.full(held.sum(), cfg.body.r_seg + cfg.sim.hold_clearance)], axis=1)
+    np.testing.assert_allclose(c.anchors[0, held], want, atol=1e-15)
+    ahead = want + [model.HOLD_LENGTH, 0.0]
+    np.testing.assert_allclose(d.mocap_pos[lay.anchor_mocap][held][:, [0, 2]], ahead, atol=1e-12)
+    below = want - [0.0, model.HOLD_LENGTH]
     np.testing.assert_allclose(d.mocap_pos[lay.hold_mocap][held][:, [0, 2]], below, atol=1e-12)
 
 
 def test_a_held_grip_survives_leaving_the_contact_band():
     cfg, m, d, lay, c = setup()
-    io = DataIO(d)
+    io = IO.from_data(d)
     c.reset(io, np.concatenate([np.zeros(3), np.full(5, 1.5 * math.pi)]))  # all grip
     assert c.gripping.all()
     d.xpos[lay.segment_body, 2] += 0.01  # out of the touch band
@@ -120,7 +125,7 @@ def test_gripper_tension_balances_a_pull():
     """With no weight (so no friction), a pull of 0.05 N on a body held by one gripper reads
     F_gx = -0.05 N on that gripper, the deflection is F / k_grip and F_gz is zero."""
     cfg, m, d, lay, c = setup(CaterpillarConfig(body=BodyConfig(k_rtts=0.0, g=0.0)))
-    io = DataIO(d)
+    io = IO.from_data(d)
     hold = np.r_[0.5, 0.5, 1.5, 0.5, 0.5] * math.pi  # only segment 2 grips
     c.reset(io, np.concatenate([np.zeros(3), hold]))
     np.testing.assert_array_equal(c.gripping[0], [False, False, True, False, False])
@@ -145,22 +150,74 @@ def test_a_gripping_segment_holds_its_z(kind):
     its weight), it stays within a fraction of a millimetre and F_gz reads the pull."""
     from sensecpg_mj.config import Terrain
     cfg, m, d, lay, c = setup(CaterpillarConfig(body=BodyConfig(k_rtts=0.0), terrain=Terrain(kind=kind)))
-    io = DataIO(d)
+    io = IO.from_data(d)
     hold = np.r_[0.5, 0.5, 1.5, 0.5, 0.5] * math.pi
     c.reset(io, np.concatenate([np.zeros(3), hold]))
-    z0 = lay.segment_positions(d.qpos[None])[0, 2, 1]
     sign = model.substrate_sign(cfg)
+    z0 = initial_positions(cfg)[2][1] + sign * cfg.sim.hold_clearance  # where the grip holds it
     pull = 0.5
     d.xfrc_applied[lay.segment_body[2], 2] = sign * pull  # away from the substrate
-    for _ in range(50):
+    fz, zs = [], []
+    for k in range(200):
         c.phases[0, 3:] = hold
         c.apply(io, np.zeros((1, 16)))
         mujoco.mj_step(m, d, cfg.n_substeps)
-    f = c.observe(io).mechanosensors[0]
-    z = lay.segment_positions(d.qpos[None])[0, 2, 1]
-    assert abs(z - z0) < 2e-4
+        if k >= 100:  # the last second: the hold at two timesteps chatters by about 10 um
+            fz.append(c.observe(io).mechanosensors[0, 8 + 2])
+            zs.append(lay.segment_positions(d.qpos[None])[0, 2, 1])
+    assert np.abs(np.array(zs) - z0).max() < 2e-4
     weight = cfg.body.m_seg * cfg.body.g
     # the gripper pulls towards the substrate against the pull, less the segment's weight
     # on the ground; on the ceiling it carries the whole body, which hangs from it
     expect = pull + 5 * weight if kind == "ceiling" else pull - weight
-    assert f[8 + 2] == pytest.approx(-expect, rel=0.02)
+    assert np.mean(fz) == pytest.approx(-expect, rel=0.02)
+
+
+def _grip_all_at_rest(kind: str, seconds: float = 1.0):
+    """The body with no drive, every gripper holding, for `seconds`: (cfg, model, data,
+    layout, cpg, mechanosensors)."""
+    from sensecpg_mj.config import Terrain
+    body = config.ground_ceiling(5) if kind == "ceiling" else BodyConfig()
+    body = body.replace(k_rtts=0.0, omega=1e-9, gripper_phase0=1.5 * math.pi)
+    cfg, m, d, lay, c = setup(CaterpillarConfig(body=body, terrain=Terrain(kind=kind)))
+    io = IO.from_data(d)
+    c.reset(io)
+    assert c.gripping.all()
+    for _ in range(int(round(seconds / cfg.sim.control_dt))):
+        c.observe(io)
+        c.apply(io, np.zeros((1, 16)))
+        mujoco.mj_step(m, d, cfg.n_substeps)
+    return cfg, m, d, lay, c, c.observe(io).mechanosensors[0]
+
+
+@pytest.mark.parametrize("kind", ["flat", "ceiling"])
+def test_a_gripped_segment_at_rest_reads_its_weight(kind):
+    """The paper cancels the z force of a gripping segment, so at rest F_gz is the force that
+    carries its weight: +m g on the ground, -m g on the ceiling (the substrate frame, positive
+    away from the substrate), with no contact and so no contact force sharing the load."""
+    cfg, m, d, lay, c, f = _grip_all_at_rest(kind)
+    weight = cfg.body.m_seg * cfg.body.g
+    sign = 1.0 if kind == "flat" else -1.0
+    np.testing.assert_allclose(f[8:13], sign * weight, rtol=1e-3)
+    np.testing.assert_allclose(f[3:8], 0.0, atol=1e-9)
+    assert d.ncon == 0, "a gripping segment must not touch its substrate"
+
+
+def test_no_friction_acts_on_a_gripping_segment():
+    """A gripped body pushed along x is held by the grippers' springs alone: the contacts,
+    and with them friction, are off, so each gripper carries the push's share exactly
+    (F_gx = -F / N) and the body deflects by F / (N k_grip)."""
+    cfg, m, d, lay, c, _ = _grip_all_at_rest("flat", 0.2)
+    io = IO.from_data(d)
+    push = 0.05
+    d.xfrc_applied[lay.segment_body, 0] = push / 5
+    x0 = lay.segment_positions(d.qpos[None])[0, :, 0].copy()
+    for _ in range(100):
+        c.observe(io)
+        c.apply(io, np.zeros((1, 16)))
+        mujoco.mj_step(m, d, cfg.n_substeps)
+        assert d.ncon == 0
+    f = c.observe(io).mechanosensors[0]
+    np.testing.assert_allclose(f[3:8], -push / 5, rtol=2e-3)
+    moved = lay.segment_positions(d.qpos[None])[0, :, 0] - x0
+    np.testing.assert_allclose(moved, push / 5 / cfg.body.k_grip, rtol=0.02)

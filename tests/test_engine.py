@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sensecpg_mj import engine, suite
+from sensecpg_mj import engine, model, suite
 
 
 def linear_policies(spec, p, seed, scale=1.0):
@@ -148,11 +148,13 @@ def test_a_body_pushed_through_the_ground_is_a_divergence_in_engine_and_suite():
 
 
 def test_the_contact_failure_pgpe_found_in_condition_b_is_caught_and_gone_with_the_stiff_contacts():
-    """A condition-B sample that PGPE found (epoch 56, seed 0) with 1 ms steps and 5 ms
-    contacts: it drives segments through the ground from t = 20.5 s, and the energy that
-    releases threw the body into the air, 271 m forward in 100 s (its reward then). The detector
-    stops it there; with today's defaults for the body (0.5 ms, contacts of two steps)
-    the same controller keeps every centre within 1 cm of its rest height."""
+    """A condition-B sample that PGPE found (epoch 56, seed 0) under the torque reading of
+    k_RTTS (3 N m/rad), with 1 ms steps and 5 ms contacts: it drives segments through the
+    ground, and the energy that released threw the body 271 m forward in 100 s (its reward
+    then). The detector stops the copy and its return is NaN, and the last recorded state
+    is a segment's centre past the substrate; with the stiff contacts that the rule gives
+    this body (0.5 ms, contacts of two steps) the same controller keeps every centre within
+    1 cm of its rest height."""
     import json
     import pathlib
 
@@ -160,14 +162,35 @@ def test_the_contact_failure_pgpe_found_in_condition_b_is_caught_and_gone_with_t
     from sensecpg_mj.suite import TaskSpec
 
     d = json.loads((pathlib.Path(__file__).parent / "data" / "condition_b_contact_failure.json").read_text())
-    then = TaskSpec.from_dict({**d["task"], "time_limit": 21.0})
+    then = TaskSpec.from_dict({**d["task"], "time_limit": 60.0})
     assert then.config.timestep == 0.001 and then.config.contact_timeconst == 0.005
-    now = suite.task_spec("condition_b", time_limit=21.0)
+    assert then.config.body.k_rtts == 3.0
+    now = suite.task_spec("condition_b", time_limit=21.0, body={"k_rtts": 3.0})
     assert now.config.timestep == 0.0005 and now.config.contact_timeconst == 0.001
     theta = np.array(d["theta"])
-    r_then = engine.Engine(then, 1, threads=1).run(make_controller(d["controller"], then).policy(theta))
-    assert r_then.diverged_at[0] == 2050 and np.isnan(r_then.returns[0])
+    r_then = engine.Engine(then, 1, threads=1).run(make_controller(d["controller"], then).policy(theta), record=True)
+    assert r_then.diverged[0] and np.isnan(r_then.returns[0])
+    k = r_then.diverged_at[0] + 1  # the state that the detector saw
+    assert model.through_substrate(then.config, r_then.record["positions"][k])[0]
+    assert not model.through_substrate(then.config, r_then.record["positions"][:k, 0]).any()
     r_now = engine.Engine(now, 1, threads=1).run(make_controller(d["controller"], now).policy(theta), record=True)
     assert not r_now.diverged.any() and np.isfinite(r_now.returns).all()
     z = r_now.record["positions"][:, 0, :, 1]
     assert now.config.body.r_seg - z.min() < 0.01
+
+
+def test_the_env_and_the_engine_observe_the_same_keys_shapes_and_dtypes():
+    """One observation builder: a single-env policy reads in the engine what it reads in the
+    suite (`engine.per_copy`), bending angles included."""
+    from sensecpg_mj.runtime import OBSERVATION_KEYS
+    spec = suite.task_spec("crawl", time_limit=0.05)
+    env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 0.05})
+    ts = env.reset()
+    env_obs = ts.observation
+    seen = []
+    engine.Engine(spec, 2, threads=1).run(engine.per_copy([lambda o: seen.append(o) or np.zeros(16)] * 2))
+    assert list(env_obs) == list(OBSERVATION_KEYS) == list(seen[0])
+    for key in OBSERVATION_KEYS:
+        assert seen[0][key].shape == env_obs[key].shape and seen[0][key].dtype == env_obs[key].dtype, key
+        env.observation_spec()[key].validate(seen[0][key])
+    np.testing.assert_array_equal(seen[0]["bending_angles"], env_obs["bending_angles"])

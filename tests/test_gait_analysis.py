@@ -1,4 +1,4 @@
-"""Gait measures (sensecpg_mj.analysis.gait) on synthetic and simulated episodes."""
+"""Gait measures (sensecpg_mj.gait) on synthetic and simulated episodes."""
 
 import math
 
@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from sensecpg_mj import gaits
-from sensecpg_mj.analysis import gait
+from sensecpg_mj import waves
+from sensecpg_mj import gait
 from sensecpg_mj.engine import Engine
 from sensecpg_mj.suite import task_spec
 
@@ -107,7 +107,7 @@ def test_the_simulated_wave_is_measured():
     paper's point-mass model's touches give for the same wave."""
     from sensecpg_mj.reference.pointmass import PointMassModel
     spec = task_spec("crawl", time_limit=20.0)
-    phases = gaits.travelling_wave(spec.config.body)
+    phases = waves.travelling_wave(spec.config.body)
     r = Engine(spec, 1, 1).run(np.zeros(16), phases=phases, record=True)
     f = gait.gait_frequency(r.record["phases"][:, 0], r.record["time"], n_rtts=3)
     assert f == pytest.approx(3.14 / (2 * math.pi), rel=1e-9)  # no feedback: every oscillator at omega

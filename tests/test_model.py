@@ -35,7 +35,7 @@ def test_committed_models_load_and_have_a_following_camera(fname):
     n = model.STANDARD_MODELS[fname]().body.n_segments
     assert m.nq == m.nv == 2 * n  # the 2N degrees of freedom of N planar point masses
     # RTTS and x dampers; per gripper an x spring and a z hold, each with a mocap anchor
-    assert m.nu == (n - 2) + n and m.neq == 2 * n and m.nmocap == 2 * n and m.ntendon == n
+    assert m.nu == (n - 2) + n and m.neq == 2 * n and m.nmocap == 2 * n and m.ntendon == 2 * n  # x springs, z holds
     cam = m.camera("side")
     assert cam.mode[0] == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -95,7 +95,7 @@ def test_the_full_dampers_tendons_measure_each_links_world_angle(n, kind, seed):
     angle, length = measure()
     # turning about +y lowers +x; the tendons sum angles unwrapped, the arctan wraps them
     np.testing.assert_allclose(np.angle(np.exp(1j * (length - length0 + angle - angle0))), 0.0, atol=1e-9)
-    assert compile_(CaterpillarConfig(body=BodyConfig(n_segments=n)))[0].ntendon == n  # the z holds only
+    assert compile_(CaterpillarConfig(body=BodyConfig(n_segments=n)))[0].ntendon == 2 * n  # the grippers only
 
 
 @pytest.mark.parametrize("seg_damping", ["axial", "full"])
@@ -156,8 +156,9 @@ def test_body_rests_on_the_substrate():
         cfg = CaterpillarConfig(body=config.ground_ceiling() if kind == "ceiling" else BodyConfig(k_rtts=0.0),
                                 terrain=Terrain(kind=kind))
         m, d, lay = compile_(cfg)
-        if kind == "ceiling":  # hold on with every gripper, as the ceiling task starts
+        if kind == "ceiling":  # hold on with every gripper (x spring and z hold), as the ceiling task starts
             d.eq_active[lay.grip_eq] = 1
+            d.eq_active[lay.hold_eq] = 1
             d.ctrl[lay.rtts_actuator] = 0.0
         mujoco.mj_step(m, d, 2500)  # 5 s
         pos = lay.segment_positions(d.qpos[None])[0]
@@ -190,6 +191,7 @@ def test_a_turned_segment_slides_instead_of_rolling():
 
 
 def test_weld_and_connect_grippers_are_the_same_constraint(wave):
+    """The 3-D x springs of sensecpg-mj 0.1 (the default is now a tendon along x)."""
     from sensecpg_mj.engine import Engine
     from sensecpg_mj.suite import task_spec
     out = []
@@ -223,7 +225,7 @@ def test_internal_forces_conserve_momentum_in_the_air(wave):
     body wiggles but its centre of mass stays at rest, up to the integrator's first-order
     error (semi-implicit Euler in joint coordinates), which halves with the timestep."""
     from sensecpg_mj.cpg import CPG
-    from sensecpg_mj.suite.caterpillar import DataIO
+    from sensecpg_mj.runtime import IO
 
     def drift(dt):
         cfg = CaterpillarConfig(body=BodyConfig(g=0.0, theta_grip=-1.0), sim=SimOptions(timestep=dt))
@@ -231,7 +233,7 @@ def test_internal_forces_conserve_momentum_in_the_air(wave):
         d.qpos[lay.root_z] = 1.0
         mujoco.mj_forward(m, d)
         c = CPG(cfg, lay, 1)
-        io = DataIO(d)
+        io = IO.from_data(d)
         c.reset(io, wave(cfg.body))
         root = lay.segment_body[cfg.body.middle]
         com0 = d.subtree_com[root].copy()

@@ -16,7 +16,7 @@ pytestmark = pytest.mark.xdist_group("ray")
 
 from sensecpg_mj import cli  # noqa: E402
 from sensecpg_mj.training import backends  # noqa: E402
-from sensecpg_mj.suite.caterpillar import task_spec  # noqa: E402
+from sensecpg_mj.task import task_spec  # noqa: E402
 from sensecpg_mj.training.trainer import TrainSettings, train  # noqa: E402
 
 SMALL = dict(episode_seconds=0.5, pairs=2, evaluate=False)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from sensecpg_mj import bench, engine, gaits, render, stability
+from sensecpg_mj import bench, engine, render, stability, waves
 from sensecpg_mj.model import GRIPPING_RGBA
 from sensecpg_mj.suite import task_spec
 
@@ -13,7 +13,7 @@ from sensecpg_mj.suite import task_spec
 @pytest.mark.parametrize("task", ["crawl", "climb_step", "ceiling"])
 def test_frames_show_the_body_and_the_substrate(task):
     spec = task_spec(task, time_limit=0.5)
-    r = engine.Engine(spec, 1, 1).run(np.zeros(spec.action_size), phases=gaits.travelling_wave(spec.config.body),
+    r = engine.Engine(spec, 1, 1).run(np.zeros(spec.action_size), phases=waves.travelling_wave(spec.config.body),
                                       record=True)
     frames = render.render_frames(spec, r.record["qpos"][[0, -1], 0], r.record["gripping"][[0, -1], 0],
                                   width=160, height=90)
@@ -38,6 +38,25 @@ def test_gripping_segments_are_dark_green(tmp_path):
     assert dark_green.mean() > 0.005
     path = render.render_rollout(spec, r.record, tmp_path / "v.mp4", width=160, height=96)
     assert path.exists() and path.stat().st_size > 1000
+    video = render.read_video(path)  # this project's reader reads what it writes
+    assert video.shape[1:] == (96, 160, 3) and len(video) >= 3
+
+
+def test_the_substrate_shows_motion_and_the_links_are_drawn():
+    """A checkered substrate with distance marks, so that forward motion shows in a camera
+    that follows the body, and links visible between the drawn segments."""
+    from sensecpg_mj.model import MARK_RGBA, SUBSTRATE_RGB2, SUBSTRATE_RGBA
+    spec = task_spec("crawl", time_limit=0.1)
+    model = __import__("mujoco").MjModel.from_xml_string(spec.xml())
+    assert model.ntex >= 2 and sum(model.geom(i).name.startswith("mark") for i in range(model.ngeom)) > 10
+    frame = render.render_frames(spec, np.zeros((1, model.nq)), np.zeros((1, 5), bool), width=320, height=180)[0]
+    px = frame.reshape(-1, 3).astype(float)
+    near = {name: (np.linalg.norm(px - 255 * np.array([float(v) for v in rgba.split()[:3]]), axis=1) < 45).mean()
+            for name, rgba in (("light", SUBSTRATE_RGBA), ("dark", SUBSTRATE_RGB2), ("mark", MARK_RGBA))}
+    assert near["light"] > 0.02 and near["dark"] > 0.02, near  # both checker browns in view
+    assert near["mark"] > 0.0005, near
+    link = np.array(model.mat_rgba[model.material("link").id][:3]) * 255
+    assert (np.linalg.norm(px - link, axis=1) < 40).mean() > 0.0005, "no link in view"
 
 
 def test_render_rejects_mismatched_inputs():

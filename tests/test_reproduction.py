@@ -14,9 +14,9 @@ from sensecpg_mj.controllers import TanhLinear
 from sensecpg_mj.cpg import Observation
 from sensecpg_mj.reproduction import plan as plan_lib
 from sensecpg_mj.reproduction.report import write_report
-from sensecpg_mj.reproduction.sweep import parse_heights, sweep_step
+from sensecpg_mj.reproduction.step_sweep import parse_heights, sweep_step
 from sensecpg_mj.training.evaluate import evaluate
-from sensecpg_mj.training.run import RunError, RunFolder
+from sensecpg_mj.training.run import RunError, RunFolder, superseded
 from sensecpg_mj.training.trainer import TrainSettings, train
 
 SMALL = dict(episode_seconds=0.5, threads=2, eval_seconds=2.0)  # the paper's PGPE settings: other ones are ablations
@@ -79,7 +79,7 @@ def test_run_plan_resumes_and_skips_what_is_finished(tmp_path, monkeypatch):
 def _fake_run(folder: pathlib.Path, seconds: list[float], finished: bool) -> None:
     folder.mkdir(parents=True)
     rows = ["epoch,mean,max,best,sigma_mean,seconds,diverged"]
-    rows += [f"{i},0,0,0,1,{s},0" for i, s in enumerate(seconds)]
+    rows += [f"{i},0,0,0,1,{s},0" for i, s in enumerate(seconds, start=1)]  # as the trainer numbers them
     (folder / "metrics.csv").write_text("\n".join(rows) + "\n")
     if finished:
         (folder / "report.json").write_text("{}")
@@ -165,12 +165,17 @@ def test_list_shows_a_stopped_ablation_and_its_command_continues_it_exactly(tmp_
     assert (stopped / "report.json").exists() and "stopped mid-way" not in listed()
 
 
-def test_a_run_with_a_setting_the_command_line_lacks_gets_no_command(tmp_path):
-    from sensecpg_mj.training.trainer import TrainSettings, resume_command, train
-    run = train(TrainSettings("crawl-sense", epochs=1, pairs=2, episode_seconds=0.5, baseline_gamma=0.5,
+def test_a_baseline_gamma_ablation_resumes_from_its_command(tmp_path):
+    """--baseline-gamma is on the command line, so the run's resume command carries it."""
+    from sensecpg_mj.training.trainer import TrainSettings, resume_command, run_label, train
+    run = train(TrainSettings("crawl-sense", epochs=1, pairs=2, episode_seconds=0.5, baseline_gamma=0.99,
                               evaluate=False, out=str(tmp_path / "r")), progress=False)
-    with pytest.raises(ValueError, match="baseline_gamma=0.5.*TrainSettings"):
-        resume_command(run.read_config(), run.path)
+    config = run.read_config()
+    words = resume_command(config, run.path).split()
+    assert words[words.index("--baseline-gamma") + 1] == "0.99"
+    assert "(baseline_gamma=0.99" in run_label(config)
+    assert cli.main(words[1:-1] + ["--epochs", "2", "--resume", "--quiet", "--threads", "1", "--no-evaluate"]) == 0
+    assert RunFolder(run.path).load_checkpoint()["epoch"] == 2
 
 
 # -- the baselines' policy on the engine --------------------------------------------------
@@ -187,7 +192,7 @@ def test_tanh_linear_is_f_max_tanh_of_w_f_plus_b(crawl_spec):
     f = rng.normal(size=(2, m))
     obs = Observation(mechanosensors=f, phases=np.zeros((2, 8)), positions=np.zeros((2, 5, 2)),
                       gripping=np.zeros((2, 5), bool), touching=np.zeros((2, 5), bool), hampered=np.zeros(2, bool),
-                      copies=np.arange(2))
+                      copies=np.arange(2), bending_angles=np.zeros((2, 3)))
     out = c.policy(np.stack([theta, 0 * theta]))(obs)
     np.testing.assert_allclose(out[0], crawl_spec.config.body.f_max * np.tanh(w @ f[0] + b))
     np.testing.assert_array_equal(out[1], 0.0)
@@ -244,7 +249,7 @@ def _as_paper_setting(run_path):
     """Relabel a small test run (short episodes) as if it had the paper's episode and
     evaluation lengths, which would be too slow here: the report treats runs with other
     lengths as ablations, not as seeds of the paper's experiment."""
-    from sensecpg_mj.suite.caterpillar import TASK_LENGTHS
+    from sensecpg_mj.task import TASK_LENGTHS
     from sensecpg_mj.training.presets import PRESETS
 
     path = pathlib.Path(run_path) / "config.json"
@@ -339,6 +344,9 @@ def test_report_of_an_empty_folder_is_a_clear_error(tmp_path, capsys):
 
 
 # -- the committed results ------------------------------------------------------------------
+RESULTS = ("results", "results-v0.2")
+"""The folders of committed runs. Runs recorded before `PHYSICS_VERSION` are superseded:
+trained on a model since changed, they are not expected to evaluate to their reports."""
 ALL_RESULTS = os.environ.get("SENSECPG_CHECK_ALL_RESULTS") == "1"
 """Re-evaluate every committed run, not only one seed a folder (two 100 s episodes a run)."""
 
@@ -348,16 +356,17 @@ def _committed_runs(every: bool = ALL_RESULTS):
     the highest seed of each results folder (a preset or an ablation: the seed a sitting
     added last), or with SENSECPG_CHECK_ALL_RESULTS=1 every seed (about 17 s of one core's
     time a run on this 2-core machine)."""
-    runs = sorted((p.parent for p in (REPO / "results").glob("*/seed*/report.json")
+    runs = sorted((p.parent for folder in RESULTS for p in (REPO / folder).glob("*/seed*/report.json")
                    if (p.parent / "best.npz").exists() and (p.parent / "mu.npz").exists()
-                   and not p.parent.parent.name.startswith(("crawl40", "crawl80"))),
-                  key=lambda r: (r.parent.name, int(r.name.removeprefix("seed"))))
+                   and not p.parent.parent.name.startswith(("crawl40", "crawl80"))
+                   and not superseded(json.loads((p.parent / "config.json").read_text()))),
+                  key=lambda r: (r.parent.parent.name, r.parent.name, int(r.name.removeprefix("seed"))))
     if not every:
         runs = [r for i, r in enumerate(runs) if i == len(runs) - 1 or runs[i + 1].parent != r.parent]
     return [r.relative_to(REPO).as_posix() for r in runs]
 
 
-@pytest.mark.skipif(not _committed_runs(), reason="no committed 5-segment results yet")
+@pytest.mark.skipif(not _committed_runs(), reason="no committed 5-segment results of today's physics yet")
 @pytest.mark.parametrize("committed", _committed_runs() or ["none"])
 def test_a_committed_best_npz_evaluates_to_the_number_in_its_report(committed, tmp_path):
     """Re-running the evaluation of committed parameters gives the committed report."""
@@ -485,3 +494,14 @@ def test_every_figure_and_video_a_document_names_is_committed(doc):
                if not (REPO / "docs" / n.removeprefix("docs/")).exists() and not (REPO / n).exists()]
     assert not missing, f"{doc} names files that are not there (rerun `sensecpg report results/ --out docs/` " \
                         f"and point the prose at the figures it wrote): {missing}"
+
+
+def test_runs_recorded_before_the_physics_version_are_superseded():
+    """The runs committed before 0.2.0 were trained with the gripper's z hold fighting the
+    contact, and the body conditions' k_RTTS read as torques: they are marked superseded."""
+    assert superseded({"versions": {"sensecpg_mj": "0.1.0"}})
+    assert superseded({})
+    assert not superseded({"versions": {"sensecpg_mj": "0.2.0"}})
+    assert not superseded({"versions": {"sensecpg_mj": "0.10.1"}})
+    old = [p for p in (REPO / "results").glob("*/seed*/config.json")]
+    assert old and all(superseded(json.loads(p.read_text())) for p in old)

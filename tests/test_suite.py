@@ -54,7 +54,7 @@ def test_every_task_loads_and_steps(task, n, episode, sensors):
 def test_variants_reach_the_physics():
     env = suite.load("caterpillar", "condition_b")
     m = env.physics.model
-    assert m.actuator("rtts1").gainprm[0] == pytest.approx(3.0)
+    assert m.actuator("rtts1").gainprm[0] == pytest.approx(3.0 * 2 * 0.035)  # 3.0 N/rad, as a torque constant
     assert m.actuator("rtts1").ctrlrange[1] == pytest.approx(1.570)
     assert m.joint("link0").stiffness[0] == pytest.approx(300.0)
     env = suite.load("caterpillar", "crawl", task_kwargs={"body": {"k_seg": 42.0}, "sim": {"timestep": 0.001}})
@@ -177,9 +177,47 @@ def test_the_step_blocks_the_head_and_raises_the_hamper_flag(wave):
     # the flag is exactly Eq. (14) evaluated at the head
     hampered = (head[:, 1] <= t.height(head[:, 0] + spec.config.sim.touch_tolerance) + 0.035 - t.eps_hampered)
     np.testing.assert_array_equal(flag.astype(bool), hampered)
-    # on the flat ground before the step the head of this wave sinks less than eps_hampered,
-    # so the flag stays 0 there, as under the paper's hard contact (trained gaits that press
-    # harder do raise it off the face: docs/DECISIONS.md, "The hamper flag")
+    # on the flat ground before the step the head of this wave sinks more than eps_hampered
+    # only in the control step of a landing (MuJoCo's soft contact; 1.2 mm at most here), so
+    # the flag, which the paper's hard contact never raises there, fires in few steps
+    # (trained gaits that press harder raise it more: docs/DECISIONS.md, "The hamper flag")
     flat = head[:, 0] < t.step_x - 0.02
-    assert flat.sum() > 100 and flag[flat].max() == 0.0
-    assert (0.035 - head[flat, 1]).max() < t.eps_hampered  # r_seg = 0.035, as above
+    assert flat.sum() > 100 and flag[flat].mean() < 0.01
+    assert (0.035 - head[flat, 1]).max() < 1.5 * t.eps_hampered  # r_seg = 0.035, as above
+
+
+def test_a_flat_observation_is_what_its_spec_says():
+    env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 0.1},
+                     environment_kwargs={"flat_observation": True})
+    spec = env.observation_spec()
+    ts = env.reset()
+    assert list(spec) == list(ts.observation) == ["observations"]
+    spec["observations"].validate(ts.observation["observations"])
+    ts = env.step(np.zeros(16))
+    spec["observations"].validate(ts.observation["observations"])
+
+
+def test_load_takes_dm_controls_arguments():
+    env = suite.load("caterpillar", "crawl", visualize_reward=True)
+    assert env.task.visualize_reward
+
+
+def test_headless_rendering_works_whatever_was_imported_first():
+    """With no display and MUJOCO_GL unset, dm_control (imported first) picks GLFW, which
+    cannot render here; importing sensecpg_mj switches it, and MuJoCo's, to EGL."""
+    import os
+    import subprocess
+    import sys
+    code = ("import dm_control.suite\n"
+            "from sensecpg_mj import suite\n"
+            "from sensecpg_mj.render import render_frames\n"
+            "env = suite.load('caterpillar', 'crawl')\n"
+            "env.reset()\n"
+            "a = env.physics.render(48, 64, camera_id='side')\n"
+            "b = render_frames(suite.task_spec('crawl'), env.physics.data.qpos[None].copy(),\n"
+            "                  env.physics.gripping()[None], width=64, height=48)\n"
+            "print('rendered', a.shape, b.shape, a.std() > 0, b.std() > 0)\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY",
+                                                          "PYOPENGL_PLATFORM")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert "rendered (48, 64, 3) (1, 48, 64, 3) True True" in out.stdout, out.stderr[-2000:]

@@ -119,7 +119,7 @@ def test_run_folder_contents_report_and_figures(tmp_path):
         assert key in report
     assert report["seconds"] == 3.0
     # the report describes the recorded episode (evaluation.npz), measured the same way
-    from sensecpg_mj.analysis import gait
+    from sensecpg_mj import gait
     with np.load(out / "evaluation.npz") as ev:
         assert report["displacement_m"] == pytest.approx(ev["middle_x"][-1] - ev["middle_x"][0], abs=1e-9)
         assert report["gait_type"] == gait.gait_type(ev["touching"], report["displacement_m"],
@@ -301,7 +301,7 @@ def test_a_body_override_is_trained_recorded_labelled_and_kept_on_resume(tmp_pat
     assert cfg["overrides"] == {"body": {"m_seg": 0.03, "k_seg": 25.0}}
     assert trainer.run_label(cfg) == "condition-a [k_seg=25.0, m_seg=0.03] (pairs=2, episode 0.2 s)"
     spec = TaskSpec.from_dict(cfg["task"])
-    assert spec.config.body.m_seg == 0.03 and spec.config.body.k_rtts == 0.7  # the rest is condition A's
+    assert spec.config.body.m_seg == 0.03 and spec.config.body.k_rtts == 0.049  # the rest is condition A's
     model = mujoco.MjModel.from_xml_string(spec.xml())
     seg = [i for i in range(model.nbody) if model.body(i).name.startswith("seg")]
     assert len(seg) == 5 and all(model.body_mass[i] == pytest.approx(0.03) for i in seg)
@@ -356,9 +356,10 @@ def test_a_config_saved_before_the_numerics_were_written_out_keeps_its_old_physi
     assert cli.main(["train", "crawl-sense", "--epochs", "2", "--out", str(soft), "--resume"] + args) == 0
     assert RunFolder(soft).read_config()["task"]["config"]["sim"]["timestep"] == 0.002  # now written out
     stiff = tmp_path / "condition-b"
-    assert cli.main(["train", "condition-b", "--epochs", "1", "--out", str(stiff)] + args) == 0
-    make_old(stiff)  # it ran at the 1 ms of then; today's condition B runs at 0.5 ms
-    assert cli.main(["train", "condition-b", "--epochs", "2", "--out", str(stiff), "--resume"] + args) == 2
+    torque = ["--rtts-reading", "torque"]  # k_RTTS 3 N m/rad
+    assert cli.main(["train", "condition-b", "--epochs", "1", "--out", str(stiff)] + torque + args) == 0
+    make_old(stiff)  # it ran at the 1 ms of then; today's rule runs that body at 0.5 ms
+    assert cli.main(["train", "condition-b", "--epochs", "2", "--out", str(stiff), "--resume"] + torque + args) == 2
     assert "task differ" in capsys.readouterr().err
     assert trainer._resolved("task", {"not": "a task"}) == {"not": "a task"}
 

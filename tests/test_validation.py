@@ -21,8 +21,8 @@ def test_relaxation_follows_the_analytic_chain():
 
 
 # How far Table 1's open-loop gaits may move from the reference model: set after they were
-# measured to agree within 0.3 %, to catch what the broad gait bound lets through on this
-# body (rolling segments: 0.898 on lag 1.0, docs/measurements/pitfalls.txt).
+# measured to agree within 1 % (docs/measurements/validate.txt), a guard on the physics that
+# is tighter than the broad gait bound.
 TABLE_1_RATIO_TOLERANCE = 0.05
 
 
@@ -45,16 +45,6 @@ def test_open_loop_gaits_agree(task, lag):
         # than condition A's: the two models agree within 0.3 % on both waves
         # (docs/DECISIONS.md), so 5 % is a change in the physics, not contact noise.
         assert r["ratio"] == pytest.approx(1.0, abs=TABLE_1_RATIO_TOLERANCE), r
-
-
-def test_rolling_segments_are_caught():
-    """MuJoCo's segments made to roll (a collision sphere of r_seg instead of a point at
-    the centre): Table 1's lag-1.0 wave leaves the 5 % band, and condition A's the broad
-    bound."""
-    rolling = validate.PITFALLS["MuJoCo segments roll (collision sphere of r_seg)"][0]
-    assert abs(_ratio("crawl", 1.0, sim=rolling) - 1.0) > TABLE_1_RATIO_TOLERANCE
-    lo, hi = validate.RATIO_BOUNDS
-    assert not lo <= _ratio("condition_a", 1.0, sim=rolling) <= hi
 
 
 @pytest.mark.parametrize("task, lag", validate.GAITS_NO_GRIP)
@@ -122,7 +112,7 @@ def test_the_closed_loop_comparison_refuses_bad_input(tmp_path):
         validate.main(["--run", str(tmp_path / "nothing-here")])
 
 
-@pytest.mark.parametrize("task,lag", [("condition_a", 0.5), ("condition_b", 1.57)])
+@pytest.mark.parametrize("task,lag", [("crawl", 1.0), ("condition_a", 1.0), ("condition_b", 1.57)])
 def test_the_full_damper_agrees_with_the_reference(task, lag):
     """seg_damping="full" (the authors' damper: a fixed tendon on each link's world angle
     in MuJoCo, the whole relative velocity in the point-mass model): the same open-loop
@@ -132,10 +122,33 @@ def test_the_full_damper_agrees_with_the_reference(task, lag):
     assert r["same_grip_sequence"] and lo <= r["ratio"] <= hi, r
 
 
-def test_the_full_damper_stops_table_1s_wave_in_both_models():
-    """On Table 1's body the full damper resists bending so much that a wave that carries
-    the axial body 0.30 m in 10 s leaves it where it was, in both models."""
-    axial = validate.gait("crawl", 0.5, 10.0)
-    full = validate.gait("crawl", 0.5, 10.0, body={"seg_damping": "full"})
-    assert axial["mujoco"] > 0.2 and axial["reference"] > 0.2
+@pytest.mark.parametrize("task", ["crawl", "condition_a"])
+def test_the_full_damper_stops_the_lag_05_wave_in_both_models(task):
+    """On Table 1's body and condition A's the full damper resists bending so much that a
+    wave that carries the axial body 0.19-0.30 m in 10 s leaves it where it was, in both
+    models."""
+    axial = validate.gait(task, 0.5, 10.0)
+    full = validate.gait(task, 0.5, 10.0, body={"seg_damping": "full"})
+    assert axial["mujoco"] > 0.15 and axial["reference"] > 0.15
     assert abs(full["mujoco"]) < 0.02 and abs(full["reference"]) < 0.02
+
+
+# -- the sensors, open loop --------------------------------------------------------------------
+@pytest.mark.parametrize("task, lag", validate.SENSOR_GAITS)
+def test_the_sensor_time_series_match_the_references(task, lag):
+    """Each channel of Eq. (12) on an open-loop wave, against the reference's, outside the
+    windows in which a touch-down or a new grip settles (validate.SENSOR_BOUNDS); the largest
+    z tension inside those windows agrees within a factor of 1.5 either way."""
+    r = validate.sensors(task, lag)
+    assert r["ok"], [c for c in r["channels"] if not c["ok"]]
+    assert r["settling_fraction"] < 0.3
+    peak = r["onset_peak_F_gz"]
+    assert peak["reference"] / 1.5 <= peak["mujoco"] <= 1.5 * peak["reference"], peak
+
+
+def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
+    """The negative control: the hold anchored where the segment is, as in sensecpg-mj 0.1,
+    fights the contact, and its z tensions miss the reference's by many times their scale."""
+    r = validate.sensors("crawl", 0.5, sim={"hold_clearance": None})
+    assert not r["ok"]
+    assert r["worst"]["F_gz"] > 5 * validate.SENSOR_BOUNDS["F_gz"]

@@ -22,10 +22,10 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from sensecpg_mj.controllers import make_controller  # noqa: E402
-from sensecpg_mj.suite.caterpillar import TaskSpec  # noqa: E402
+from sensecpg_mj.task import TaskSpec  # noqa: E402
 from sensecpg_mj.training.run import RunFolder  # noqa: E402
 
-__all__ = ["learning_curves", "phase_heatmap", "heatmap_window", "HEATMAP_CYCLES", "weight_heatmap", "phase_differences", "pca_trajectory",
+__all__ = ["break_wraps", "learning_curves", "phase_heatmap", "heatmap_window", "HEATMAP_CYCLES", "weight_heatmap", "phase_differences", "pca_trajectory",
            "body_state", "step_sweep", "plot_runs", "compact_png", "fit_title", "SMOOTH_EPOCHS"]
 
 SMOOTH_EPOCHS = 20  # "Curves are smoothed over every 20 epochs" (Fig. 3)
@@ -54,6 +54,8 @@ def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, ke
     if not groups:
         raise ValueError("no run has any metrics yet")
     fig, ax = plt.subplots(figsize=(7, 4.2))
+    longest = max(min(len(c) for c in curves) for curves in groups.values())
+    window = min(smooth, longest)  # the smoothing that the curves actually got
     for name, curves in sorted(groups.items()):
         n = min(len(c) for c in curves)
         y = np.stack([_smooth(c[:n], smooth) for c in curves])
@@ -64,8 +66,9 @@ def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, ke
         ax.fill_between(x, m - s, m + s, color=line.get_color(), alpha=0.2, lw=0)
     ax.set_xlabel("epoch")
     ax.set_ylabel(f"{key} episodic reward (m)")
-    ax.set_title(fit_title(title or f"learning curves, smoothed over {smooth} epochs; band = +- std over runs",
-                           fig, fontsize=10), fontsize=10)
+    smoothed = f"smoothed over {window} epochs" if window > 1 else "not smoothed"
+    ax.set_title(fit_title(title or f"learning curves, {smoothed}; band = +- std over runs", fig, fontsize=10),
+                 fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return _save(fig, path)
@@ -155,13 +158,22 @@ def weight_heatmap(run: RunFolder, path, theta: np.ndarray | None = None) -> pat
     return _save(fig, path)
 
 
+def break_wraps(d: np.ndarray) -> np.ndarray:
+    """A wrapped angle in (-pi, pi] with NaN where it jumps by more than pi from one sample
+    to the next (a wrap), so that a plotted line breaks there instead of drawing a
+    full-height stroke."""
+    d = np.asarray(d, dtype=float).copy()
+    d[1:][np.abs(np.diff(d)) > np.pi] = np.nan
+    return d
+
+
 def phase_differences(run: RunFolder, path) -> pathlib.Path:
     ev, spec = run.load_arrays("evaluation.npz"), _spec(run)
     nr = spec.config.body.n_rtts
     ph = ev["phases"][:, :nr].astype(float)
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for i in range(nr - 1):
-        d = np.angle(np.exp(1j * (ph[:, i + 1] - ph[:, i])))
+        d = break_wraps(np.angle(np.exp(1j * (ph[:, i + 1] - ph[:, i]))))
         ax.plot(ev["time"], d, lw=0.8, label=rf"$\phi_{{seg,{i + 2}}} - \phi_{{seg,{i + 1}}}$")
     if spec.config.terrain.kind == "step":
         x = ev["positions"][:, -1, 0]
@@ -220,7 +232,12 @@ def pca_trajectory(run: RunFolder, path) -> pathlib.Path:
     for k in range(len(y) - 1):
         ax.plot(y[k:k + 2, 0], y[k:k + 2, 1], y[k:k + 2, 2], color=colors[k], lw=0.6)
     ax.scatter(*y[0], marker="*", s=120, color="g")
-    ax.set_title("body state, first 3 principal components\n(red: start, blue: end)", fontsize=9)
+    explained = (np.linalg.svd(x, compute_uv=False) ** 2)
+    explained = explained / explained.sum()
+    for k, setter in enumerate((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel)):
+        setter(f"PC{k + 1} ({100 * explained[k]:.0f} % of the variance)", fontsize=8)
+    ax.set_title("body state (link lengths, bending angles), standardized\n(green star: start; red to blue: time)",
+                 fontsize=9)
     return _save(fig, path)
 
 

@@ -43,7 +43,7 @@ import numpy as np
 from sensecpg_mj import __version__
 from sensecpg_mj.baselines.env import MISSING_EXTRA, make_env
 from sensecpg_mj.controllers import make_controller
-from sensecpg_mj.suite.caterpillar import task_spec
+from sensecpg_mj.task import EVAL_SECONDS, task_spec
 from sensecpg_mj.training.run import RunError, RunFolder
 
 __all__ = ["ALGOS", "BaselineSettings", "train_baseline", "policy_theta", "HIDDEN"]
@@ -256,7 +256,7 @@ def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[st
         config = {
             "preset": {"name": name, "task": s.task, "controller": "tanh-linear", "epochs": s.epochs,
                        "description": f"Fig. 3: {s.algo.upper()} (step-based RL baseline), one 50 s episode an epoch",
-                       "eval_seconds": 100.0},
+                       "eval_seconds": EVAL_SECONDS},
             "task": spec.to_dict(), "controller": "tanh-linear", "epochs": s.epochs, "seed": s.seed,
             "baseline": {"algo": s.algo, "library": "stable-baselines3" + (" + sb3-contrib" if s.algo == "trpo" else ""),
                          "steps_per_epoch": steps_per_episode, **_hyperparameters(model, s.algo)},

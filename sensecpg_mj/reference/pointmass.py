@@ -4,14 +4,14 @@ This module is written from the paper (Ishige et al., Soft Robotics 2019, sectio
 "Mechanical System", Table 1, Eqs. 1-3, 11, 12, 14) and from the facts the shared
 notes record about the authors' public simulator. It deliberately shares no code
 with the MuJoCo side (`sensecpg_mj.cpg`, `.model`, `.layout`, the suite); it reads
-only the configuration (`sensecpg_mj.config`) and the ceiling height.
+only the configuration (`sensecpg_mj.config`) and the bounds of a plausible state (`model.MAX_*`).
 
 The model
 ---------
 N point masses (0 = tail, N-1 = head) of mass m_seg move in a vertical plane. The
 state lives in the *substrate frame*: x along the substrate, z the distance from
 it. Positions are reported in world coordinates, z_world = z on the ground and the
-step, z_world = CEILING_HEIGHT - z on the ceiling.
+step, z_world = Terrain.ceiling_height - z on the ceiling.
 
 * Gravity: -m g along z; on the ceiling the authors rotate gravity by pi instead of
   building a ceiling, so it is +m g (away from the substrate). `gravity_scale`
@@ -122,7 +122,8 @@ from typing import Callable
 import numpy as np
 
 from sensecpg_mj.config import SEG_DAMPING, CaterpillarConfig
-from sensecpg_mj.model import CEILING_HEIGHT
+from sensecpg_mj.model import MAX_HEIGHT, MAX_SPEED, MAX_TRAVEL
+from sensecpg_mj.task import SimulationDiverged
 
 __all__ = ["PointMassModel", "SimulationDiverged", "DEFAULT_DT_SUB", "STATIC_SPEED"]
 
@@ -136,14 +137,10 @@ _FACE_GAP = 1.0e-9
 """How far short of step_x a blocked mass is held, m: it must stay where h = 0."""
 
 
-class SimulationDiverged(FloatingPointError):
-    """The state became non-finite."""
-
-    def __init__(self, step: int, rows: np.ndarray):
-        self.step = int(step)
-        self.rows = np.asarray(rows)
-        super().__init__(f"point-mass state became non-finite during control step {self.step} "
-                         f"(batch rows {self.rows.tolist()}); try a smaller dt_sub")
+def _diverged(step: int, rows: np.ndarray) -> SimulationDiverged:
+    rows = np.asarray(rows)
+    return SimulationDiverged(f"point-mass state became non-finite or impossible during control step {step} "
+                              f"(batch rows {rows.tolist()}); try a smaller dt_sub", step=step, rows=rows)
 
 
 def _as_bool(name: str, v) -> bool:
@@ -302,6 +299,7 @@ class PointMassModel:
             "gripping": self.gripping.copy(),
             "touching": on | self.gripping,
             "hampered": hampered,
+            "bending_angles": theta,
         }
 
     def step(self, action) -> None:
@@ -317,10 +315,16 @@ class PointMassModel:
             self._set_targets_and_grips()
             self._integrate()
         self.step_count += 1
-        bad = ~(np.isfinite(self._x) & np.isfinite(self._z) & np.isfinite(self._vx)
-                & np.isfinite(self._vz)).all(axis=1)
+        finite = np.isfinite(self._x) & np.isfinite(self._z) & np.isfinite(self._vx) & np.isfinite(self._vz)
+        # a finite state can still be impossible: faster than any the body reaches, or out of
+        # any plausible workspace (the bounds are the MuJoCo side's, model.MAX_*)
+        with np.errstate(invalid="ignore"):
+            impossible = (np.hypot(self._vx, self._vz) > MAX_SPEED) \
+                | (self._z > MAX_HEIGHT + 10.0 * self.cfg.body.body_length + self.cfg.body.r_seg) \
+                | (np.abs(self._x) > MAX_TRAVEL)
+        bad = (~finite | impossible).any(axis=1)
         if bad.any():
-            raise SimulationDiverged(self.step_count - 1, np.flatnonzero(bad))
+            raise _diverged(self.step_count - 1, np.flatnonzero(bad))
 
     def run(self, policy: Callable[[dict], np.ndarray] | np.ndarray, n_steps: int, phases=None) -> dict:
         """Reset, then run `n_steps` control steps, recording k = 0..n_steps.
@@ -364,7 +368,7 @@ class PointMassModel:
     # -- derived quantities ----------------------------------------------------------
     def world_positions(self) -> np.ndarray:
         """(P, N, 2) positions (x, z) in world coordinates."""
-        zw = CEILING_HEIGHT - self._z if self.ceiling else self._z
+        zw = self.cfg.terrain.ceiling_height - self._z if self.ceiling else self._z
         return np.stack([self._x, zw], axis=-1)
 
     def bending_angles(self) -> np.ndarray:

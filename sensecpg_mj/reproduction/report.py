@@ -29,8 +29,8 @@ from typing import Callable
 import numpy as np
 
 from sensecpg_mj.reproduction.paper import PAPER, PAPER_TRIALS
-from sensecpg_mj.reproduction.sweep import SWEEP_FILE
-from sensecpg_mj.training.run import RunFolder, iter_runs
+from sensecpg_mj.reproduction.step_sweep import SWEEP_FILE
+from sensecpg_mj.training.run import RunFolder, iter_runs, json_safe
 from sensecpg_mj.training.trainer import run_label
 
 __all__ = ["GROUPS", "collect", "summarize", "write_report", "FINAL_EPOCHS"]
@@ -472,7 +472,7 @@ def write_report(results, out, log: Callable[[str], None] = print) -> dict:
     md += [f"![{f.stem}](figures/{f.name})" for f in figs]
     (out / "results.md").write_text("\n".join(md) + "\n")
     data = {**summary, "learning": ldata, "evaluation": edata, "sweeps": sdata}
-    (out / "results.json").write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    (out / "results.json").write_text(json.dumps(json_safe(data), indent=2, sort_keys=True, allow_nan=False) + "\n")
     repro = out / "REPRODUCTION.md"
     if repro.exists():
         text = repro.read_text()

@@ -27,8 +27,10 @@ TASKS_BY_DOMAIN = {domain: tuple(module.SUITE) for domain, module in _DOMAINS.it
 
 
 def load(domain_name: str, task_name: str, task_kwargs: Mapping[str, Any] | None = None,
-         environment_kwargs: Mapping[str, Any] | None = None):
-    """An environment of the suite; unknown names get a ValueError that lists the tasks."""
+         environment_kwargs: Mapping[str, Any] | None = None, visualize_reward: bool = False):
+    """An environment of the suite; unknown names get a ValueError that lists the tasks.
+    The signature is dm_control.suite.load's; `visualize_reward` is accepted and set on the
+    task (the caterpillar draws no reward colours)."""
     if domain_name not in _DOMAINS:
         raise ValueError(f"unknown domain {domain_name!r}; the domains are: {', '.join(_DOMAINS)}")
     suite = _DOMAINS[domain_name].SUITE
@@ -38,4 +40,6 @@ def load(domain_name: str, task_name: str, task_kwargs: Mapping[str, Any] | None
     kwargs = dict(task_kwargs or {})
     if environment_kwargs is not None:
         kwargs["environment_kwargs"] = environment_kwargs
-    return suite[task_name](**kwargs)
+    env = suite[task_name](**kwargs)
+    env.task.visualize_reward = visualize_reward
+    return env

@@ -1,14 +1,14 @@
 """The caterpillar domain: Physics, Task and the paper's task factories.
 
-Each task is described by a `TaskSpec` (data: the body, terrain, episode length,
-sensors and reward), from which both the single dm_control environment here and
-the population engine (`sensecpg_mj.engine`) are built.
+Each task is described by a `TaskSpec` (`sensecpg_mj.task`: the body, terrain, episode
+length, sensors and reward), from which both the single dm_control environment here and
+the population engine (`sensecpg_mj.engine`) are built; both step through the same
+`sensecpg_mj.runtime.Runtime`.
 """
 
 from __future__ import annotations
 
 import collections
-import dataclasses
 import math
 from typing import Any, Callable, Mapping
 
@@ -19,137 +19,16 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from sensecpg_mj import config as config_lib
 from sensecpg_mj import cpg as cpg_lib
-from sensecpg_mj import model as model_lib
-from sensecpg_mj.config import CaterpillarConfig
 from sensecpg_mj.layout import Layout
+from sensecpg_mj.runtime import IO, Runtime, observation_dict
+from sensecpg_mj.task import (TASK_LENGTHS, TASK_NAMES, TASKS, SimulationDiverged, TaskSpec, body_variant,
+                              fall_penalty, task_spec)
 
 __all__ = ["SUITE", "TaskSpec", "task_spec", "Physics", "Caterpillar", "SimulationDiverged",
-           "make_environment", "DataIO", "fall_penalty", "TASK_NAMES",
-           "TASK_LENGTHS"]
+           "make_environment", "fall_penalty", "TASK_NAMES", "TASK_LENGTHS", "body_variant"]
 
 SUITE = containers.TaggedTasks()
-
-# The paper's fall penalty (Different environmental conditions): the episodic
-# reward of a body that fell is -10 (1 - T_on_substrate / T_episode).
-FALL_PENALTY_SCALE = 10.0
-
-
-class SimulationDiverged(control.PhysicsError):
-    """The physics blew up (MuJoCo's mjWARN_BADQACC, a non-finite state, or a segment's
-    centre through the substrate: `model.through_substrate`)."""
-
-
-def fall_penalty(t_on_substrate: np.ndarray | float, t_episode: float) -> np.ndarray | float:
-    """The paper's episodic reward of a body that fell off the ceiling."""
-    return -FALL_PENALTY_SCALE * (1.0 - np.asarray(t_on_substrate) / t_episode)
-
-
-@dataclasses.dataclass(frozen=True)
-class TaskSpec:
-    """Everything that defines a caterpillar task; shared by the env and the engine."""
-
-    name: str
-    config: CaterpillarConfig
-    time_limit: float
-    """Episode length, s."""
-    hamper_sensor: bool = False
-    """Append the head's Eq. (14) hamper flag to the mechanosensors."""
-    fall_penalty: bool = False
-    """End the episode with the paper's penalty when no segment is on the substrate."""
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.time_limit, (int, float)) and math.isfinite(self.time_limit)
-                and self.time_limit > 0):
-            raise ValueError(f"time_limit must be a positive number of seconds, got {self.time_limit!r}")
-
-    @property
-    def n_control_steps(self) -> int:
-        return int(round(self.time_limit / self.config.sim.control_dt))
-
-    @property
-    def n_mechanosensors(self) -> int:
-        return self.config.body.n_mechanosensors + int(self.hamper_sensor)
-
-    @property
-    def action_size(self) -> int:
-        return cpg_lib.action_size(self.config)
-
-    @property
-    def sensor_names(self) -> list[str]:
-        return cpg_lib.sensor_names(self.config, self.hamper_sensor)
-
-    def xml(self) -> str:
-        return model_lib.to_xml(self.config, model_name=f"caterpillar_{self.name}")
-
-    def to_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        d["config"] = self.config.to_dict()
-        return d
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "TaskSpec":
-        d = dict(d)
-        d["config"] = CaterpillarConfig.from_dict(d["config"])
-        return cls(**d)
-
-
-# name -> (segments, terrain, body variant, episode seconds, hamper, fall penalty)
-_TASKS = {
-    "crawl": (5, "flat", "table1", 50.0, False, False),
-    "climb_step": (5, "step", "table1", 100.0, True, False),
-    "condition_a": (5, "flat", "condition_a", 100.0, False, False),
-    "condition_b": (5, "flat", "condition_b", 100.0, False, False),
-    "ground": (5, "flat", "ground_ceiling", 100.0, False, False),
-    "ceiling": (5, "ceiling", "ground_ceiling", 100.0, False, True),
-    "crawl_40": (40, "flat", "table1", 100.0, False, False),
-    "crawl_80": (80, "flat", "table1", 100.0, False, False),
-}
-TASK_NAMES = tuple(_TASKS)
-TASK_LENGTHS = {name: v[3] for name, v in _TASKS.items()}
-"""Each task's episode length, s (the paper's: 50 s for crawl, 100 s for the rest)."""
-
-
-def task_spec(name: str, *, time_limit: float | None = None, body: Mapping[str, Any] | None = None,
-              terrain: Mapping[str, Any] | None = None, sim: Mapping[str, Any] | None = None,
-              n_segments: int | None = None, fall_penalty: bool | None = None) -> TaskSpec:
-    """The spec of a named task, with optional overrides of the body, terrain and numerics,
-    and of whether a fall ends the episode with the paper's penalty (`fall_penalty`: the
-    ceiling's by default; True on the ground is the other reading of the paper,
-    docs/DECISIONS.md).
-
-    >>> task_spec("condition_b", body={"theta_min": -1.407}).config.body.theta_min
-    -1.407
-    """
-    if name not in _TASKS:
-        raise ValueError(f"unknown caterpillar task {name!r}; the tasks are: {', '.join(TASK_NAMES)}")
-    n, kind, variant, seconds, hamper, fall = _TASKS[name]
-    if n_segments is not None:
-        n = n_segments
-    if fall_penalty is not None:
-        if not isinstance(fall_penalty, (bool, np.bool_)):
-            raise ValueError(f"fall_penalty must be True, False or None, got {fall_penalty!r}")
-        fall = bool(fall_penalty)
-    base_cfg = CaterpillarConfig(body=config_lib.variant(variant, n), terrain=config_lib.Terrain(kind=kind))
-    cfg = base_cfg.with_overrides(body=body, terrain=terrain, sim=sim)
-    if cfg.terrain.kind != kind:
-        raise ValueError(f"task {name!r} is defined on {kind!r} terrain; terrain kind cannot be overridden")
-    return TaskSpec(name=name, config=cfg, time_limit=seconds if time_limit is None else time_limit,
-                    hamper_sensor=hamper, fall_penalty=fall)
-
-
-class DataIO:
-    """A single MjData seen as a batch of one: the arrays `cpg.CPG` reads and writes."""
-
-    def __init__(self, data: Any):
-        self.qpos = data.qpos[None]
-        self.ctrl = data.ctrl[None]
-        self.eq_active = data.eq_active[None]
-        self.mocap_pos = data.mocap_pos[None]
-        self.xpos = data.xpos[None]
-        self.actuator_force = data.actuator_force[None]
-        self.sensordata = data.sensordata[None]
 
 
 class Physics(mujoco.Physics):
@@ -175,8 +54,8 @@ class Physics(mujoco.Physics):
         return self._layout
 
     @property
-    def io(self) -> DataIO:
-        return DataIO(self.data.ptr)
+    def io(self) -> IO:
+        return IO.from_data(self.data.ptr)
 
     def middle_x(self) -> float:
         """x of the middle segment (the root of the chain), current."""
@@ -190,27 +69,22 @@ class Physics(mujoco.Physics):
         """(N-2,) bending angle of interior segments 1..N-2 (positive = bending)."""
         return self.data.qpos[self.layout.bend_qpos].copy()
 
-    def link_lengths(self) -> np.ndarray:
-        """(N-1,) distance between neighbouring segment centres."""
-        return 2 * self._spec.config.body.r_seg + self.data.qpos[self.layout.link_qpos]
-
     def gripping(self) -> np.ndarray:
         return self.data.eq_active[self.layout.grip_eq].astype(bool)
 
     def step(self, nstep: int = 1) -> None:
+        """nstep physics steps, then mj_forward at the new state: the sensors and positions
+        describe t_k itself, not the start of the last substep (the engine's
+        batch.step(stage=mjSTAGE_ACC)). MuJoCo's bad-state warnings raise SimulationDiverged;
+        the task's `Runtime` checks the rest."""
         t0 = float(self.data.time)  # MuJoCo resets a diverged simulation, time included
         try:
             super().step(nstep)
+            self.forward()
         except control.PhysicsError as e:
-            raise self._diverged(t0, str(e)) from e
-        if not np.all(np.isfinite(self.data.qpos)):
-            raise self._diverged(t0, "the state is not finite")
-        # the positions the CPG observes (MuJoCo's, from the last substep), as the engine checks them
-        if self._spec is not None and model_lib.through_substrate(
-                self._spec.config, self.data.xpos[self.layout.segment_body][:, ::2]):
-            raise self._diverged(t0, "a segment's centre passed through the substrate (the contact failed)")
+            raise self.diverged(t0, str(e)) from e
 
-    def _diverged(self, t0: float, why: str) -> SimulationDiverged:
+    def diverged(self, t0: float, why: str) -> SimulationDiverged:
         name = self._spec.name if self._spec else "caterpillar"
         dt = self._spec.config.sim.control_dt if self._spec else 0.01
         return SimulationDiverged(
@@ -244,14 +118,15 @@ class Caterpillar(base.Task):
         self.spec = spec
         self._noise = initial_phase_noise
         self._phases0 = initial_phases
-        self._cpg: cpg_lib.CPG | None = None
-        self._obs: cpg_lib.Observation | None = None
-        self._x0 = self._x_prev = 0.0
-        self._fell = False
+        self._runtime: Runtime | None = None
+        self._step = None
+        self.flat_observation = False
+        """Set by `make_environment` when the environment flattens the observation, so
+        that the spec says what the timestep holds."""
 
     @property
     def cpg(self) -> cpg_lib.CPG:
-        return self._cpg
+        return self._runtime.cpg
 
     def action_spec(self, physics):
         f = self.spec.config.body.f_max
@@ -263,55 +138,49 @@ class Caterpillar(base.Task):
         n = b.n_segments
         shapes = {"mechanosensors": (self.spec.n_mechanosensors,), "phases": (b.n_oscillators,),
                   "segment_positions": (n, 2), "gripping": (n,), "touching": (n,), "bending_angles": (b.n_rtts,)}
+        if self.flat_observation:  # what dm_control's flatten_observation makes of them, in this order
+            size = sum(int(np.prod(shape)) for shape in shapes.values())
+            return collections.OrderedDict(observations=specs.Array((size,), np.float64, name="observations"))
         return collections.OrderedDict(
             (k, specs.Array(shape, np.float64, name=k)) for k, shape in shapes.items())
 
     def initialize_episode(self, physics: Physics) -> None:
-        if self._cpg is None or self._cpg.layout is not physics.layout:
-            self._cpg = cpg_lib.CPG(self.spec.config, physics.layout, 1, self.spec.hamper_sensor)
+        if self._runtime is None or self._runtime.layout is not physics.layout:
+            self._runtime = Runtime(self.spec, physics.layout, 1)
         physics.forward()
         phases = self._phases0
         if self._noise:
             phases = phases + self.random.uniform(-self._noise, self._noise, phases.shape)
-        self._cpg.reset(physics.io, phases)
-        self._obs = self._cpg.observe(physics.io)
-        self._x0 = self._x_prev = physics.middle_x()
-        self._fell = False
+        io = physics.io
+        self._runtime.reset(io, phases)
+        physics.forward()  # the first sensors under the first commands, as the engine reads them
+        self._obs = self._runtime.observe(io)
+        self._step = None
 
     def before_step(self, action, physics: Physics) -> None:
-        self._cpg.apply(physics.io, np.asarray(action)[None])
+        self._runtime.act(physics.io, np.asarray(action)[None])
 
     def after_step(self, physics: Physics) -> None:
-        self._obs = self._cpg.observe(physics.io)
+        t0 = float(physics.data.time) - physics.timestep() * self.spec.config.n_substeps
+        self._step = self._runtime.settle(physics.io)
+        self._obs = self._step.observation
+        if self._step.diverged[0]:
+            raise physics.diverged(max(t0, 0.0), self._step.why[0])
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
-        o = self._obs
-        return collections.OrderedDict(
-            mechanosensors=o.mechanosensors[0].copy(),
-            phases=o.phases[0].copy(),
-            segment_positions=o.positions[0].copy(),
-            gripping=o.gripping[0].astype(np.float64),
-            touching=o.touching[0].astype(np.float64),
-            bending_angles=physics.bending_angles(),
-        )
+        return collections.OrderedDict(observation_dict(self._obs))
 
     def get_reward(self, physics: Physics) -> float:
-        x = physics.middle_x()
-        reward = x - self._x_prev
-        earned = self._x_prev - self._x0  # the sum of the rewards so far
-        self._x_prev = x
-        if self.spec.fall_penalty and not self._obs.touching[0].any():
-            self._fell = True
-            # The last reward makes the return the paper's penalty.
-            reward = float(fall_penalty(physics.data.time, self.spec.time_limit)) - earned
-        return float(reward)
+        """The middle segment's x displacement in the control step, so the return is the
+        paper's episodic reward; the step of a fall brings the return to its penalty."""
+        return 0.0 if self._step is None else float(self._step.reward[0])
 
     def get_termination(self, physics: Physics):
-        return 0.0 if self._fell else None
+        return 0.0 if self.fell else None
 
     @property
     def fell(self) -> bool:
-        return self._fell
+        return self._step is not None and not self._runtime.alive[0] and not self._step.diverged[0]
 
 
 def make_environment(spec: TaskSpec, random=None, environment_kwargs: Mapping[str, Any] | None = None,
@@ -321,6 +190,7 @@ def make_environment(spec: TaskSpec, random=None, environment_kwargs: Mapping[st
                        initial_phases=initial_phases)
     kwargs = dict(environment_kwargs or {})
     kwargs.setdefault("legacy_step", False)  # plain mj_step: what mujoco.batch runs too
+    task.flat_observation = bool(kwargs.get("flat_observation", False))
     return control.Environment(physics, task, time_limit=spec.time_limit,
                                control_timestep=spec.config.sim.control_dt, **kwargs)
 
@@ -334,9 +204,9 @@ def _factory(name: str) -> Callable[..., control.Environment]:
                          fall_penalty=fall_penalty)
         return make_environment(spec, random=random, environment_kwargs=environment_kwargs,
                                 initial_phase_noise=initial_phase_noise, initial_phases=initial_phases)
-    n, kind, variant, seconds, _, _ = _TASKS[name]
+    t = TASKS[name]
     make.__name__ = name
-    make.__doc__ = f"{n} segments, {kind} terrain, {variant} body, {seconds:g} s episodes."
+    make.__doc__ = f"{t.n_segments} segments, {t.terrain} terrain, {t.body} body, {t.episode_seconds:g} s episodes."
     return make
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from sensecpg_mj.controllers import make_controller
 from sensecpg_mj.engine import Engine
-from sensecpg_mj.suite.caterpillar import TaskSpec
+from sensecpg_mj.task import TaskSpec
 
 __all__ = ["LocalBackend", "RayBackend", "make_backend", "BACKENDS", "MISSING_RAY", "check_address",
            "ray_init"]
@@ -140,7 +140,6 @@ class RayBackend:
         self._threads = threads_per_worker
         self._cls = _worker_class(self.ray)
         self.actors = [self._new_actor(len(s)) for s in self.slices]
-        self.replaced = 0  # workers replaced by hand after Ray's own restarts ran out
         self._log = log
 
     def _new_actor(self, size: int):
@@ -162,7 +161,6 @@ class RayBackend:
             pending = {}
             for i in failed:  # Ray's restarts are used up: a new worker takes the slice
                 self._log(f"ray worker {i} died; its slice runs again on a new worker")
-                self.replaced += 1
                 self.actors[i] = self._new_actor(len(self.slices[i]))
                 pending[i] = self.actors[i].evaluate.remote(thetas[self.slices[i]])
         raise RuntimeError(f"Ray workers kept dying ({WORKER_RESTARTS + 1} attempts in one epoch); "

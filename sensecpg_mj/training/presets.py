@@ -1,13 +1,15 @@
 """The paper's experiments as training presets: task, controller, epochs.
 
 Episode lengths come from the tasks (50 s for `crawl`, 100 s for the rest), as
-the paper trains; every run ends with one evaluation episode of mu, 100 s long
-unless the preset says otherwise.
+the paper trains; every run ends with one evaluation episode of mu, `task.EVAL_SECONDS`
+long unless the preset says otherwise.
 """
 
 from __future__ import annotations
 
 import dataclasses
+
+from sensecpg_mj.task import EVAL_SECONDS
 
 __all__ = ["Preset", "PRESETS", "get_preset"]
 
@@ -19,7 +21,7 @@ class Preset:
     controller: str
     epochs: int
     description: str
-    eval_seconds: float = 100.0
+    eval_seconds: float = EVAL_SECONDS
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

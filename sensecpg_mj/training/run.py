@@ -22,7 +22,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
-__all__ = ["RunFolder", "RunError", "METRIC_FIELDS", "RUN_FILES"]
+__all__ = ["RunFolder", "RunError", "METRIC_FIELDS", "RUN_FILES", "json_safe", "check_writable", "superseded",
+           "iter_runs"]
 
 METRIC_FIELDS = ["epoch", "mean", "max", "best", "sigma_mean", "seconds", "diverged"]
 RUN_FILES = ["config.json", "metrics.csv", "checkpoint.npz", "best.npz", "mu.npz", "report.json",
@@ -33,17 +34,58 @@ class RunError(RuntimeError):
     """A run folder is missing, corrupt, or belongs to another run."""
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# Files get the usual mode (0644 under the usual umask), not mkstemp's private 0600.
+_FILE_MODE = 0o666 & ~_umask()
+
+
 def _atomic_write(path: pathlib.Path, write) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def json_safe(x):
+    """`x` with every non-finite float (NaN, inf) replaced by None, numpy scalars and arrays
+    as Python values: what strict JSON can hold. A diverged episode's displacement is NaN."""
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return json_safe(x.tolist())
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
+
+
+def check_writable(path: pathlib.Path) -> None:
+    """Raise RunError, saying what to do, unless `path` is (or can be made) a folder that
+    this process can write files in."""
+    if path.exists() and not path.is_dir():
+        raise RunError(f"{path} is a file, not a folder: give --out a folder (it is created if missing)")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".write-test.", dir=path)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as e:
+        raise RunError(f"cannot write in {path} ({e.strerror or e}): give --out a folder you can write to") from None
 
 
 class RunFolder:
@@ -58,7 +100,7 @@ class RunFolder:
         return self.file("config.json").exists()
 
     def write_config(self, config: dict) -> None:
-        text = json.dumps(config, indent=2, sort_keys=True)
+        text = json.dumps(json_safe(config), indent=2, sort_keys=True, allow_nan=False)
         _atomic_write(self.file("config.json"), lambda tmp: pathlib.Path(tmp).write_text(text + "\n"))
 
     def read_config(self) -> dict:
@@ -71,7 +113,7 @@ class RunFolder:
             raise RunError(f"{self.file('config.json')} is corrupt: {e}") from None
         if not isinstance(config, dict) or "task" not in config:
             raise RunError(f"{self.file('config.json')} holds no task; it was not written by `sensecpg train`")
-        from sensecpg_mj.suite.caterpillar import TaskSpec
+        from sensecpg_mj.task import TaskSpec
         try:
             TaskSpec.from_dict(config["task"])
         except (ValueError, TypeError, KeyError) as e:
@@ -88,35 +130,50 @@ class RunFolder:
 
     # -- metrics -------------------------------------------------------------------
     def append_metrics(self, row: dict) -> None:
-        path = self.file("metrics.csv")
-        new = not path.exists()
-        with open(path, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
-            if new:
-                w.writeheader()
-            w.writerow({k: row[k] for k in METRIC_FIELDS})
+        """Add an epoch's row. The file is written whole and replaced atomically, so a run
+        killed at any moment leaves the rows of the epochs before, complete."""
+        self._write_metrics(self.read_metrics() + [{k: row[k] for k in METRIC_FIELDS}])
 
-    def read_metrics(self) -> list[dict]:
-        path = self.file("metrics.csv")
-        if not path.exists():
-            return []
-        with open(path, newline="") as f:
-            return [{k: (int(v) if k in ("epoch", "diverged") else float(v)) for k, v in row.items()}
-                    for row in csv.DictReader(f)]
-
-    def truncate_metrics(self, epochs: int) -> None:
-        """Keep the rows of epochs 1..`epochs` (a run killed between its metrics and its
-        checkpoint has one row too many)."""
-        rows = [r for r in self.read_metrics() if r["epoch"] <= epochs]
-        path = self.file("metrics.csv")
-
+    def _write_metrics(self, rows: list[dict]) -> None:
         def write(tmp):
             with open(tmp, "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
                 w.writeheader()
                 for r in rows:
                     w.writerow(r)
-        _atomic_write(path, write)
+        _atomic_write(self.file("metrics.csv"), write)
+
+    def read_metrics(self) -> list[dict]:
+        """The rows of metrics.csv; a file that is not the trainer's (a cut or edited line,
+        epochs out of order) is a RunError that names the line, never a silent loss."""
+        path = self.file("metrics.csv")
+        if not path.exists():
+            return []
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            if reader.fieldnames is None:
+                raise RunError(f"{path} is empty (not even its header): restore it (for a committed run: `git "
+                               f"checkout` the file) or start the run over with --force")
+            if list(reader.fieldnames) != METRIC_FIELDS:
+                raise RunError(f"{path} has the columns {reader.fieldnames}, not the trainer's {METRIC_FIELDS}")
+            rows = []
+            for line, row in enumerate(reader, start=2):
+                try:
+                    if None in row or any(row[k] in (None, "") for k in METRIC_FIELDS):
+                        raise ValueError("a cut or incomplete line")
+                    rows.append({k: (int(v) if k in ("epoch", "diverged") else float(v)) for k, v in row.items()})
+                except ValueError as e:
+                    raise RunError(f"{path}, line {line}, is corrupt ({e}): restore the file (for a committed run: "
+                                   f"`git checkout` it) or start the run over with --force") from None
+                if rows[-1]["epoch"] != len(rows):
+                    raise RunError(f"{path}, line {line}, holds epoch {rows[-1]['epoch']} where epoch {len(rows)} "
+                                   f"belongs: the file is not the trainer's")
+        return rows
+
+    def truncate_metrics(self, epochs: int) -> None:
+        """Keep the rows of epochs 1..`epochs` (a run killed between its metrics and its
+        checkpoint has one row too many)."""
+        self._write_metrics([r for r in self.read_metrics() if r["epoch"] <= epochs])
 
     # -- checkpoints -------------------------------------------------------------------
     def save_checkpoint(self, pgpe_state: dict, epoch: int, best_theta: np.ndarray | None,
@@ -171,7 +228,8 @@ class RunFolder:
             raise RunError(f"{path} is corrupt ({type(e).__name__}: {e})") from None
 
     def write_json(self, name: str, data: dict) -> None:
-        text = json.dumps(data, indent=2, sort_keys=True, default=_json_default)
+        """Strict JSON: a non-finite number (a diverged episode's displacement) is null."""
+        text = json.dumps(json_safe(data), indent=2, sort_keys=True, default=_json_default, allow_nan=False)
         _atomic_write(self.file(name), lambda tmp: pathlib.Path(tmp).write_text(text + "\n"))
 
     def save_arrays(self, name: str, arrays: dict[str, np.ndarray]) -> None:
@@ -196,6 +254,19 @@ def _json_default(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     raise TypeError(f"{type(o).__name__} is not JSON serializable")
+
+
+def _version(text: str) -> tuple[int, ...]:
+    return tuple(int(part) for part in text.split(".")[:3] if part.isdigit())
+
+
+def superseded(config: dict) -> bool:
+    """Whether a run's config was written by a sensecpg_mj older than `PHYSICS_VERSION`: it
+    was trained on physics or sensors that have changed since, so its committed numbers
+    are not those that today's model gives its parameters."""
+    from sensecpg_mj import PHYSICS_VERSION
+    recorded = config.get("versions", {}).get("sensecpg_mj", "0")
+    return _version(recorded) < _version(PHYSICS_VERSION)
 
 
 def iter_runs(paths: Iterable[str | os.PathLike]) -> list[RunFolder]:

@@ -38,11 +38,11 @@ class SweepItem:
 
 
 def sweep_items(presets: Iterable[str], seeds: Iterable[int], epochs: int | None = None) -> list[SweepItem]:
-    out = []
-    for p in presets:
-        e = get_preset(p).epochs if epochs is None else epochs
-        out += [SweepItem(p, s, e) for s in seeds]
-    return out
+    """The (preset, seed) runs of a sweep. Every preset name is checked first, so a typo is
+    an error before any run starts."""
+    presets, seeds = list(presets), list(seeds)
+    known = [get_preset(p) for p in presets]  # ValueError naming the presets
+    return [SweepItem(p.name, s, p.epochs if epochs is None else epochs) for p in known for s in seeds]
 
 
 def run_folder_done(folder, epochs: int, evaluated: bool = True) -> bool:

@@ -24,12 +24,13 @@ from sensecpg_mj import __version__
 from sensecpg_mj.controllers import make_controller
 from sensecpg_mj import pgpe as pgpe_lib
 from sensecpg_mj.pgpe import PGPE
-from sensecpg_mj.suite.caterpillar import TASK_LENGTHS, TaskSpec, task_spec
+from sensecpg_mj.task import TASK_LENGTHS, TaskSpec, task_spec
 from sensecpg_mj.training.backends import BACKENDS, make_backend
 from sensecpg_mj.training.presets import Preset, get_preset
-from sensecpg_mj.training.run import RunError, RunFolder
+from sensecpg_mj.training.run import RunError, RunFolder, check_writable
 
-__all__ = ["TrainSettings", "train", "Interrupted", "default_out", "build", "run_label", "resume_command"]
+__all__ = ["TrainSettings", "train", "Interrupted", "AllDiverged", "default_out", "build", "run_label", "resume_command",
+           "check_settings", "memory_needed", "SETTING_RANGES"]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -55,6 +56,8 @@ class TrainSettings:
     resume: bool = False
     force: bool = False
     video: bool = False
+    video_seconds: float | None = None
+    """With `video`: render only the first this many seconds (video_<S>s.mp4)."""
     evaluate: bool = True
     sigma_init: float = pgpe_lib.SIGMA_INIT
     mu_lr: float = pgpe_lib.MU_LR
@@ -73,6 +76,49 @@ class TrainSettings:
     """Terrain fields changed from the preset's, e.g. {"step_height": 0.09}."""
     fall_penalty: bool | None = None
     """Whether a fall ends the episode with the paper's penalty (None: the task's own)."""
+
+
+# The settings' allowed ranges, (low, high, low excluded). PGPE clips mu to [-10, 10] and
+# sigma to [1e-5, 10], so a rate or an initial sigma beyond 10 would only saturate them; an
+# episode shorter than one control step (0.01 s) has no step at all.
+SETTING_RANGES = {
+    "mu_lr": (0.0, 10.0, False),  # 0: no update, a control
+    "sigma_lr": (0.0, 10.0, False),
+    "sigma_init": (1e-5, 10.0, False),
+    "baseline_gamma": (0.0, 1.0, False),
+    "episode_seconds": (0.01, 1.0e5, False),
+    "video_seconds": (0.01, 1.0e5, False),
+    "eval_seconds": (0.01, 1.0e5, False),
+}
+
+
+def check_settings(s: "TrainSettings") -> None:
+    """ValueError, naming the allowed range, for a setting out of it."""
+    for name, (lo, hi, lo_open) in SETTING_RANGES.items():
+        v = getattr(s, name)
+        if v is None:
+            continue
+        bad = isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+            or (v <= lo if lo_open else v < lo) or v > hi
+        if bad:
+            flag = "--" + name.replace("_", "-")
+            raise ValueError(f"{flag} {v!r} is out of range: allowed {'(' if lo_open else '['}{lo:g}, {hi:g}]")
+
+
+def memory_needed(spec: TaskSpec, population: int, num_params: int) -> int:
+    """Bytes that an epoch of `population` episodes holds at once: one MjData per copy (its
+    arena and buffer) and PGPE's samples (the perturbations and the population's parameters)."""
+    import mujoco as mj
+    model = mj.MjModel.from_xml_string(spec.xml())
+    per_copy = int(model.narena) + int(model.nbuffer)
+    return population * per_copy + 3 * population * num_params * 8
+
+
+def _physical_memory() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
 
 
 def default_out(experiment: str, seed: int) -> pathlib.Path:
@@ -165,9 +211,6 @@ def resume_command(config: dict, folder: str | os.PathLike) -> str:
     if "fall_penalty" in overrides.get("task", {}):
         words += ["--fall-penalty", "on" if overrides["task"]["fall_penalty"] else "off"]
     for k, v in pgpe.items():
-        if k == "baseline_gamma":  # TrainSettings has it, the command line does not
-            raise ValueError(f"the run in {folder} has baseline_gamma={v!r}, which `sensecpg train` cannot set: "
-                             f"resume it from Python, with TrainSettings(..., baseline_gamma={v!r}, resume=True)")
         flag = "--" + k.replace("_", "-")
         words += [flag] if isinstance(v, bool) else [flag, value(v)]
     if episode is not None:
@@ -215,13 +258,20 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         raise ValueError(f"--threads must be a positive integer, got {s.threads!r}")
     if s.backend not in BACKENDS:
         raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {s.backend!r}")
+    check_settings(s)
     epochs = preset.epochs if s.epochs is None else s.epochs
     spec = task_spec(preset.task, time_limit=s.episode_seconds, body=s.body, terrain=s.terrain,
                      fall_penalty=s.fall_penalty)
     _check_overrides(s, spec, task_spec(preset.task))
     run = RunFolder(s.out or default_out(s.experiment, s.seed))
     config = _config(s, preset, spec, epochs)
-    make_controller(preset.controller, spec)  # validates the controller before anything is written
+    controller = make_controller(preset.controller, spec)  # validates the controller before anything is written
+    need, have = memory_needed(spec, 2 * s.pairs, controller.num_params), _physical_memory()
+    if have is not None and need > have:
+        raise ValueError(f"--pairs {s.pairs}: an epoch of {2 * s.pairs} episodes would need about {need / 2**30:,.1f} GiB "
+                         f"of memory, and this machine has {have / 2**30:,.1f} GiB; use fewer pairs (the paper's 10 "
+                         f"need {memory_needed(spec, 20, controller.num_params) / 2**30:.2f} GiB)")
+    check_writable(run.path)
     if s.resume:
         if not run.exists():
             raise RunError(f"--resume: {run.path} holds no run to resume")
@@ -234,8 +284,11 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         # one with trained epochs and no checkpoint cannot continue them (PGPE's sigma and
         # random state are only in the checkpoint), and starting over would overwrite them
         state = run.load_checkpoint() if run.file("checkpoint.npz").exists() else None
-        if state is None and (done := len(run.read_metrics())):
+        done = len(run.read_metrics())
+        if state is None and done:
             raise RunError(f"--resume: {no_checkpoint_message(run.path, done)}")
+        if state is not None:
+            _check_resumable(run, state["epoch"], done, old["epochs"])
         old["epochs"] = max(epochs, old["epochs"])
         old["task"] = config["task"]  # the same physics, now with its numerics written out
         config = old
@@ -270,6 +323,15 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
             t0 = time.perf_counter()
             thetas = pgpe.ask()
             rewards, diverged = _finite(backend.evaluate(thetas))
+            if diverged == len(rewards):
+                nan = float("nan")  # the epoch is counted in the metrics; PGPE is not told
+                run.append_metrics({"epoch": epoch, "mean": nan, "max": nan, "best": best_reward, "sigma_mean": nan,
+                                    "seconds": time.perf_counter() - t0, "diverged": diverged})
+                raise AllDiverged(
+                    f"every one of epoch {epoch}'s {diverged} episodes diverged (the physics blew up, or a body left "
+                    f"any plausible state), so PGPE has nothing to learn from: the body is too stiff or too light for "
+                    f"its timestep ({spec.config.timestep} s); change the --body override, or train it with a smaller "
+                    f"timestep. {run.path} keeps the epochs before, and this one's row in metrics.csv.")
             summary = pgpe.tell(rewards)
             k = int(np.argmax(rewards))
             if rewards[k] > best_reward:
@@ -295,10 +357,38 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         backend.close()
     if s.evaluate:
         from sensecpg_mj.training.evaluate import evaluate
-        report = evaluate(run, seconds=s.eval_seconds, threads=1, video=s.video)
-        log(f"{run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
-            f"{report['gait_frequency_hz']:.3f} Hz, {report['gait_type']}")
+        video = (s.video_seconds if s.video_seconds is not None else True) if s.video else False
+        report = evaluate(run, seconds=s.eval_seconds, threads=1, video=video, progress=progress)
+        log(summary_line(run, report))
     return run
+
+
+def _check_resumable(run: RunFolder, epoch: int, rows: int, planned: int) -> None:
+    """The checkpoint, the metrics and the config must tell the same story: the checkpoint
+    at epoch E of the E or E + 1 rows of metrics.csv (a run killed between writing its row
+    and its checkpoint has one row more, whose epoch is dropped and trained again), E at
+    most the planned epochs. Anything else is refused, so no history is dropped silently."""
+    if not 0 <= epoch <= planned:
+        raise RunError(f"--resume: {run.file('checkpoint.npz')} is at epoch {epoch}, outside the run's planned "
+                       f"1..{planned}: the checkpoint was not written by this run; restore it or start over with --force")
+    if rows not in (epoch, epoch + 1):
+        raise RunError(f"--resume: {run.file('metrics.csv')} holds {rows} epochs but the checkpoint is at epoch "
+                       f"{epoch}: they disagree, and resuming would lose or repeat history; restore metrics.csv (for "
+                       f"a committed run: `git checkout` it) or start the run over with --force")
+
+
+class AllDiverged(RunError):
+    """Every episode of an epoch diverged: the physics of this body fails at this timestep."""
+
+
+def summary_line(run: RunFolder, report: dict) -> str:
+    """One line on an evaluation: what the body did, or when its physics diverged."""
+    if report.get("diverged"):
+        return (f"{run.path}: the evaluation episode diverged at t = {report['diverged_at_s']:g} s of "
+                f"{report['seconds']:g} s (report.json says so; its displacement is null)")
+    freq = report["gait_frequency_hz"]
+    return (f"{run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
+            + (f"{freq:.3f} Hz, " if freq is not None and math.isfinite(freq) else "") + f"{report['gait_type']}")
 
 
 def _finite(returns: np.ndarray) -> tuple[np.ndarray, int]:

@@ -1,6 +1,6 @@
 """The step-height sweep of Fig. 7: step-trained controllers on steps of other heights.
 
-Each run's final mu (trained on the 8 cm step) drives one 100 s episode on each step
+Each run's final mu (trained on the 8 cm step) drives one evaluation episode on each step
 height; the distance, whether the body climbed, and the gait frequency go to the run's
 step_sweep.json. `sensecpg report` plots distance against height per controller.
 """
@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Callable, Iterable
 
 from sensecpg_mj.reproduction.paper import STEP_HEIGHTS_M
+from sensecpg_mj.task import EVAL_SECONDS
 from sensecpg_mj.training.evaluate import evaluate
 from sensecpg_mj.training.run import RunError, RunFolder
 
@@ -36,7 +37,7 @@ def parse_heights(text: str) -> tuple[float, ...]:
     return heights
 
 
-def sweep_step(run: RunFolder, heights: Iterable[float] = STEP_HEIGHTS_M, seconds: float = 100.0,
+def sweep_step(run: RunFolder, heights: Iterable[float] = STEP_HEIGHTS_M, seconds: float = EVAL_SECONDS,
                log: Callable[[str], None] = lambda s: None) -> dict:
     """Evaluate the run's final mu on each step height; writes and returns step_sweep.json."""
     config = run.read_config()
