@@ -90,7 +90,8 @@
     <geom name="mark39" class="visual" type="box" pos="-0.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
     <geom name="mark40" class="visual" type="box" pos="0 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
     <geom name="step" class="visual" type="box" pos="10.385 0 0.04" size="10 0.5 0.04" material="substrate" />
-    <geom name="step_contact" class="substrate_contact" type="box" pos="10.3501 0 0.05745" size="10 1 0.05745" />
+    <geom name="step_contact" class="substrate_contact" type="box" pos="10.3501 0 0.0572" size="10 1 0.0572" condim="1" priority="1" friction="0 0 0" />
+    <geom name="step_top_contact" class="substrate_contact" type="box" pos="10.3501 0 0.11465" size="10 1 0.00025" />
     <body name="anchor0" mocap="true" pos="100 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>

@@ -58,11 +58,13 @@ def _policy(spec, population: int, seed: int):
     def policy(obs):  # the engine's groups are contiguous runs of copies: slice, do not copy
         rows = slice(obs.copies[0], obs.copies[-1] + 1)
         return np.einsum("pam,pm->pa", w[rows], obs.mechanosensors)
+
     return policy
 
 
-def physics_speed(n: int, seconds: float, seed: int = 0, repeat: int = 1, feedback: bool = False,
-                  sim: dict | None = None) -> dict:
+def physics_speed(
+    n: int, seconds: float, seed: int = 0, repeat: int = 1, feedback: bool = False, sim: dict | None = None
+) -> dict:
     """Physics steps per second on one core, replaying a recorded gait in C (the
     fastest of `repeat` replays). The gait is the open-loop travelling wave, or with
     `feedback` the wave plus the batch runs' random feedback."""
@@ -75,10 +77,11 @@ def physics_speed(n: int, seconds: float, seed: int = 0, repeat: int = 1, feedba
     n_sub = spec.config.n_substeps
     m = eng.model
     # per physics step: ctrl, eq_active, mocap_pos (each held over its control step)
-    spec_bits = (mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
-                 | mujoco.mjtState.mjSTATE_MOCAP_POS)
-    ctrl = np.concatenate([inputs["ctrl"][:, 0], inputs["eq_active"][:, 0],
-                           inputs["mocap_pos"][:, 0].reshape(len(inputs["ctrl"]), -1)], axis=1)
+    spec_bits = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE | mujoco.mjtState.mjSTATE_MOCAP_POS
+    ctrl = np.concatenate(
+        [inputs["ctrl"][:, 0], inputs["eq_active"][:, 0], inputs["mocap_pos"][:, 0].reshape(len(inputs["ctrl"]), -1)],
+        axis=1,
+    )
     assert ctrl.shape[1] == mujoco.mj_stateSize(m, int(spec_bits))
     control = np.repeat(ctrl, n_sub, axis=0)[None]
     batch = mujoco.batch.Batch(m, 1, 1)
@@ -92,16 +95,15 @@ def physics_speed(n: int, seconds: float, seed: int = 0, repeat: int = 1, feedba
         raise RuntimeError(f"N={n}: the replayed gait diverged")
     steps = control.shape[1]
     grip_fraction = float(inputs["eq_active"].mean())
-    return {"steps_per_s": steps / wall, "sim_per_wall": steps * m.opt.timestep / wall,
-            "grip_fraction": grip_fraction}
+    return {"steps_per_s": steps / wall, "sim_per_wall": steps * m.opt.timestep / wall, "grip_fraction": grip_fraction}
 
 
-def batch_overhead(n: int, population: int, threads: int, seconds: float, repeat: int, seed: int = 0,
-                   sim: dict | None = None) -> dict:
+def batch_overhead(
+    n: int, population: int, threads: int, seconds: float, repeat: int, seed: int = 0, sim: dict | None = None
+) -> dict:
     spec = task_spec("crawl", n_segments=n, time_limit=seconds, sim=sim)
     eng = Engine(spec, population, threads=threads)
-    phases = np.stack([waves.travelling_wave(spec.config.body, lag=lag)
-                       for lag in np.linspace(0.3, 1.5, population)])
+    phases = np.stack([waves.travelling_wave(spec.config.body, lag=lag) for lag in np.linspace(0.3, 1.5, population)])
     policy = _policy(spec, population, seed)
     inputs = eng.run(policy, phases=phases, record_inputs=True).inputs
     batch_s, floor_s = [], []
@@ -112,8 +114,13 @@ def batch_overhead(n: int, population: int, threads: int, seconds: float, repeat
         t0 = time.perf_counter()
         eng.replay(inputs)
         floor_s.append(time.perf_counter() - t0)
-    return {"batch_s": min(batch_s), "floor_s": min(floor_s), "ratio": min(batch_s) / min(floor_s),
-            "batch_s_all": [round(x, 3) for x in batch_s], "floor_s_all": [round(x, 3) for x in floor_s]}
+    return {
+        "batch_s": min(batch_s),
+        "floor_s": min(floor_s),
+        "ratio": min(batch_s) / min(floor_s),
+        "batch_s_all": [round(x, 3) for x in batch_s],
+        "floor_s_all": [round(x, 3) for x in floor_s],
+    }
 
 
 def training_epochs(epochs: int = 3, threads: int = 2, seed: int = 0, log=print, seconds: float | None = None) -> dict:
@@ -145,36 +152,71 @@ def training_epochs(epochs: int = 3, threads: int = 2, seed: int = 0, log=print,
             t3 = time.perf_counter()
             k = int(np.argmax(rollout.returns))
             run.save_best(thetas[k], float(rollout.returns[k]), e, ctrl.unflatten(thetas[k]))
-            run.append_metrics({"epoch": e, "mean": summary["mean"], "max": summary["max"], "best": summary["best"],
-                                "sigma_mean": summary["sigma_mean"], "seconds": t3 - t0, "diverged": 0})
+            run.append_metrics(
+                {
+                    "epoch": e,
+                    "mean": summary["mean"],
+                    "max": summary["max"],
+                    "best": summary["best"],
+                    "sigma_mean": summary["sigma_mean"],
+                    "seconds": t3 - t0,
+                    "diverged": 0,
+                }
+            )
             run.save_checkpoint(pgpe.state_dict(), e, thetas[k], float(rollout.returns[k]))
             t4 = time.perf_counter()
             inputs = engine.run(policy, record_inputs=True).inputs  # the same episodes, recorded
             t5 = time.perf_counter()
             engine.replay(inputs)
             floor = time.perf_counter() - t5
-            row = {"epoch": e, "epoch_s": t4 - t0, "rollout_s": t2 - t1, "pgpe_s": (t1 - t0) + (t3 - t2),
-                   "bookkeeping_s": t4 - t3, "floor_s": floor, "ratio": (t4 - t0) / floor}
+            row = {
+                "epoch": e,
+                "epoch_s": t4 - t0,
+                "rollout_s": t2 - t1,
+                "pgpe_s": (t1 - t0) + (t3 - t2),
+                "bookkeeping_s": t4 - t3,
+                "floor_s": floor,
+                "ratio": (t4 - t0) / floor,
+            }
             rows.append(row)
-            log(f"{e:>5} {row['epoch_s']:>8.3f} {row['rollout_s']:>9.3f} {row['pgpe_s']:>8.4f} "
-                f"{row['bookkeeping_s']:>13.4f} {row['floor_s']:>8.3f} {row['ratio']:>6.3f}")
+            log(
+                f"{e:>5} {row['epoch_s']:>8.3f} {row['rollout_s']:>9.3f} {row['pgpe_s']:>8.4f} "
+                f"{row['bookkeeping_s']:>13.4f} {row['floor_s']:>8.3f} {row['ratio']:>6.3f}"
+            )
     engine.close()
     ratios = np.array([r["ratio"] for r in rows])
     share = {k: float(np.mean([r[k] / r["epoch_s"] for r in rows])) for k in ("pgpe_s", "bookkeeping_s")}
-    log(f"epoch / floor: median {np.median(ratios):.3f} x (min {ratios.min():.3f}, max {ratios.max():.3f}) over "
+    log(
+        f"epoch / floor: median {np.median(ratios):.3f} x (min {ratios.min():.3f}, max {ratios.max():.3f}) over "
         f"{len(rows)} epochs, each against the floor measured right after it; PGPE "
-        f"{100 * share['pgpe_s']:.2f} % and bookkeeping {100 * share['bookkeeping_s']:.2f} % of an epoch")
-    return {"training": rows, "pgpe_share": share["pgpe_s"], "bookkeeping_share": share["bookkeeping_s"],
-            "median_ratio": float(np.median(ratios)), "min_ratio": float(ratios.min()),
-            "max_ratio": float(ratios.max())}
+        f"{100 * share['pgpe_s']:.2f} % and bookkeeping {100 * share['bookkeeping_s']:.2f} % of an epoch"
+    )
+    return {
+        "training": rows,
+        "pgpe_share": share["pgpe_s"],
+        "bookkeeping_share": share["bookkeeping_s"],
+        "median_ratio": float(np.median(ratios)),
+        "min_ratio": float(ratios.min()),
+        "max_ratio": float(ratios.max()),
+    }
 
 
-def measure(segments=DEFAULT_SEGMENTS, population: int = 20, threads: int = 2, repeat: int = 3,
-            physics_seconds: float | None = None, batch_seconds: float | None = None, seed: int = 0,
-            log=print, sim: dict | None = None) -> dict:
+def measure(
+    segments=DEFAULT_SEGMENTS,
+    population: int = 20,
+    threads: int = 2,
+    repeat: int = 3,
+    physics_seconds: float | None = None,
+    batch_seconds: float | None = None,
+    seed: int = 0,
+    log=print,
+    sim: dict | None = None,
+) -> dict:
     rows = []
-    log(f"{'N':>3} {'timestep':>8} {'steps/s':>9} {'sim/wall':>9} {'(feedback)':>10} {'episodes':>8} "
-        f"{'batch_s':>8} {'floor_s':>8} {'ratio':>6}")
+    log(
+        f"{'N':>3} {'timestep':>8} {'steps/s':>9} {'sim/wall':>9} {'(feedback)':>10} {'episodes':>8} "
+        f"{'batch_s':>8} {'floor_s':>8} {'ratio':>6}"
+    )
     for n in segments:
         spec = task_spec("crawl", n_segments=n, sim=sim)
         ps = physics_seconds or (20.0 if n <= 20 else 10.0)
@@ -184,14 +226,32 @@ def measure(segments=DEFAULT_SEGMENTS, population: int = 20, threads: int = 2, r
         speed["sim_per_wall_feedback"] = fb["sim_per_wall"]
         speed["grip_fraction_feedback"] = fb["grip_fraction"]
         over = batch_overhead(n, population, threads, bs, repeat, seed, sim=sim)
-        row = {"segments": n, "timestep": spec.config.timestep, **speed, "physics_seconds": ps,
-               "population": population, "threads": threads, "episode_seconds": bs, **over}
+        row = {
+            "segments": n,
+            "timestep": spec.config.timestep,
+            **speed,
+            "physics_seconds": ps,
+            "population": population,
+            "threads": threads,
+            "episode_seconds": bs,
+            **over,
+        }
         rows.append(row)
-        log(f"{n:>3} {row['timestep']:>8.4f} {row['steps_per_s']:>9.0f} {row['sim_per_wall']:>9.2f} "
+        log(
+            f"{n:>3} {row['timestep']:>8.4f} {row['steps_per_s']:>9.0f} {row['sim_per_wall']:>9.2f} "
             f"{row['sim_per_wall_feedback']:>10.2f} {population:>3}x{bs:<4g} {row['batch_s']:>8.2f} "
-            f"{row['floor_s']:>8.2f} {row['ratio']:>6.3f}")
-    result = {"bench": rows, "sim": sim or {}, "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                                         "mujoco": mujoco.__version__, "platform": platform.platform()}}
+            f"{row['floor_s']:>8.2f} {row['ratio']:>6.3f}"
+        )
+    result = {
+        "bench": rows,
+        "sim": sim or {},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "mujoco": mujoco.__version__,
+            "platform": platform.platform(),
+        },
+    }
     ns = [r["segments"] for r in rows]
     if len(ns) >= 2:
         lo, hi = rows[int(np.argmin(ns))], rows[int(np.argmax(ns))]
@@ -200,35 +260,57 @@ def measure(segments=DEFAULT_SEGMENTS, population: int = 20, threads: int = 2, r
         p = math.log(lo["sim_per_wall"] / hi["sim_per_wall"]) / span
         p_fb = math.log(lo["sim_per_wall_feedback"] / hi["sim_per_wall_feedback"]) / span
         result["cost_exponent"] = {"from": lo["segments"], "to": hi["segments"], "p": p, "p_feedback": p_fb}
-        log(f"cost per simulated second grows as N^{p:.2f} between N = {lo['segments']} and {hi['segments']} "
-            f"(N^{p_fb:.2f} in the feedback gait)")
+        log(
+            f"cost per simulated second grows as N^{p:.2f} between N = {lo['segments']} and {hi['segments']} "
+            f"(N^{p_fb:.2f} in the feedback gait)"
+        )
     return result
-
 
 
 def _strict_json(x) -> str:
     """One strict JSON line (NaN and inf as null)."""
     from sensecpg_mj.training.run import json_safe
+
     return json.dumps(json_safe(x), allow_nan=False)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sensecpg_mj.bench", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--segments", default=",".join(map(str, DEFAULT_SEGMENTS)),
-                        help="comma-separated N (default 5,10,20,40,80)")
+    parser = argparse.ArgumentParser(
+        prog="python -m sensecpg_mj.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--segments", default=",".join(map(str, DEFAULT_SEGMENTS)), help="comma-separated N (default 5,10,20,40,80)"
+    )
     parser.add_argument("--population", type=int, default=20, help="episodes per batch (default 20)")
     parser.add_argument("--threads", type=int, default=2, help="batch threads (default 2)")
     parser.add_argument("--repeat", type=int, default=3, help="timed repetitions, fastest kept (default 3)")
-    parser.add_argument("--batch-seconds", type=float, default=None,
-                        help="episode length of the batch runs (default 50 s for N <= 10, 10 s to N = 20, 4 s above)")
-    parser.add_argument("--physics-seconds", type=float, default=None,
-                        help="simulated seconds of the one-core physics measurement (default 20, 10 above N = 20)")
+    parser.add_argument(
+        "--batch-seconds",
+        type=float,
+        default=None,
+        help="episode length of the batch runs (default 50 s for N <= 10, 10 s to N = 20, 4 s above)",
+    )
+    parser.add_argument(
+        "--physics-seconds",
+        type=float,
+        default=None,
+        help="simulated seconds of the one-core physics measurement (default 20, 10 above N = 20)",
+    )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--training", type=int, metavar="EPOCHS", default=0,
-                        help="instead, time EPOCHS whole crawl-sense training epochs against their replay floor")
-    parser.add_argument("--sim", action="append", default=[], metavar="FIELD=VALUE",
-                        help="override a SimOptions field, e.g. --sim solver=CG (repeatable)")
+    parser.add_argument(
+        "--training",
+        type=int,
+        metavar="EPOCHS",
+        default=0,
+        help="instead, time EPOCHS whole crawl-sense training epochs against their replay floor",
+    )
+    parser.add_argument(
+        "--sim",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a SimOptions field, e.g. --sim solver=CG (repeatable)",
+    )
     args = parser.parse_args(argv)
     sim = {}
     for item in args.sim:
@@ -259,8 +341,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.training:
         print(_strict_json(training_epochs(args.training, args.threads, args.seed)))
         return 0
-    result = measure(segments, args.population, args.threads, args.repeat, args.physics_seconds,
-                     args.batch_seconds, args.seed, sim=sim)
+    result = measure(
+        segments,
+        args.population,
+        args.threads,
+        args.repeat,
+        args.physics_seconds,
+        args.batch_seconds,
+        args.seed,
+        sim=sim,
+    )
     print(_strict_json(result))
     return 0
 

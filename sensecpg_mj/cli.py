@@ -33,6 +33,7 @@ EXIT_DIVERGED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
 def _number(kind: type, minimum: float, strict: bool, what: str):
     """An argparse type: a finite `kind` >= minimum (> minimum if strict), or a clear error."""
+
     def parse(text: str):
         try:
             v = kind(text)
@@ -41,6 +42,7 @@ def _number(kind: type, minimum: float, strict: bool, what: str):
         if v != v or v in (float("inf"), float("-inf")) or v < minimum or (strict and v == minimum):
             raise argparse.ArgumentTypeError(f"must be {what}, got {text}")
         return v
+
     return parse
 
 
@@ -57,128 +59,242 @@ def _unit_interval(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from sensecpg_mj.baselines import sb3 as sb3_lib
-    from sensecpg_mj.training.backends import BACKENDS
-    from sensecpg_mj.training.presets import PRESETS
     from sensecpg_mj.training.trainer import TrainSettings
-    from sensecpg_mj.reproduction.paper import STEP_HEIGHTS_M
-    from sensecpg_mj.task import EVAL_SECONDS
 
     d = TrainSettings("defaults")
 
-    p = argparse.ArgumentParser(prog="sensecpg", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="sensecpg", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    _list_parser(sub, d)
+    _train_parser(sub, d)
+    _evaluate_parser(sub, d)
+    _render_parser(sub, d)
+    _plot_parser(sub, d)
+    _baseline_parser(sub, d)
+    _sweep_parser(sub, d)
+    _reproduce_parser(sub, d)
+    _sweep_step_parser(sub, d)
+    _report_parser(sub, d)
+    return p
+
+
+def _list_parser(sub, d) -> None:
     sub.add_parser("list", help="list the experiments (presets) of the paper")
 
-    t = sub.add_parser("train", help="train an experiment with PGPE",
-                       description="Train one of the paper's experiments with SenseCPG-PGPE (or its baselines). "
-                                   "Each epoch evaluates 2 x PAIRS episodes at once on the population engine; the "
-                                   "run folder gets config.json, metrics.csv, checkpoint.npz (every epoch), best.npz, "
-                                   "and at the end report.json from one evaluation episode of the final mu. "
-                                   "Ctrl-C stops after saving; --resume continues exactly.")
+
+def _train_parser(sub, d) -> None:
+    from sensecpg_mj.training.backends import BACKENDS
+    from sensecpg_mj.training.presets import PRESETS
+    from sensecpg_mj.task import EVAL_SECONDS
+
+    t = sub.add_parser(
+        "train",
+        help="train an experiment with PGPE",
+        description="Train one of the paper's experiments with SenseCPG-PGPE (or its baselines). "
+        "Each epoch evaluates 2 x PAIRS episodes at once on the population engine; the "
+        "run folder gets config.json, metrics.csv, checkpoint.npz (every epoch), best.npz, "
+        "and at the end report.json from one evaluation episode of the final mu. "
+        "Ctrl-C stops after saving; --resume continues exactly.",
+    )
     t.add_argument("experiment", metavar="EXPERIMENT", help=f"one of: {', '.join(PRESETS)}")
     t.add_argument("--epochs", type=_positive_int, help="epochs in all (default: the paper's, see `sensecpg list`)")
-    t.add_argument("--pairs", type=_positive_int, default=d.pairs,
-                   help=f"PGPE perturbation pairs K; 2K episodes an epoch (default {d.pairs}, the paper's 20 episodes)")
+    t.add_argument(
+        "--pairs",
+        type=_positive_int,
+        default=d.pairs,
+        help=f"PGPE perturbation pairs K; 2K episodes an epoch (default {d.pairs}, the paper's 20 episodes)",
+    )
     t.add_argument("--seed", type=_nonneg_int, default=d.seed, help=f"seed of PGPE's sampling (default {d.seed})")
     t.add_argument("--out", help="run folder (default runs/EXPERIMENT/seedSEED)")
     t.add_argument("--threads", type=_positive_int, help=f"simulation threads (default: all CPUs, {os.cpu_count()})")
     t.add_argument("--resume", action="store_true", help="continue the run in the folder from its checkpoint")
     t.add_argument("--force", action="store_true", help="overwrite a run that is already in the folder")
     t.add_argument("--video", action="store_true", help="also write video.mp4 of the evaluation episode")
-    t.add_argument("--video-seconds", type=_positive_float, metavar="S",
-                   help="with --video, render only the first S seconds (video_Ss.mp4; rendering takes about a "
-                        "second of wall time per simulated second)")
+    t.add_argument(
+        "--video-seconds",
+        type=_positive_float,
+        metavar="S",
+        help="with --video, render only the first S seconds (video_Ss.mp4; rendering takes about a "
+        "second of wall time per simulated second)",
+    )
     t.add_argument("--no-evaluate", dest="evaluate", action="store_false", help="skip the final evaluation")
     t.add_argument("--episode-seconds", type=_positive_float, help="training episode length (default: the task's)")
-    t.add_argument("--eval-seconds", type=_positive_float,
-                   help=f"length of the final evaluation episode (default: the preset's, {EVAL_SECONDS:g} s)")
+    t.add_argument(
+        "--eval-seconds",
+        type=_positive_float,
+        help=f"length of the final evaluation episode (default: the preset's, {EVAL_SECONDS:g} s)",
+    )
     t.add_argument("--quiet", action="store_true", help="no progress bar")
-    o = t.add_argument_group("ablations: change the preset's body, terrain or fall penalty (the run is labelled with the "
-                             "change, and the report keeps it out of the paper's tables)")
-    o.add_argument("--body", action="append", default=[], metavar="KEY=VALUE",
-                   help="a body field (Table 1's symbols, see sensecpg_mj.config.BodyConfig), e.g. m_seg=0.03; "
-                        "repeat for more")
-    o.add_argument("--terrain", action="append", default=[], metavar="KEY=VALUE",
-                   help="a terrain field, e.g. step_height=0.09 (the kind cannot change)")
-    o.add_argument("--rtts-reading", choices=("force", "torque"), default=None,
-                   help="how the text's k_RTTS of condition A, B and the ground/ceiling body (0.7, 3.0, 5.0) is "
-                        "read: force, N/rad (the default: times 2 r_seg as a torque constant), or torque, N m/rad "
-                        "(an ablation; it sets --body k_rtts to the text's number; docs/DECISIONS.md)")
-    o.add_argument("--fall-penalty", choices=("on", "off"), default=None,
-                   help="on: a fall (no segment on the substrate) ends the episode with the paper's penalty, "
-                        "-10 (1 - T_on / T_episode); the ceiling has it, the ground not (docs/DECISIONS.md)")
+    o = t.add_argument_group(
+        "ablations: change the preset's body, terrain or fall penalty (the run is labelled with the "
+        "change, and the report keeps it out of the paper's tables)"
+    )
+    o.add_argument(
+        "--body",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a body field (Table 1's symbols, see sensecpg_mj.config.BodyConfig), e.g. m_seg=0.03; repeat for more",
+    )
+    o.add_argument(
+        "--terrain",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a terrain field, e.g. step_height=0.09 (the kind cannot change)",
+    )
+    o.add_argument(
+        "--rtts-reading",
+        choices=("force", "torque"),
+        default=None,
+        help="how the text's k_RTTS of condition A, B and the ground/ceiling body (0.7, 3.0, 5.0) is "
+        "read: force, N/rad (the default: times 2 r_seg as a torque constant), or torque, N m/rad "
+        "(an ablation; it sets --body k_rtts to the text's number; docs/DECISIONS.md)",
+    )
+    o.add_argument(
+        "--fall-penalty",
+        choices=("on", "off"),
+        default=None,
+        help="on: a fall (no segment on the substrate) ends the episode with the paper's penalty, "
+        "-10 (1 - T_on / T_episode); the ceiling has it, the ground not (docs/DECISIONS.md)",
+    )
     b = t.add_argument_group("where the episodes run (same results on either; docs/CLUSTER.md)")
-    b.add_argument("--backend", choices=BACKENDS, default=d.backend,
-                   help="local: the engine in this process (default); ray: Ray workers (extra: .[ray])")
-    b.add_argument("--address", help="Ray cluster address, HOST:PORT, ray://HOST:PORT or auto "
-                                     "(default: start a local Ray instance)")
-    b.add_argument("--workers", type=_positive_int,
-                   help="Ray workers, each with an engine for one slice of the population (default: one per CPU)")
+    b.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=d.backend,
+        help="local: the engine in this process (default); ray: Ray workers (extra: .[ray])",
+    )
+    b.add_argument(
+        "--address",
+        help="Ray cluster address, HOST:PORT, ray://HOST:PORT or auto (default: start a local Ray instance)",
+    )
+    b.add_argument(
+        "--workers",
+        type=_positive_int,
+        help="Ray workers, each with an engine for one slice of the population (default: one per CPU)",
+    )
     g = t.add_argument_group("PGPE (defaults: the paper's update, Eqs. 9-10)")
-    g.add_argument("--sigma-init", type=_positive_float, default=d.sigma_init, help=f"initial sigma (default {d.sigma_init})")
+    g.add_argument(
+        "--sigma-init", type=_positive_float, default=d.sigma_init, help=f"initial sigma (default {d.sigma_init})"
+    )
     g.add_argument("--mu-lr", type=_positive_float, default=d.mu_lr, help=f"learning rate of mu (default {d.mu_lr})")
-    g.add_argument("--sigma-lr", type=_positive_float, default=d.sigma_lr,
-                   help=f"learning rate of sigma (default {d.sigma_lr})")
-    g.add_argument("--baseline-gamma", type=_unit_interval, default=d.baseline_gamma,
-                   help=f"smoothing factor gamma of the reward baseline, b <- (1 - gamma) b + gamma mean(r) (default "
-                        f"{d.baseline_gamma}, the paper's; the authors' later code uses 0.99: an ablation)")
+    g.add_argument(
+        "--sigma-lr", type=_positive_float, default=d.sigma_lr, help=f"learning rate of sigma (default {d.sigma_lr})"
+    )
+    g.add_argument(
+        "--baseline-gamma",
+        type=_unit_interval,
+        default=d.baseline_gamma,
+        help=f"smoothing factor gamma of the reward baseline, b <- (1 - gamma) b + gamma mean(r) (default "
+        f"{d.baseline_gamma}, the paper's; the authors' later code uses 0.99: an ablation)",
+    )
     g.add_argument("--ranking", action="store_true", help="centred-rank fitness shaping (not the paper's method)")
-    g.add_argument("--optimizer", choices=["sgd", "clipup"], default=d.optimizer,
-                   help="step of mu: sgd (the paper's) or clipup (not the paper's)")
+    g.add_argument(
+        "--optimizer",
+        choices=["sgd", "clipup"],
+        default=d.optimizer,
+        help="step of mu: sgd (the paper's) or clipup (not the paper's)",
+    )
+
+
+def _evaluate_parser(sub, d) -> None:
+    from sensecpg_mj.task import EVAL_SECONDS
 
     e = sub.add_parser("evaluate", help="evaluate a run's final mu: report.json")
     e.add_argument("run", metavar="RUN", help="a run folder")
-    e.add_argument("--seconds", type=_positive_float,
-                   help=f"episode length (default: the run's evaluation, {EVAL_SECONDS:g} s); another length writes "
-                        "report_Ss.json and evaluation_Ss.npz beside the canonical files, which stay as they are")
+    e.add_argument(
+        "--seconds",
+        type=_positive_float,
+        help=f"episode length (default: the run's evaluation, {EVAL_SECONDS:g} s); another length writes "
+        "report_Ss.json and evaluation_Ss.npz beside the canonical files, which stay as they are",
+    )
     e.add_argument("--video", action="store_true", help="also write video.mp4")
-    e.add_argument("--params", choices=["mu", "best"], default="mu",
-                   help="mu: the final mean of PGPE (default; from checkpoint.npz, else mu.npz); "
-                        "best: best.npz, the best sample seen in training")
+    e.add_argument(
+        "--params",
+        choices=["mu", "best"],
+        default="mu",
+        help="mu: the final mean of PGPE (default; from checkpoint.npz, else mu.npz); "
+        "best: best.npz, the best sample seen in training",
+    )
 
+
+def _render_parser(sub, d) -> None:
     r = sub.add_parser("render", help="render a run's evaluation episode: video.mp4")
     r.add_argument("run", metavar="RUN", help="a run folder (evaluated; evaluates it first if needed)")
-    r.add_argument("--out", help="the MP4 to write (default RUN/video.mp4 for the whole episode of mu at real "
-                                 "time; otherwise a name beside it that says what it shows: video_10s.mp4, "
-                                 "video_best.mp4, video_x4.mp4)")
+    r.add_argument(
+        "--out",
+        help="the MP4 to write (default RUN/video.mp4 for the whole episode of mu at real "
+        "time; otherwise a name beside it that says what it shows: video_10s.mp4, "
+        "video_best.mp4, video_x4.mp4)",
+    )
     r.add_argument("--fps", type=_positive_float, default=30.0)
     r.add_argument("--seconds", type=_positive_float, help="only the first SECONDS of the episode (default: all)")
     r.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed x real time (default 1)")
-    r.add_argument("--params", choices=["mu", "best"], default="mu",
-                   help="mu: the recorded evaluation episode of the final mu (default); "
-                        "best: the episode of best.npz, the best sample seen in training, run afresh")
+    r.add_argument(
+        "--params",
+        choices=["mu", "best"],
+        default="mu",
+        help="mu: the recorded evaluation episode of the final mu (default); "
+        "best: the episode of best.npz, the best sample seen in training, run afresh",
+    )
 
+
+def _plot_parser(sub, d) -> None:
     pl = sub.add_parser("plot", help="figures of runs: learning curves, phases, weights, PCA")
     pl.add_argument("runs", metavar="RUN", nargs="+", help="run folders, or folders that contain runs")
     pl.add_argument("--out", default="figures", help="folder for the PNG files (default ./figures)")
 
-    bl = sub.add_parser("baseline", help="train a step-based RL baseline (PPO, TRPO, DDPG) as in Fig. 3",
-                        description="Train DDPG, TRPO or PPO (stable-baselines3 / sb3-contrib through shimmy's "
-                                    "gymnasium adapter) with the paper's linear policy tanh(W F + b) on the 13 "
-                                    "mechanosensors; one epoch is one 50 s episode. Writes the same run folder as "
-                                    "`sensecpg train`, so `sensecpg plot` draws both. Needs the optional extra: "
-                                    "pip install -e \".[baselines]\".")
+
+def _baseline_parser(sub, d) -> None:
+    from sensecpg_mj.baselines import sb3 as sb3_lib
+
+    bl = sub.add_parser(
+        "baseline",
+        help="train a step-based RL baseline (PPO, TRPO, DDPG) as in Fig. 3",
+        description="Train DDPG, TRPO or PPO (stable-baselines3 / sb3-contrib through shimmy's "
+        "gymnasium adapter) with the paper's linear policy tanh(W F + b) on the 13 "
+        "mechanosensors; one epoch is one 50 s episode. Writes the same run folder as "
+        "`sensecpg train`, so `sensecpg plot` draws both. Needs the optional extra: "
+        'pip install -e ".[baselines]".',
+    )
     bl.add_argument("algo", choices=sb3_lib.ALGOS, metavar="ALGO", help=", ".join(sb3_lib.ALGOS))
-    bl.add_argument("--epochs", type=_positive_int, default=sb3_lib.EPISODES,
-                    help=f"episodes of 50 s (default {sb3_lib.EPISODES}, the paper's)")
+    bl.add_argument(
+        "--epochs",
+        type=_positive_int,
+        default=sb3_lib.EPISODES,
+        help=f"episodes of 50 s (default {sb3_lib.EPISODES}, the paper's)",
+    )
     bl.add_argument("--seed", type=_nonneg_int, default=0, help="seed (default 0)")
     bl.add_argument("--out", help="run folder (default runs/crawl-ALGO/seedSEED)")
     bl.add_argument("--resume", action="store_true", help="continue from the last checkpoint in the folder")
     bl.add_argument("--force", action="store_true", help="overwrite a run that is already in the folder")
-    bl.add_argument("--checkpoint-every", type=_positive_int, default=sb3_lib.BaselineSettings.checkpoint_every,
-                    help=f"episodes between checkpoints (default {sb3_lib.BaselineSettings.checkpoint_every})")
+    bl.add_argument(
+        "--checkpoint-every",
+        type=_positive_int,
+        default=sb3_lib.BaselineSettings.checkpoint_every,
+        help=f"episodes between checkpoints (default {sb3_lib.BaselineSettings.checkpoint_every})",
+    )
     bl.add_argument("--episode-seconds", type=_positive_float, help="episode length (default: the task's, 50 s)")
     bl.add_argument("--no-evaluate", dest="evaluate", action="store_false", help="skip the final evaluation")
     bl.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    sp = sub.add_parser("sweep", help="several seeds or presets as one job, locally or on Ray",
-                        description="Train every PRESET x seed into OUT/PRESET/seedSEED, resuming what is there and "
-                                    "skipping what is finished. With --backend ray the runs go side by side, each "
-                                    "spreading its population over its own Ray workers; this process keeps PGPE and "
-                                    "writes every file (docs/CLUSTER.md).")
+
+def _sweep_parser(sub, d) -> None:
+    from sensecpg_mj.training.backends import BACKENDS
+    from sensecpg_mj.training.presets import PRESETS
+
+    sp = sub.add_parser(
+        "sweep",
+        help="several seeds or presets as one job, locally or on Ray",
+        description="Train every PRESET x seed into OUT/PRESET/seedSEED, resuming what is there and "
+        "skipping what is finished. With --backend ray the runs go side by side, each "
+        "spreading its population over its own Ray workers; this process keeps PGPE and "
+        "writes every file (docs/CLUSTER.md).",
+    )
     sp.add_argument("presets", metavar="PRESET", nargs="+", help=f"one or more of: {', '.join(PRESETS)}")
     sp.add_argument("--seeds", default="0", help="e.g. 0-9 or 0,3,5 (default 0)")
     sp.add_argument("--epochs", type=_positive_int, help="epochs of every run (default: each preset's)")
@@ -192,46 +308,76 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--no-evaluate", dest="evaluate", action="store_false", help="skip the final evaluations")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    rp = sub.add_parser("reproduce", help="train every experiment of the paper into results/, resumably",
-                        description="Walk the reproduction plan: for each seed, every 5-segment experiment with "
-                                    "its paper budget (the first seed of the RL baselines right after seed 0's "
-                                    "crawl runs), then the 40- and 80-segment runs, then the other baseline seeds; "
-                                    "each run goes to "
-                                    "RESULTS/PRESET/seedSEED and is evaluated at the end. A run already there is "
-                                    "resumed (a finished one is skipped), so the same command continues a "
-                                    "stopped reproduction.")
+
+def _reproduce_parser(sub, d) -> None:
+    rp = sub.add_parser(
+        "reproduce",
+        help="train every experiment of the paper into results/, resumably",
+        description="Walk the reproduction plan: for each seed, every 5-segment experiment with "
+        "its paper budget (the first seed of the RL baselines right after seed 0's "
+        "crawl runs), then the 40- and 80-segment runs, then the other baseline seeds; "
+        "each run goes to "
+        "RESULTS/PRESET/seedSEED and is evaluated at the end. A run already there is "
+        "resumed (a finished one is skipped), so the same command continues a "
+        "stopped reproduction.",
+    )
     rp.add_argument("--seeds", default="0-2", help="seeds of the 5-segment experiments, e.g. 0-2 or 0,3 (default 0-2)")
     rp.add_argument("--only", help="comma-separated presets to run (default: all of them)")
     rp.add_argument("--many-seeds", default="0", help="seeds of crawl40-sense and crawl80-sense (default 0)")
-    rp.add_argument("--baseline-seeds", default="0-2",
-                    help="seeds of the RL baselines (default 0-2; the first runs early, the rest last)")
-    rp.add_argument("--epochs-many", type=_positive_int,
-                    help="cap the epochs of the 40- and 80-segment runs (default: the paper's 2000)")
+    rp.add_argument(
+        "--baseline-seeds",
+        default="0-2",
+        help="seeds of the RL baselines (default 0-2; the first runs early, the rest last)",
+    )
+    rp.add_argument(
+        "--epochs-many",
+        type=_positive_int,
+        help="cap the epochs of the 40- and 80-segment runs (default: the paper's 2000)",
+    )
     rp.add_argument("--results", default="results", help="folder of the run folders (default results/)")
     rp.add_argument("--threads", type=_positive_int, help="simulation threads (default: all CPUs)")
-    rp.add_argument("--list", action="store_true",
-                    help="only show the plan, how far each run is and the hours of one core left, projected "
-                         "from the measured seconds an epoch")
+    rp.add_argument(
+        "--list",
+        action="store_true",
+        help="only show the plan, how far each run is and the hours of one core left, projected "
+        "from the measured seconds an epoch",
+    )
     rp.add_argument("--quiet", action="store_true", help="no progress bars")
 
-    sw = sub.add_parser("sweep-step", help="Fig. 7: evaluate step-trained runs on other step heights",
-                        description="Evaluate the final mu of each step-trained run (step-sense, step-local, "
-                                    "step-kuramoto) for one episode on each step height; writes "
-                                    "step_sweep.json into each run folder.")
-    sw.add_argument("runs", metavar="RUN", nargs="+", help="run folders, or folders that contain runs")
-    sw.add_argument("--heights", default=None,
-                    help="step heights in metres, START:STOP:STEP or H1,H2,... (default: Fig. 7's, "
-                         f"{','.join(f'{h:g}' for h in STEP_HEIGHTS_M)})")
-    sw.add_argument("--seconds", type=_positive_float, default=EVAL_SECONDS,
-                    help=f"episode length (default {EVAL_SECONDS:g} s)")
 
-    rr = sub.add_parser("report", help="every table and figure of the reproduction, from run folders",
-                        description="Read the run folders under RESULTS and write OUT/results.md (the paper's "
-                                    "numbers beside this project's, mean +- std over seeds), OUT/results.json, "
-                                    "OUT/figures/*.png, and refresh the tables in OUT/REPRODUCTION.md.")
+def _sweep_step_parser(sub, d) -> None:
+    from sensecpg_mj.reproduction.paper import STEP_HEIGHTS_M
+    from sensecpg_mj.task import EVAL_SECONDS
+
+    sw = sub.add_parser(
+        "sweep-step",
+        help="Fig. 7: evaluate step-trained runs on other step heights",
+        description="Evaluate the final mu of each step-trained run (step-sense, step-local, "
+        "step-kuramoto) for one episode on each step height; writes "
+        "step_sweep.json into each run folder.",
+    )
+    sw.add_argument("runs", metavar="RUN", nargs="+", help="run folders, or folders that contain runs")
+    sw.add_argument(
+        "--heights",
+        default=None,
+        help="step heights in metres, START:STOP:STEP or H1,H2,... (default: Fig. 7's, "
+        f"{','.join(f'{h:g}' for h in STEP_HEIGHTS_M)})",
+    )
+    sw.add_argument(
+        "--seconds", type=_positive_float, default=EVAL_SECONDS, help=f"episode length (default {EVAL_SECONDS:g} s)"
+    )
+
+
+def _report_parser(sub, d) -> None:
+    rr = sub.add_parser(
+        "report",
+        help="every table and figure of the reproduction, from run folders",
+        description="Read the run folders under RESULTS and write OUT/results.md (the paper's "
+        "numbers beside this project's, mean +- std over seeds), OUT/results.json, "
+        "OUT/figures/*.png, and refresh the tables in OUT/REPRODUCTION.md.",
+    )
     rr.add_argument("results", metavar="RESULTS", help="folder of run folders, e.g. results/")
     rr.add_argument("--out", default="docs", help="output folder (default docs/)")
-    return p
 
 
 def _interrupt(signum, frame):
@@ -272,20 +418,33 @@ def _main(args) -> int:
             return _train(args)
         if args.command == "evaluate":
             from sensecpg_mj.training.evaluate import evaluate
-            report = evaluate(RunFolder(args.run), seconds=args.seconds, video=args.video, params=args.params,
-                              progress=True)
+
+            report = evaluate(
+                RunFolder(args.run), seconds=args.seconds, video=args.video, params=args.params, progress=True
+            )
             print(json.dumps(json_safe(report), indent=2, allow_nan=False))
             return 0
         if args.command == "render":
             from sensecpg_mj.training.evaluate import evaluate, render_run
+
             run = RunFolder(args.run)
             if args.params == "mu" and not run.file("evaluation.npz").exists():
                 evaluate(run, progress=True)
-            print(render_run(run, fps=args.fps, out=args.out, seconds=args.seconds, speed=args.speed,
-                             params=args.params, progress=True))
+            print(
+                render_run(
+                    run,
+                    fps=args.fps,
+                    out=args.out,
+                    seconds=args.seconds,
+                    speed=args.speed,
+                    params=args.params,
+                    progress=True,
+                )
+            )
             return 0
         if args.command == "plot":
             from sensecpg_mj.analysis.figures import plot_runs
+
             for f in plot_runs(args.runs, args.out):
                 print(f)
             return 0
@@ -296,8 +455,10 @@ def _main(args) -> int:
         if args.command == "reproduce":
             return _reproduce(args)
         if args.command == "sweep-step":
+            from sensecpg_mj.reproduction.paper import STEP_HEIGHTS_M
             from sensecpg_mj.reproduction.step_sweep import parse_heights, sweep_step
             from sensecpg_mj.training.run import iter_runs
+
             heights = STEP_HEIGHTS_M if args.heights is None else parse_heights(args.heights)
             runs = iter_runs(args.runs)
             if not runs:
@@ -307,6 +468,7 @@ def _main(args) -> int:
             return 0
         if args.command == "report":
             from sensecpg_mj.reproduction.report import write_report
+
             write_report(args.results, args.out)
             return 0
     except KeyboardInterrupt:
@@ -320,6 +482,7 @@ def _main(args) -> int:
 
 def _list() -> int:
     from sensecpg_mj.training.presets import PRESETS
+
     print(f"{'experiment':<16} {'task':<12} {'controller':<10} {'epochs':>6}  description")
     for p in PRESETS.values():
         print(f"{p.name:<16} {p.task:<12} {p.controller:<10} {p.epochs:>6}  {p.description}")
@@ -330,20 +493,38 @@ def _list() -> int:
 def _train(args) -> int:
     from sensecpg_mj.config import BodyConfig, Terrain, parse_assignments
     from sensecpg_mj.training.trainer import TrainSettings, train
+
     body = parse_assignments(BodyConfig, args.body, "--body")
     terrain = parse_assignments(Terrain, args.terrain, "--terrain")
     if args.rtts_reading is not None:
         body = _rtts_reading(args.experiment, args.rtts_reading, body)
-    settings = TrainSettings(experiment=args.experiment, epochs=args.epochs, pairs=args.pairs, seed=args.seed,
-                             out=args.out, threads=args.threads, resume=args.resume, force=args.force,
-                             video=args.video or args.video_seconds is not None, video_seconds=args.video_seconds,
-                             evaluate=args.evaluate, sigma_init=args.sigma_init,
-                             mu_lr=args.mu_lr, sigma_lr=args.sigma_lr, baseline_gamma=args.baseline_gamma,
-                             ranking=args.ranking,
-                             optimizer=args.optimizer, episode_seconds=args.episode_seconds,
-                             eval_seconds=args.eval_seconds, backend=args.backend, address=args.address,
-                             workers=args.workers, body=body or None, terrain=terrain or None,
-                             fall_penalty=None if args.fall_penalty is None else args.fall_penalty == "on")
+    settings = TrainSettings(
+        experiment=args.experiment,
+        epochs=args.epochs,
+        pairs=args.pairs,
+        seed=args.seed,
+        out=args.out,
+        threads=args.threads,
+        resume=args.resume,
+        force=args.force,
+        video=args.video or args.video_seconds is not None,
+        video_seconds=args.video_seconds,
+        evaluate=args.evaluate,
+        sigma_init=args.sigma_init,
+        mu_lr=args.mu_lr,
+        sigma_lr=args.sigma_lr,
+        baseline_gamma=args.baseline_gamma,
+        ranking=args.ranking,
+        optimizer=args.optimizer,
+        episode_seconds=args.episode_seconds,
+        eval_seconds=args.eval_seconds,
+        backend=args.backend,
+        address=args.address,
+        workers=args.workers,
+        body=body or None,
+        terrain=terrain or None,
+        fall_penalty=None if args.fall_penalty is None else args.fall_penalty == "on",
+    )
     return _run_training("train", train, settings, args.quiet)
 
 
@@ -352,10 +533,13 @@ def _rtts_reading(experiment: str, reading: str, body: dict) -> dict:
     from sensecpg_mj import config as config_lib
     from sensecpg_mj.task import body_variant
     from sensecpg_mj.training.presets import get_preset
+
     variant = body_variant(get_preset(experiment).task)
     if variant not in config_lib.PAPER_K_RTTS:
-        raise ValueError(f"--rtts-reading: {experiment}'s body is Table 1's, whose k_RTTS has its own unit; the "
-                         f"reading applies to {', '.join(sorted(config_lib.PAPER_K_RTTS))}")
+        raise ValueError(
+            f"--rtts-reading: {experiment}'s body is Table 1's, whose k_RTTS has its own unit; the "
+            f"reading applies to {', '.join(sorted(config_lib.PAPER_K_RTTS))}"
+        )
     if "k_rtts" in body:
         raise ValueError("--rtts-reading and --body k_rtts=... both set k_RTTS; give one")
     if reading == "force":
@@ -365,15 +549,25 @@ def _rtts_reading(experiment: str, reading: str, body: dict) -> dict:
 
 def _baseline(args) -> int:
     from sensecpg_mj.baselines.sb3 import BaselineSettings, train_baseline
-    settings = BaselineSettings(args.algo, epochs=args.epochs, seed=args.seed, out=args.out, resume=args.resume,
-                                force=args.force, evaluate=args.evaluate, checkpoint_every=args.checkpoint_every,
-                                episode_seconds=args.episode_seconds)
+
+    settings = BaselineSettings(
+        args.algo,
+        epochs=args.epochs,
+        seed=args.seed,
+        out=args.out,
+        resume=args.resume,
+        force=args.force,
+        evaluate=args.evaluate,
+        checkpoint_every=args.checkpoint_every,
+        episode_seconds=args.episode_seconds,
+    )
     return _run_training("baseline", train_baseline, settings, args.quiet)
 
 
 def _run_training(command: str, fn, settings, quiet: bool) -> int:
     """Run a trainer; Ctrl-C (saved) and a missing optional extra get their own exits."""
     from sensecpg_mj.training.trainer import AllDiverged, Interrupted
+
     try:
         run = fn(settings, progress=not quiet)
     except (ImportError, ConnectionError) as e:
@@ -392,12 +586,22 @@ def _run_training(command: str, fn, settings, quiet: bool) -> int:
 def _sweep(args) -> int:
     from sensecpg_mj.reproduction.plan import parse_seeds
     from sensecpg_mj.training.sweep import run_sweep, sweep_items
+
     items = sweep_items(args.presets, parse_seeds(args.seeds), args.epochs)
     extra = {} if args.episode_seconds is None else {"episode_seconds": args.episode_seconds}
     try:
-        runs = run_sweep(items, args.out, backend=args.backend, address=args.address, workers=args.workers,
-                         parallel=args.parallel, threads=args.threads, evaluate=args.evaluate,
-                         progress=not args.quiet, **extra)
+        runs = run_sweep(
+            items,
+            args.out,
+            backend=args.backend,
+            address=args.address,
+            workers=args.workers,
+            parallel=args.parallel,
+            threads=args.threads,
+            evaluate=args.evaluate,
+            progress=not args.quiet,
+            **extra,
+        )
     except (ImportError, ConnectionError) as e:
         print(f"sensecpg sweep: error: {e}", file=sys.stderr)
         return EXIT_USAGE
@@ -408,10 +612,14 @@ def _sweep(args) -> int:
 
 def _reproduce(args) -> int:
     from sensecpg_mj.reproduction import plan as plan_lib
-    items = plan_lib.plan(seeds=plan_lib.parse_seeds(args.seeds),
-                          presets=args.only.split(",") if args.only else None,
-                          many_seeds=plan_lib.parse_seeds(args.many_seeds), epochs_many=args.epochs_many,
-                          baseline_seeds=plan_lib.parse_seeds(args.baseline_seeds))
+
+    items = plan_lib.plan(
+        seeds=plan_lib.parse_seeds(args.seeds),
+        presets=args.only.split(",") if args.only else None,
+        many_seeds=plan_lib.parse_seeds(args.many_seeds),
+        epochs_many=args.epochs_many,
+        baseline_seeds=plan_lib.parse_seeds(args.baseline_seeds),
+    )
     if args.list:
         print(f"{'preset':<16} {'seed':>4} {'epochs':>11} {'s/epoch':>8}  evaluated  {'h left':>7}")
         total, unknown = 0.0, []
@@ -424,11 +632,15 @@ def _reproduce(args) -> int:
             else:
                 total += left
             hours = "—" if left is None else ("" if left == 0 else f"{left / 3600:.2f}")
-            print(f"{item.preset:<16} {item.seed:>4} {st['done']:>5}/{item.epochs:<5} {spe:>8}  "
-                  f"{'yes' if st['evaluated'] else 'no':<9}  {hours:>7}")
-        print(f"left: {total / 3600:.1f} h of one core (epochs left x the mean seconds an epoch of the "
-              f"preset's finished seeds, measured beside other jobs)"
-              + (f"; not measured yet: {', '.join(unknown)}" if unknown else ""))
+            print(
+                f"{item.preset:<16} {item.seed:>4} {st['done']:>5}/{item.epochs:<5} {spe:>8}  "
+                f"{'yes' if st['evaluated'] else 'no':<9}  {hours:>7}"
+            )
+        print(
+            f"left: {total / 3600:.1f} h of one core (epochs left x the mean seconds an epoch of the "
+            f"preset's finished seeds, measured beside other jobs)"
+            + (f"; not measured yet: {', '.join(unknown)}" if unknown else "")
+        )
         stuck = [f"{i.preset} seed {i.seed}" for i in items if plan_lib.cannot_continue(i, args.results)]
         if stuck:
             print(f"cannot continue (trained epochs, no checkpoint.npz; projected from epoch 0): {', '.join(stuck)}")

@@ -51,20 +51,25 @@ def _check_finite(obj: Any) -> None:
             raise ValueError(f"{type(obj).__name__}.{f.name} must be a finite number, got {v!r}")
 
 
-def _check_range(obj: Any, name: str, lo: float | None = None, hi: float | None = None,
-                 *, lo_open: bool = False, hi_open: bool = False) -> None:
+def _check_range(
+    obj: Any,
+    name: str,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> None:
     v = getattr(obj, name)
     if not isinstance(v, (int, float)) or isinstance(v, bool):
         raise ValueError(f"{type(obj).__name__}.{name} must be a number, got {v!r}")
-    bad = (lo is not None and (v <= lo if lo_open else v < lo)) or (
-        hi is not None and (v >= hi if hi_open else v > hi))
+    bad = (lo is not None and (v <= lo if lo_open else v < lo)) or (hi is not None and (v >= hi if hi_open else v > hi))
     if bad:
         left = "(" if lo_open else "["
         right = ")" if hi_open else "]"
         lo_s = "-inf" if lo is None else repr(lo)
         hi_s = "inf" if hi is None else repr(hi)
-        raise ValueError(
-            f"{type(obj).__name__}.{name} = {v!r} is out of range; allowed: {left}{lo_s}, {hi_s}{right}")
+        raise ValueError(f"{type(obj).__name__}.{name} = {v!r} is out of range; allowed: {left}{lo_s}, {hi_s}{right}")
 
 
 # What the intersegment damper c_seg acts on (BodyConfig.seg_damping).
@@ -139,8 +144,20 @@ class BodyConfig:
             raise ValueError(f"BodyConfig.n_segments must be an integer >= 3, got {self.n_segments!r}")
         _check_finite(self)
         _check_range(self, "n_segments", 3)
-        for name in ("k_ts", "c_ts", "k_rtts", "k_grip", "c_grip", "k_seg", "c_seg",
-                     "eta_viscosity", "eta_static", "eta_dynamic", "g", "f_max"):
+        for name in (
+            "k_ts",
+            "c_ts",
+            "k_rtts",
+            "k_grip",
+            "c_grip",
+            "k_seg",
+            "c_seg",
+            "eta_viscosity",
+            "eta_static",
+            "eta_dynamic",
+            "g",
+            "f_max",
+        ):
             _check_range(self, name, 0.0)
         for name in ("r_seg", "m_seg", "omega"):
             _check_range(self, name, 0.0, lo_open=True)
@@ -148,8 +165,9 @@ class BodyConfig:
         _check_range(self, "theta_max", -math.pi, math.pi)
         _check_range(self, "theta_min", -math.pi, self.theta_max)
         if self.seg_damping not in SEG_DAMPING:
-            raise ValueError(f"BodyConfig.seg_damping must be one of {', '.join(map(repr, SEG_DAMPING))}, "
-                             f"got {self.seg_damping!r}")
+            raise ValueError(
+                f"BodyConfig.seg_damping must be one of {', '.join(map(repr, SEG_DAMPING))}, got {self.seg_damping!r}"
+            )
 
     # Derived counts, in the order the suite uses (Eq. 12 and the action vector).
     @property
@@ -215,15 +233,24 @@ def condition_b(n_segments: int = 5, theta_min: float | None = None, rtts_readin
     caption's reading.
     """
     base = BodyConfig(n_segments=n_segments)
-    return base.replace(k_rtts=paper_k_rtts("condition_b", base.r_seg, rtts_reading), k_seg=300.0,
-                        theta_max=1.570, theta_min=base.theta_min if theta_min is None else theta_min)
+    return base.replace(
+        k_rtts=paper_k_rtts("condition_b", base.r_seg, rtts_reading),
+        k_seg=300.0,
+        theta_max=1.570,
+        theta_min=base.theta_min if theta_min is None else theta_min,
+    )
 
 
 def ground_ceiling(n_segments: int = 5, rtts_reading: str = "force") -> BodyConfig:
     """The body of the ground and ceiling experiments (Fig. 9)."""
     base = BodyConfig(n_segments=n_segments)
-    return base.replace(k_seg=300.0, c_seg=10.0, k_rtts=paper_k_rtts("ground_ceiling", base.r_seg, rtts_reading),
-                        theta_grip=math.sin(math.pi / 4), gripper_phase0=1.5 * math.pi)
+    return base.replace(
+        k_seg=300.0,
+        c_seg=10.0,
+        k_rtts=paper_k_rtts("ground_ceiling", base.r_seg, rtts_reading),
+        theta_grip=math.sin(math.pi / 4),
+        gripper_phase0=1.5 * math.pi,
+    )
 
 
 def table1(n_segments: int = 5) -> BodyConfig:
@@ -314,6 +341,7 @@ class Terrain:
     def height(self, x):
         """h(x), the height of the substrate under x (0 off the step)."""
         import numpy as np
+
         if self.kind != "step":
             return np.zeros_like(np.asarray(x, dtype=float))
         return np.where(np.asarray(x) >= self.step_x, self.step_height, 0.0)
@@ -392,7 +420,8 @@ class SimOptions:
             if abs(n - round(n)) > 1e-6:
                 raise ValueError(
                     f"SimOptions.timestep = {self.timestep!r} must divide control_dt = "
-                    f"{self.control_dt!r} into a whole number of substeps")
+                    f"{self.control_dt!r} into a whole number of substeps"
+                )
         _check_range(self, "control_dt", 0.0, lo_open=True)
         _check_range(self, "contact_radius", 0.0, lo_open=True)
         _check_range(self, "grip_impedance", 0.0, 1.0, lo_open=True, hi_open=True)
@@ -410,8 +439,9 @@ class SimOptions:
         _check_range(self, "min_link_fraction", 0.0, 1.0, hi_open=True)
         _check_range(self, "max_bend", 0.0, 3.14159, lo_open=True)
         if self.grip_constraint not in ("tendon", "connect", "weld"):
-            raise ValueError("SimOptions.grip_constraint must be 'tendon', 'connect' or 'weld', "
-                             f"got {self.grip_constraint!r}")
+            raise ValueError(
+                f"SimOptions.grip_constraint must be 'tendon', 'connect' or 'weld', got {self.grip_constraint!r}"
+            )
         if self.solver not in ("Newton", "CG", "PGS"):
             raise ValueError(f"SimOptions.solver must be 'Newton', 'CG' or 'PGS', got {self.solver!r}")
         _check_range(self, "iterations", 1)
@@ -464,8 +494,9 @@ class CaterpillarConfig:
     def __post_init__(self) -> None:
         for name, cls in (("body", BodyConfig), ("terrain", Terrain), ("sim", SimOptions)):
             if not isinstance(getattr(self, name), cls):
-                raise ValueError(f"CaterpillarConfig.{name} must be a {cls.__name__}, "
-                                 f"got {type(getattr(self, name)).__name__}")
+                raise ValueError(
+                    f"CaterpillarConfig.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
+                )
 
     @property
     def timestep(self) -> float:
@@ -486,9 +517,12 @@ class CaterpillarConfig:
     def replace(self, **changes: Any) -> "CaterpillarConfig":
         return dataclasses.replace(self, **changes)
 
-    def with_overrides(self, body: Mapping[str, Any] | None = None,
-                       terrain: Mapping[str, Any] | None = None,
-                       sim: Mapping[str, Any] | None = None) -> "CaterpillarConfig":
+    def with_overrides(
+        self,
+        body: Mapping[str, Any] | None = None,
+        terrain: Mapping[str, Any] | None = None,
+        sim: Mapping[str, Any] | None = None,
+    ) -> "CaterpillarConfig":
         """A copy with some fields of body, terrain and sim replaced.
 
         Unknown field names get a ValueError that lists the valid ones.

@@ -32,8 +32,16 @@ import numpy as np
 
 from sensecpg_mj.task import TaskSpec
 
-__all__ = ["Controller", "SenseCPG", "LocalSenseCPG", "Kuramoto", "TanhLinear", "CONTROLLERS", "make_controller",
-           "local_mask"]
+__all__ = [
+    "Controller",
+    "SenseCPG",
+    "LocalSenseCPG",
+    "Kuramoto",
+    "TanhLinear",
+    "CONTROLLERS",
+    "make_controller",
+    "local_mask",
+]
 
 
 def _rows(copies: np.ndarray):
@@ -73,8 +81,10 @@ class Controller(abc.ABC):
         if params.ndim == 1:
             params = params[None]
         if params.ndim != 2 or params.shape[1] != self.num_params:
-            raise ValueError(f"{self.name} on {self.spec.name} has {self.num_params} parameters; got an array of "
-                             f"shape {params.shape}")
+            raise ValueError(
+                f"{self.name} on {self.spec.name} has {self.num_params} parameters; got an array of "
+                f"shape {params.shape}"
+            )
         if not np.all(np.isfinite(params)):
             raise ValueError(f"{self.name} parameters must be finite")
         return params
@@ -99,27 +109,34 @@ class SenseCPG(Controller):
         parts = {}
         for i, name in enumerate(("W_cos", "W_sin")):
             w = np.zeros((self.n_osc, self.n_sensors))
-            w[self.mask] = theta[i * k:(i + 1) * k]
+            w[self.mask] = theta[i * k : (i + 1) * k]
             parts[name] = w
-        parts["b_cos"] = theta[2 * k:2 * k + self.n_osc].copy()
-        parts["b_sin"] = theta[2 * k + self.n_osc:].copy()
+        parts["b_cos"] = theta[2 * k : 2 * k + self.n_osc].copy()
+        parts["b_sin"] = theta[2 * k + self.n_osc :].copy()
         return parts
 
     def flatten(self, parts: dict[str, np.ndarray]) -> np.ndarray:
-        return np.concatenate([np.asarray(parts["W_cos"])[self.mask], np.asarray(parts["W_sin"])[self.mask],
-                               np.asarray(parts["b_cos"]).ravel(), np.asarray(parts["b_sin"]).ravel()])
+        return np.concatenate(
+            [
+                np.asarray(parts["W_cos"])[self.mask],
+                np.asarray(parts["W_sin"])[self.mask],
+                np.asarray(parts["b_cos"]).ravel(),
+                np.asarray(parts["b_sin"]).ravel(),
+            ]
+        )
 
     def policy(self, params: np.ndarray) -> Callable:
         params = self._check(params)
         p, k, n = len(params), int(self.mask.sum()), self.n_osc
         w = np.zeros((p, 2 * n, self.n_sensors))  # [W_cos; W_sin] per copy
         w[:, :n][:, self.mask] = params[:, :k]
-        w[:, n:][:, self.mask] = params[:, k:2 * k]
-        b = params[:, 2 * k:].copy()  # [b_cos, b_sin]
+        w[:, n:][:, self.mask] = params[:, k : 2 * k]
+        b = params[:, 2 * k :].copy()  # [b_cos, b_sin]
 
         def policy(obs):
             rows = _rows(obs.copies)
             return np.einsum("pam,pm->pa", w[rows], obs.mechanosensors) + b[rows]  # Eqs. (2)-(3)
+
         return policy
 
 
@@ -201,6 +218,7 @@ class Kuramoto(Controller):
             f_cos = -(kap * np.sin(a)).sum(axis=2)  # Eq. (13) through f_cos, f_sin
             f_sin = (kap * np.cos(a)).sum(axis=2)
             return np.concatenate([f_cos, f_sin], axis=1)
+
         return policy
 
 
@@ -219,21 +237,27 @@ class TanhLinear(Controller):
     def unflatten(self, theta: np.ndarray) -> dict[str, np.ndarray]:
         theta = self._check(theta)[0]
         a = 2 * self.n_osc
-        return {"W": theta[:a * self.n_sensors].reshape(a, self.n_sensors).copy(), "b": theta[a * self.n_sensors:].copy()}
+        return {
+            "W": theta[: a * self.n_sensors].reshape(a, self.n_sensors).copy(),
+            "b": theta[a * self.n_sensors :].copy(),
+        }
 
     def flatten(self, parts: dict[str, np.ndarray]) -> np.ndarray:
-        return np.concatenate([np.asarray(parts["W"], dtype=float).ravel(), np.asarray(parts["b"], dtype=float).ravel()])
+        return np.concatenate(
+            [np.asarray(parts["W"], dtype=float).ravel(), np.asarray(parts["b"], dtype=float).ravel()]
+        )
 
     def policy(self, params: np.ndarray) -> Callable:
         params = self._check(params)
         a, m = 2 * self.n_osc, self.n_sensors
-        w = params[:, :a * m].reshape(len(params), a, m)
-        b = params[:, a * m:].copy()
+        w = params[:, : a * m].reshape(len(params), a, m)
+        b = params[:, a * m :].copy()
         f_max = self.spec.config.body.f_max
 
         def policy(obs):
             rows = _rows(obs.copies)
             return f_max * np.tanh(np.einsum("pam,pm->pa", w[rows], obs.mechanosensors) + b[rows])
+
         return policy
 
 

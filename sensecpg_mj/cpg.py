@@ -66,13 +66,13 @@ class IO(Protocol):
     MjData through `data.field[None]` views.
     """
 
-    qpos: np.ndarray            # (P, nq), read
-    ctrl: np.ndarray            # (P, nu), written
-    eq_active: np.ndarray       # (P, neq), written
-    mocap_pos: np.ndarray       # (P, nmocap, 3), written
-    xpos: np.ndarray            # (P, nbody, 3), read (derived)
+    qpos: np.ndarray  # (P, nq), read
+    ctrl: np.ndarray  # (P, nu), written
+    eq_active: np.ndarray  # (P, neq), written
+    mocap_pos: np.ndarray  # (P, nmocap, 3), written
+    xpos: np.ndarray  # (P, nbody, 3), read (derived)
     actuator_force: np.ndarray  # (P, nu), read (derived)
-    sensordata: np.ndarray      # (P, nsensordata), read (derived)
+    sensordata: np.ndarray  # (P, nsensordata), read (derived)
 
 
 @dataclasses.dataclass
@@ -80,20 +80,26 @@ class Observation:
     """What the CPG measures at a control step, each with a leading batch axis."""
 
     mechanosensors: np.ndarray  # (P, M) Eq. (12), plus the hamper flag if the task has one
-    phases: np.ndarray          # (P, n_osc) oscillator phases, unwrapped
-    positions: np.ndarray       # (P, N, 2) segment centres (x, z), world frame
-    gripping: np.ndarray        # (P, N) bool
-    touching: np.ndarray        # (P, N) bool: on the substrate
-    hampered: np.ndarray        # (P,) bool: Eq. (14) for the head (False off the step)
-    copies: np.ndarray          # (P,) which copies of a population these rows are
+    phases: np.ndarray  # (P, n_osc) oscillator phases, unwrapped
+    positions: np.ndarray  # (P, N, 2) segment centres (x, z), world frame
+    gripping: np.ndarray  # (P, N) bool
+    touching: np.ndarray  # (P, N) bool: on the substrate
+    hampered: np.ndarray  # (P,) bool: Eq. (14) for the head (False off the step)
+    copies: np.ndarray  # (P,) which copies of a population these rows are
     bending_angles: np.ndarray  # (P, N-2) bending angle of interior segments 1..N-2 (positive = bending)
 
 
 class CPG:
     """Oscillators, grippers and sensors of P caterpillars sharing one model."""
 
-    def __init__(self, cfg: CaterpillarConfig, layout: Layout, batch_size: int = 1,
-                 hamper_sensor: bool = False, copies: np.ndarray | None = None):
+    def __init__(
+        self,
+        cfg: CaterpillarConfig,
+        layout: Layout,
+        batch_size: int = 1,
+        hamper_sensor: bool = False,
+        copies: np.ndarray | None = None,
+    ):
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         self.copies = np.arange(batch_size) if copies is None else np.asarray(copies)
@@ -127,11 +133,13 @@ class CPG:
         self._dx = _index(layout.damper_x)
         self._grip_eq = _index(layout.grip_eq)
         self._hold_eq = _index(layout.hold_eq)
-        self._sx = np.stack([layout.grip_sensor, layout.hold_sensor])      # x of both forces
-        self._sz = self._sx + 2                                             # z of both forces
+        self._sx = np.stack([layout.grip_sensor, layout.hold_sensor])  # x of both forces
+        self._sz = self._sx + 2  # z of both forces
         # the generator writes each segment's two force sensors next to each other
-        self._sensors_grouped = bool(np.array_equal(layout.grip_sensor, 6 * np.arange(self.n))
-                                     and np.array_equal(layout.hold_sensor, layout.grip_sensor + 3))
+        self._sensors_grouped = bool(
+            np.array_equal(layout.grip_sensor, 6 * np.arange(self.n))
+            and np.array_equal(layout.hold_sensor, layout.grip_sensor + 3)
+        )
         self._hold_offset = self._sign * HOLD_LENGTH
         self._grip_ahead = HOLD_LENGTH if cfg.sim.grip_constraint == "tendon" else 0.0
         self._az = layout.acceleration_sensor + 2  # z of each segment's accelerometer
@@ -161,7 +169,8 @@ class CPG:
                 raise ValueError(
                     f"action has shape {a.shape}, expected {want[1:] if self.p == 1 else want}: "
                     f"[f_cos, f_sin] of the {self.n_osc} oscillators (RTTS 1..{self.n - 2}, "
-                    f"then grippers 0..{self.n - 1})")
+                    f"then grippers 0..{self.n - 1})"
+                )
         f = self.cfg.body.f_max
         a = np.minimum(np.maximum(a, -f), f)  # np.clip, without its overhead
         if math.isnan(a.sum()):  # one reduction: clipping has made every other value finite
@@ -178,8 +187,7 @@ class CPG:
         """
         b = self.cfg.body
         if phases is None:
-            phases = np.concatenate([np.full(self.n_rtts, b.rtts_phase0),
-                                     np.full(self.n, b.gripper_phase0)])
+            phases = np.concatenate([np.full(self.n_rtts, b.rtts_phase0), np.full(self.n, b.gripper_phase0)])
         phases = np.broadcast_to(np.asarray(phases, dtype=float), (self.p, self.n_osc))
         if not np.all(np.isfinite(phases)):
             raise ValueError("initial phases must be finite")
@@ -208,7 +216,10 @@ class CPG:
         # measured along the substrate normal, from the substrate to the body.
         sd = io.sensordata
         if self._sensors_grouped:  # strided views: grip x, hold x, grip z, hold z
-            fx, fz = sd[:, 0:6 * self.n:6] + sd[:, 3:6 * self.n:6], sd[:, 2:6 * self.n:6] + sd[:, 5:6 * self.n:6]
+            fx, fz = (
+                sd[:, 0 : 6 * self.n : 6] + sd[:, 3 : 6 * self.n : 6],
+                sd[:, 2 : 6 * self.n : 6] + sd[:, 5 : 6 * self.n : 6],
+            )
         else:
             fx, fz = sd[:, self._sx[0]] + sd[:, self._sx[1]], sd[:, self._sz[0]] + sd[:, self._sz[1]]
         # m a_z = m (accelerometer z - g): the accelerometer reads a - gravity
@@ -218,7 +229,7 @@ class CPG:
         ms = np.empty((self.p, self._n_sensors))
         nr, n = self.n_rtts, self.n
         ms[:, :nr] = torque
-        gx, gz = ms[:, nr:nr + n], ms[:, nr + n:nr + 2 * n]
+        gx, gz = ms[:, nr : nr + n], ms[:, nr + n : nr + 2 * n]
         np.add(fx, io.actuator_force[:, self._dx], out=gx)
         gx *= self.gripping
         np.multiply(fz, self.gripping, out=gz)
@@ -226,16 +237,23 @@ class CPG:
             gz *= -1.0
         if self.hamper_sensor:
             ms[:, -1] = hampered
-        return Observation(mechanosensors=ms, phases=self.phases.copy(), positions=pos,
-                           gripping=self.gripping.copy(), touching=touching, hampered=hampered,
-                           copies=self.copies, bending_angles=io.qpos[:, self._bend_qpos])
+        return Observation(
+            mechanosensors=ms,
+            phases=self.phases.copy(),
+            positions=pos,
+            gripping=self.gripping.copy(),
+            touching=touching,
+            hampered=hampered,
+            copies=self.copies,
+            bending_angles=io.qpos[:, self._bend_qpos],
+        )
 
     def apply(self, io: IO, action: np.ndarray) -> None:
         """Advance the oscillators with `action` and write the actuator targets and grips."""
         a = self.check_action(action)
         # Eq. (1), forward Euler over one control step; cos/sin of phi_k are cached.
-        dphi = a[:, :self.n_osc] * self._cos
-        dphi += a[:, self.n_osc:] * self._sin
+        dphi = a[:, : self.n_osc] * self._cos
+        dphi += a[:, self.n_osc :] * self._sin
         dphi *= self.dt
         dphi += self._omega_dt
         self.phases += dphi
@@ -247,10 +265,10 @@ class CPG:
         np.cos(self.phases, out=self._cos)
         np.sin(self.phases, out=self._sin)
         # Eq. (11) on the RTTS phases.
-        io.ctrl[:, self._rtts_act] = self._c0 - self._c1 * self._cos[:, :self.n_rtts]
+        io.ctrl[:, self._rtts_act] = self._c0 - self._c1 * self._cos[:, : self.n_rtts]
         # The gripper rule. A grip can begin only on the substrate; once held, the
         # paper freezes the segment's z, so it stays on the substrate until release.
-        wants = self._sin[:, self.n_rtts:] <= b.theta_grip
+        wants = self._sin[:, self.n_rtts :] <= b.theta_grip
         grip = wants & (self.gripping | self.touching)
         if rows is not None:  # a reset of some copies: the others keep their grips
             grip = np.where(rows[:, None], grip, self.gripping)
@@ -285,7 +303,7 @@ class CPG:
             # friction (docs/DECISIONS.md, "The gripper").
             clearance = self.cfg.sim.hold_clearance
             if clearance is not None:  # None: where the segment is (0.1's fight; a negative control)
-                now[:, 2] = self._z_rest_at(now[:, 0]) + self._sign * clearance
+                now[:, 2] = self._z_rest_at(now[:, 0], now[:, 2]) + self._sign * clearance
             self.anchors[r, segs] = now[:, ::2]
             hold = now.copy()
             now[:, 0] += self._grip_ahead  # the x spring's anchor (ahead of it for the tendon)
@@ -293,10 +311,16 @@ class CPG:
             hold[:, 2] -= self._hold_offset
             io.mocap_pos[r, self._hold_mocap[segs]] = hold
 
-    def _z_rest_at(self, x: np.ndarray) -> np.ndarray:
-        """The z of a segment centre resting on the substrate at x (h(x) + r_seg)."""
+    def _z_rest_at(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The z at which a segment centre at (x, z) rests on the surface it is at: r_seg on
+        the ground, h + r_seg on the step's top. Past step_x a centre may be at the foot of
+        the face (pressed a fraction of a millimetre into it, by MuJoCo's soft contact) or on
+        the top: the nearer of the two heights says which, so a head pressed against the face
+        is on the ground, as the paper's head blocked just short of step_x is."""
         if self._step:
-            return self.cfg.terrain.height(x) + self._z_rest
+            h = self.cfg.terrain.height(x)
+            top = h + self._z_rest
+            return np.where((h > 0) & (z < self._z_rest + 0.5 * h), self._z_rest, top)
         return np.full(np.shape(x), self._z_rest)
 
     def _update_touching(self, io: IO, pos: np.ndarray | None = None) -> np.ndarray:
@@ -304,7 +328,7 @@ class CPG:
             pos = io.xpos[:, self._seg_bodies, ::2]
         z = pos[..., 1]
         if self._step:
-            self.touching = z - self.cfg.terrain.height(pos[..., 0]) <= self._z_rest + self._tol
+            self.touching = z <= self._z_rest_at(pos[..., 0], z) + self._tol
         elif self._sign > 0:
             self.touching = z <= self._z_rest + self._tol
         else:  # the ceiling: the substrate is above

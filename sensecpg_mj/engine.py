@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
-import math
 import os
 import threading
 from typing import Callable, Sequence, Union
@@ -99,10 +98,13 @@ def per_copy(policies: Sequence[Callable[[dict], np.ndarray]]) -> Policy:
 
     def policy(obs: cpg_lib.Observation) -> np.ndarray:
         if obs.copies.max() >= len(policies):
-            raise ValueError(f"per_copy got {len(policies)} policies for a population of at least "
-                             f"{obs.copies.max() + 1} copies")
-        return np.stack([np.asarray(policies[c](observation_dict(obs, i)), dtype=float)
-                         for i, c in enumerate(obs.copies)])
+            raise ValueError(
+                f"per_copy got {len(policies)} policies for a population of at least {obs.copies.max() + 1} copies"
+            )
+        return np.stack(
+            [np.asarray(policies[c](observation_dict(obs, i)), dtype=float) for i, c in enumerate(obs.copies)]
+        )
+
     return policy
 
 
@@ -142,8 +144,11 @@ class Engine:
         self.model = mujoco.MjModel.from_xml_string(spec.xml())
         self.layout = Layout.from_model(self.model, spec.config)
         self.groups = [_Group(self, c) for c in np.array_split(np.arange(self.population), self.threads)]
-        self._pool = (concurrent.futures.ThreadPoolExecutor(self.threads, thread_name_prefix="sensecpg-engine")
-                      if self.threads > 1 else None)
+        self._pool = (
+            concurrent.futures.ThreadPoolExecutor(self.threads, thread_name_prefix="sensecpg-engine")
+            if self.threads > 1
+            else None
+        )
         self._replay_batch: mujoco.batch.Batch | None = None
         self._stop = threading.Event()
         self._n_sub = spec.config.n_substeps
@@ -170,13 +175,19 @@ class Engine:
         phases = np.asarray(phases, dtype=float)
         n_osc = self.spec.config.body.n_oscillators
         if phases.shape not in ((n_osc,), (self.population, n_osc)):
-            raise ValueError(f"phases must have shape ({n_osc},) or ({self.population}, {n_osc}), "
-                             f"got {phases.shape}")
+            raise ValueError(f"phases must have shape ({n_osc},) or ({self.population}, {n_osc}), got {phases.shape}")
         return np.broadcast_to(phases, (self.population, n_osc))
 
-    def run(self, policy: Policy | np.ndarray, *, n_steps: int | None = None,
-            phases: np.ndarray | None = None, record: bool = False, record_inputs: bool = False,
-            progress: Callable[[int, int], None] | None = None) -> Rollout:
+    def run(
+        self,
+        policy: Policy | np.ndarray,
+        *,
+        n_steps: int | None = None,
+        phases: np.ndarray | None = None,
+        record: bool = False,
+        record_inputs: bool = False,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Rollout:
         """Run one episode of every copy.
 
         `policy` maps an `Observation` of some copies (`obs.copies`) to their
@@ -186,14 +197,17 @@ class Engine:
         is called with (step, n_steps) as the first group advances.
         """
         if not callable(policy):
-            policy = constant_policy(np.broadcast_to(np.asarray(policy, dtype=float),
-                                                     (self.population, self.spec.action_size)))
+            policy = constant_policy(
+                np.broadcast_to(np.asarray(policy, dtype=float), (self.population, self.spec.action_size))
+            )
         t_total = self.spec.n_control_steps if n_steps is None else int(n_steps)
         if t_total < 0:
             raise ValueError(f"n_steps must be >= 0, got {n_steps}")
         phases = self._phases(phases)
-        jobs = [(g, policy, t_total, phases, record, record_inputs, progress if i == 0 else None)
-                for i, g in enumerate(self.groups)]
+        jobs = [
+            (g, policy, t_total, phases, record, record_inputs, progress if i == 0 else None)
+            for i, g in enumerate(self.groups)
+        ]
         if self._pool is None:
             parts = [self._run_group(*j) for j in jobs]
         else:
@@ -211,15 +225,24 @@ class Engine:
         returns = cat([p["returns"] for p in parts])
         rec = inp = None
         if record:
-            rec = {k: (parts[0]["record"][k] if k == "time" else cat([p["record"][k] for p in parts], axis=1))
-                   for k in parts[0]["record"]}
+            rec = {
+                k: (parts[0]["record"][k] if k == "time" else cat([p["record"][k] for p in parts], axis=1))
+                for k in parts[0]["record"]
+            }
         if record_inputs:
             inp = {k: cat([p["inputs"][k] for p in parts], axis=1) for k in parts[0]["inputs"]}
-        return Rollout(returns=returns, diverged_at=cat([p["diverged_at"] for p in parts]),
-                       fell_at=cat([p["fell_at"] for p in parts]), n_steps=t_total, record=rec, inputs=inp)
+        return Rollout(
+            returns=returns,
+            diverged_at=cat([p["diverged_at"] for p in parts]),
+            fell_at=cat([p["fell_at"] for p in parts]),
+            n_steps=t_total,
+            record=rec,
+            inputs=inp,
+        )
 
-    def _run_group(self, g: _Group, policy: Policy, t_total: int, phases, record: bool, record_inputs: bool,
-                   progress) -> dict:
+    def _run_group(
+        self, g: _Group, policy: Policy, t_total: int, phases, record: bool, record_inputs: bool, progress
+    ) -> dict:
         io, runtime, n = g.io, g.runtime, g.n
         obs = g.reset(phases)
         diverged_at = np.full(n, -1)
@@ -250,8 +273,13 @@ class Engine:
                     rec.fill(k + 1)
                 break
         returns = runtime.episode_return(io, diverged_at >= 0, fell_at >= 0)
-        return {"returns": returns, "diverged_at": diverged_at, "fell_at": fell_at,
-                "record": rec.result() if rec else None, "inputs": inputs.result() if inputs else None}
+        return {
+            "returns": returns,
+            "diverged_at": diverged_at,
+            "fell_at": fell_at,
+            "record": rec.result() if rec else None,
+            "inputs": inputs.result() if inputs else None,
+        }
 
     def replay(self, inputs: dict[str, np.ndarray]) -> np.ndarray:
         """Step all copies through recorded inputs with no controller work, on one
@@ -312,7 +340,7 @@ class _Recorder:
             if key == "actions":
                 v[k:] = 0.0
             else:
-                v[k + 1:] = v[k]
+                v[k + 1 :] = v[k]
         self.n = len(self.data["time"])
 
     def result(self) -> dict[str, np.ndarray]:
@@ -323,8 +351,11 @@ class _InputRecorder:
     def __init__(self, engine: Engine, group: _Group, t_total: int):
         self.io = group.io
         n, m = group.n, engine.model
-        self.data = {"ctrl": np.zeros((t_total, n, m.nu)), "eq_active": np.zeros((t_total, n, m.neq)),
-                     "mocap_pos": np.zeros((t_total, n, m.nmocap, 3))}
+        self.data = {
+            "ctrl": np.zeros((t_total, n, m.nu)),
+            "eq_active": np.zeros((t_total, n, m.neq)),
+            "mocap_pos": np.zeros((t_total, n, m.nmocap, 3)),
+        }
         self.n = 0
 
     def add(self, k: int) -> None:

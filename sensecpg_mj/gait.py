@@ -9,8 +9,17 @@ import math
 
 import numpy as np
 
-__all__ = ["gait_frequency", "body_lengths_per_cycle", "omega_fraction", "turned_over_fraction", "flight_fraction",
-           "gait_type", "climbed_step", "INCHING_FRACTION", "LEAPING_FRACTION"]
+__all__ = [
+    "gait_frequency",
+    "body_lengths_per_cycle",
+    "omega_fraction",
+    "turned_over_fraction",
+    "flight_fraction",
+    "gait_type",
+    "climbed_step",
+    "INCHING_FRACTION",
+    "LEAPING_FRACTION",
+]
 
 INCHING_FRACTION = 0.05
 """A gait is inching when the body is arched off the substrate (see `omega_fraction`)
@@ -51,7 +60,7 @@ def omega_fraction(touching: np.ndarray) -> float:
     touching = np.asarray(touching, dtype=bool)
     n = touching.shape[1]
     q = max(1, n // 4)
-    ends_a, middle, ends_b = touching[:, :q], touching[:, q:n - q], touching[:, n - q:]
+    ends_a, middle, ends_b = touching[:, :q], touching[:, q : n - q], touching[:, n - q :]
     if middle.shape[1] == 0:
         return 0.0
     arched = ends_a.any(axis=1) & ends_b.any(axis=1) & ~middle.any(axis=1)
@@ -81,8 +90,9 @@ def flight_fraction(touching: np.ndarray) -> float:
     return float((~on[:last]).sum() / len(on))
 
 
-def gait_type(touching: np.ndarray, displacement: float, body_length: float,
-              positions: np.ndarray | None = None) -> str:
+def gait_type(
+    touching: np.ndarray, displacement: float, body_length: float, positions: np.ndarray | None = None
+) -> str:
     """'inching' (the paper's inchworm gait: the ends hold in turn while the middle
     arches off the substrate), 'crawling' (lifts travel along a body that keeps
     touching down), 'none' when the body moves less than 1 % of its length, or two

@@ -54,8 +54,16 @@ __all__ = ["CaterpillarEnv", "CaterpillarVectorEnv", "ENV_IDS", "FORCE_BOUND", "
 FORCE_BOUND = 1000.0
 """N: the bound of a gripper tension in the observation (see the module docstring)."""
 
-_STEM = {"crawl": "Crawl", "climb_step": "ClimbStep", "condition_a": "ConditionA", "condition_b": "ConditionB",
-         "ground": "Ground", "ceiling": "Ceiling", "crawl_40": "Crawl40", "crawl_80": "Crawl80"}
+_STEM = {
+    "crawl": "Crawl",
+    "climb_step": "ClimbStep",
+    "condition_a": "ConditionA",
+    "condition_b": "ConditionB",
+    "ground": "Ground",
+    "ceiling": "Ceiling",
+    "crawl_40": "Crawl40",
+    "crawl_80": "Crawl80",
+}
 ENV_IDS = {task: f"sensecpg/{_STEM[task]}-v0" for task in TASK_NAMES}
 """Gymnasium id of each task of the suite."""
 
@@ -90,8 +98,17 @@ class _Spaces:
 
     def flat(self, obs) -> tuple[np.ndarray, np.ndarray]:
         """(P, D) float32 observations, and (P,) whether any value was clipped."""
-        v = np.concatenate([obs.mechanosensors, np.cos(obs.phases), np.sin(obs.phases), obs.bending_angles,
-                            obs.gripping, obs.touching], axis=1)
+        v = np.concatenate(
+            [
+                obs.mechanosensors,
+                np.cos(obs.phases),
+                np.sin(obs.phases),
+                obs.bending_angles,
+                obs.gripping,
+                obs.touching,
+            ],
+            axis=1,
+        )
         clipped = ((v < self.low) | (v > self.high)).any(axis=1)
         return np.clip(v, self.low, self.high).astype(np.float32), clipped
 
@@ -108,8 +125,14 @@ class CaterpillarEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, task: str | TaskSpec = "crawl", render_mode: str | None = None, width: int = 640,
-                 height: int = 360, **overrides):
+    def __init__(
+        self,
+        task: str | TaskSpec = "crawl",
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 360,
+        **overrides,
+    ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.task = _spec(task, overrides)
@@ -159,6 +182,7 @@ class CaterpillarEnv(gymnasium.Env):
         if self.render_mode != "rgb_array":
             return None
         from sensecpg_mj.render import FrameRenderer
+
         if self._renderer is None:
             self._renderer = FrameRenderer(self.model, self.layout, *self._size)
         return self._renderer.render(self.data, self.runtime.cpg.gripping[0])
@@ -219,8 +243,9 @@ class CaterpillarVectorEnv(VectorEnv):
         self.runtime.act(self.io, feedback)
         run = np.flatnonzero(~restart)
         if len(run):
-            self.batch.step(None if len(run) == self.num_envs else run, nstep=self._n_sub,
-                            stage=int(mujoco.mjtStage.mjSTAGE_ACC))
+            self.batch.step(
+                None if len(run) == self.num_envs else run, nstep=self._n_sub, stage=int(mujoco.mjtStage.mjSTAGE_ACC)
+            )
         step = self.runtime.settle(self.io)
         obs, clipped = self._spaces.flat(step.observation)
         self._steps[~restart] += 1
@@ -249,8 +274,13 @@ def register_envs() -> None:
     for task, env_id in ENV_IDS.items():
         if env_id in gymnasium.registry:
             continue
-        gymnasium.register(env_id, entry_point=f"{__name__}:CaterpillarEnv", vector_entry_point=_make_vec,
-                           kwargs={"task": task}, disable_env_checker=False)
+        gymnasium.register(
+            env_id,
+            entry_point=f"{__name__}:CaterpillarEnv",
+            vector_entry_point=_make_vec,
+            kwargs={"task": task},
+            disable_env_checker=False,
+        )
 
 
 register_envs()

@@ -82,7 +82,10 @@ class Layout:
             return np.array([model.sensor_adr[model.sensor(x).id] for x in names_], dtype=np.intp)
 
         return cls(
-            n=n, middle=cfg.body.middle, sign=substrate_sign(cfg), link_rest=2 * cfg.body.r_seg,
+            n=n,
+            middle=cfg.body.middle,
+            sign=substrate_sign(cfg),
+            link_rest=2 * cfg.body.r_seg,
             segment_body=ids("body", [nm.segment(i) for i in range(n)]),
             rtts_actuator=ids("actuator", [nm.rtts(i) for i in range(1, n - 1)]),
             damper_x=ids("actuator", [nm.damper_x(i) for i in range(n)]),
@@ -123,30 +126,30 @@ class Layout:
             # front body j = m+1..N-1: hinge bend(j-1), slide link(j-1)
             psi = psi_root - self.sign * np.cumsum(qpos[:, self._front_bends], axis=1)
             length = self.link_rest + qpos[:, self._front_links]
-            out[:, m + 1:, 0] = root[:, 0, None] + np.cumsum(length * np.cos(psi), axis=1)
-            out[:, m + 1:, 1] = root[:, 1, None] + np.cumsum(length * np.sin(psi), axis=1)
+            out[:, m + 1 :, 0] = root[:, 0, None] + np.cumsum(length * np.cos(psi), axis=1)
+            out[:, m + 1 :, 1] = root[:, 1, None] + np.cumsum(length * np.sin(psi), axis=1)
         if m > 0:
             # back body j = m-1..0: slide link(j); hinge bend(j+1) from j = m-2 down
             psi = np.repeat(psi_root, m, axis=1)
             if m >= 2:
                 psi[:, 1:] += self.sign * np.cumsum(qpos[:, self._back_bends], axis=1)
             length = self.link_rest + qpos[:, self._back_links]
-            out[:, m - 1::-1, 0] = root[:, 0, None] - np.cumsum(length * np.cos(psi), axis=1)
-            out[:, m - 1::-1, 1] = root[:, 1, None] - np.cumsum(length * np.sin(psi), axis=1)
+            out[:, m - 1 :: -1, 0] = root[:, 0, None] - np.cumsum(length * np.cos(psi), axis=1)
+            out[:, m - 1 :: -1, 1] = root[:, 1, None] - np.cumsum(length * np.sin(psi), axis=1)
         return out
 
     @property
     def _front_bends(self) -> np.ndarray:  # bend(m) .. bend(N-2)
-        return self.bend_qpos[self.middle - 1:self.n - 2]
+        return self.bend_qpos[self.middle - 1 : self.n - 2]
 
     @property
     def _front_links(self) -> np.ndarray:  # link(m) .. link(N-2)
-        return self.link_qpos[self.middle:self.n - 1]
+        return self.link_qpos[self.middle : self.n - 1]
 
     @property
     def _back_bends(self) -> np.ndarray:  # bend(m-1) .. bend(1)
-        return self.bend_qpos[self.middle - 2::-1]
+        return self.bend_qpos[self.middle - 2 :: -1]
 
     @property
     def _back_links(self) -> np.ndarray:  # link(m-1) .. link(0)
-        return self.link_qpos[self.middle - 1::-1]
+        return self.link_qpos[self.middle - 1 :: -1]

@@ -69,16 +69,31 @@ def centered_ranks(x: np.ndarray) -> np.ndarray:
 class PGPE:
     """Symmetric-sampling PGPE over a flat parameter vector."""
 
-    def __init__(self, num_params: int, *, pairs: int = PAIRS, sigma_init: float = SIGMA_INIT, mu_lr: float = MU_LR,
-                 sigma_lr: float = SIGMA_LR, baseline_gamma: float = BASELINE_GAMMA, seed: int | None = None,
-                 mu_init: np.ndarray | float = 0.0, mu_bounds: tuple[float, float] = MU_BOUNDS,
-                 sigma_bounds: tuple[float, float] = SIGMA_BOUNDS, ranking: bool = False,
-                 optimizer: str = "sgd", clipup_momentum: float = 0.9, clipup_max_speed: float | None = None):
+    def __init__(
+        self,
+        num_params: int,
+        *,
+        pairs: int = PAIRS,
+        sigma_init: float = SIGMA_INIT,
+        mu_lr: float = MU_LR,
+        sigma_lr: float = SIGMA_LR,
+        baseline_gamma: float = BASELINE_GAMMA,
+        seed: int | None = None,
+        mu_init: np.ndarray | float = 0.0,
+        mu_bounds: tuple[float, float] = MU_BOUNDS,
+        sigma_bounds: tuple[float, float] = SIGMA_BOUNDS,
+        ranking: bool = False,
+        optimizer: str = "sgd",
+        clipup_momentum: float = 0.9,
+        clipup_max_speed: float | None = None,
+    ):
         _require_int("num_params", num_params, 1)
         _require_int("pairs", pairs, 1)
         for name, v, lo in (("sigma_init", sigma_init, 0.0), ("mu_lr", mu_lr, 0.0), ("sigma_lr", sigma_lr, 0.0)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= lo) or (name == "sigma_init" and v <= 0):
-                raise ValueError(f"{name} must be a finite number {'> 0' if name == 'sigma_init' else '>= 0'}, got {v!r}")
+                raise ValueError(
+                    f"{name} must be a finite number {'> 0' if name == 'sigma_init' else '>= 0'}, got {v!r}"
+                )
         if not (0.0 <= baseline_gamma <= 1.0):
             raise ValueError(f"baseline_gamma must be in [0, 1], got {baseline_gamma!r}")
         for name, (lo, hi) in (("mu_bounds", mu_bounds), ("sigma_bounds", sigma_bounds)):
@@ -126,8 +141,10 @@ class PGPE:
             raise RuntimeError("tell() needs the parameter sets of a preceding ask()")
         r = np.asarray(rewards, dtype=float)
         if r.shape != (self.population,):
-            raise ValueError(f"rewards must have shape ({self.population},), one per row of ask() "
-                             f"(mu + eps_k first, then mu - eps_k), got {r.shape}")
+            raise ValueError(
+                f"rewards must have shape ({self.population},), one per row of ask() "
+                f"(mu + eps_k first, then mu - eps_k), got {r.shape}"
+            )
         if not np.all(np.isfinite(r)):
             raise ValueError("rewards contain NaN or infinite values; give failed episodes a finite reward")
         eps, K = self._eps, self.pairs
@@ -164,29 +181,49 @@ class PGPE:
         self.baseline = (1.0 - self.baseline_gamma) * self.baseline + self.baseline_gamma * float(r.mean())
         self.epoch += 1
         self._eps = None
-        return {"epoch": self.epoch, "mean": float(r.mean()), "max": float(r.max()), "best": self.r_max,
-                "sigma_mean": float(self.sigma.mean()), "baseline": self.baseline}
+        return {
+            "epoch": self.epoch,
+            "mean": float(r.mean()),
+            "max": float(r.max()),
+            "best": self.r_max,
+            "sigma_mean": float(self.sigma.mean()),
+            "baseline": self.baseline,
+        }
 
     # -- state -------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue exactly: arrays, scalars and the RNG state."""
         return {
-            "mu": self.mu.copy(), "sigma": self.sigma.copy(), "velocity": self.velocity.copy(),
-            "baseline": np.nan if self.baseline is None else self.baseline, "r_max": self.r_max,
-            "epoch": self.epoch, "rng": self.rng.bit_generator.state,
+            "mu": self.mu.copy(),
+            "sigma": self.sigma.copy(),
+            "velocity": self.velocity.copy(),
+            "baseline": np.nan if self.baseline is None else self.baseline,
+            "r_max": self.r_max,
+            "epoch": self.epoch,
+            "rng": self.rng.bit_generator.state,
             "eps": None if self._eps is None else self._eps.copy(),
-            "hyper": {"num_params": self.num_params, "pairs": self.pairs, "mu_lr": self.mu_lr,
-                      "sigma_lr": self.sigma_lr, "baseline_gamma": self.baseline_gamma,
-                      "mu_bounds": self.mu_bounds, "sigma_bounds": self.sigma_bounds, "ranking": self.ranking,
-                      "optimizer": self.optimizer, "clipup_momentum": self.clipup_momentum,
-                      "clipup_max_speed": self.clipup_max_speed},
+            "hyper": {
+                "num_params": self.num_params,
+                "pairs": self.pairs,
+                "mu_lr": self.mu_lr,
+                "sigma_lr": self.sigma_lr,
+                "baseline_gamma": self.baseline_gamma,
+                "mu_bounds": self.mu_bounds,
+                "sigma_bounds": self.sigma_bounds,
+                "ranking": self.ranking,
+                "optimizer": self.optimizer,
+                "clipup_momentum": self.clipup_momentum,
+                "clipup_max_speed": self.clipup_max_speed,
+            },
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         hyper = dict(state["hyper"])
         if hyper["num_params"] != self.num_params or hyper["pairs"] != self.pairs:
-            raise ValueError(f"the state is for {hyper['num_params']} parameters and {hyper['pairs']} pairs, this "
-                             f"PGPE has {self.num_params} and {self.pairs}")
+            raise ValueError(
+                f"the state is for {hyper['num_params']} parameters and {hyper['pairs']} pairs, this "
+                f"PGPE has {self.num_params} and {self.pairs}"
+            )
         mu, sigma = np.asarray(state["mu"], dtype=float), np.asarray(state["sigma"], dtype=float)
         if mu.shape != (self.num_params,) or sigma.shape != (self.num_params,):
             raise ValueError("the state's mu and sigma do not match num_params")
@@ -199,8 +236,15 @@ class PGPE:
         self.rng.bit_generator.state = state["rng"]
         eps = state.get("eps")
         self._eps = None if eps is None else np.asarray(eps, dtype=float).copy()
-        for key in ("mu_lr", "sigma_lr", "baseline_gamma", "ranking", "optimizer", "clipup_momentum",
-                    "clipup_max_speed"):
+        for key in (
+            "mu_lr",
+            "sigma_lr",
+            "baseline_gamma",
+            "ranking",
+            "optimizer",
+            "clipup_momentum",
+            "clipup_max_speed",
+        ):
             setattr(self, key, hyper[key])
         self.mu_bounds, self.sigma_bounds = tuple(hyper["mu_bounds"]), tuple(hyper["sigma_bounds"])
 

@@ -32,8 +32,10 @@ from sensecpg_mj.task import TaskSpec, fall_penalty
 
 __all__ = ["IO", "Runtime", "Step", "observation_dict", "OBSERVATION_KEYS", "DIVERGED_WARNINGS"]
 
-DIVERGED_WARNINGS = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                                            mujoco.mjtWarning.mjWARN_BADQACC))
+DIVERGED_WARNINGS = tuple(
+    int(w)
+    for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+)
 """MuJoCo's warnings that the physics blew up; MuJoCo then resets the simulation and goes
 on, so they must be caught."""
 
@@ -52,8 +54,10 @@ class IO:
     @classmethod
     def from_data(cls, data: Any) -> "IO":
         data = getattr(data, "ptr", data)  # a dm_control wrapper's MjData
-        return cls({name: getattr(data, name)[None] for name in cls.FIELDS},
-                   lambda: np.array([sum(int(data.warning[w].number) for w in DIVERGED_WARNINGS)]))
+        return cls(
+            {name: getattr(data, name)[None] for name in cls.FIELDS},
+            lambda: np.array([sum(int(data.warning[w].number) for w in DIVERGED_WARNINGS)]),
+        )
 
     @classmethod
     def from_batch(cls, batch: Any) -> "IO":
@@ -151,10 +155,19 @@ class Runtime:
         through = model_lib.through_substrate(cfg, obs.positions)
         impossible = model_lib.implausible(cfg, obs.positions, self._previous, self._dt)
         diverged = self.alive & (warned | ~finite | through | impossible)
-        why = [("MuJoCo warned of a bad state" if warned[i] else "the state is not finite" if not finite[i]
-                else "a segment's centre passed through the substrate (the contact failed)" if through[i]
+        why = [
+            (
+                "MuJoCo warned of a bad state"
+                if warned[i]
+                else "the state is not finite"
+                if not finite[i]
+                else "a segment's centre passed through the substrate (the contact failed)"
+                if through[i]
                 else f"a segment left any plausible state (faster than {model_lib.MAX_SPEED:g} m/s, or out of "
-                     f"the workspace)") for i in np.flatnonzero(diverged)]
+                f"the workspace)"
+            )
+            for i in np.flatnonzero(diverged)
+        ]
         x = self.middle_x(io)
         reward = np.where(self.alive, x - self._x_prev, 0.0)
         self.steps += 1

@@ -38,8 +38,15 @@ from sensecpg_mj.task import TASK_NAMES, task_spec
 from sensecpg_mj.training.backends import make_backend
 from sensecpg_mj.training.presets import PRESETS
 
-__all__ = ["epoch_time", "workers_scaling", "population_scaling", "segments_scaling", "task_costs", "projection",
-           "main"]
+__all__ = [
+    "epoch_time",
+    "workers_scaling",
+    "population_scaling",
+    "segments_scaling",
+    "task_costs",
+    "projection",
+    "main",
+]
 
 PARTS = ("workers", "population", "segments", "tasks", "projection")
 # short episodes for the per-simulated-second cost of the big bodies
@@ -50,14 +57,28 @@ def _thetas(controller, population: int, seed: int = 0) -> np.ndarray:
     return PGPE(controller.num_params, pairs=population // 2, seed=seed).ask()
 
 
-def epoch_time(backend: str = "local", workers: int = 2, population: int = 20, task: str = "crawl",
-               seconds: float | None = None, repeat: int = 2, address: str | None = None) -> dict:
+def epoch_time(
+    backend: str = "local",
+    workers: int = 2,
+    population: int = 20,
+    task: str = "crawl",
+    seconds: float | None = None,
+    repeat: int = 2,
+    address: str | None = None,
+) -> dict:
     """The fastest of `repeat` epochs after a warm-up."""
     spec = task_spec(task, time_limit=seconds)
     controller = make_controller("sense", spec)
     thetas = _thetas(controller, population)
-    b = make_backend(backend, spec, "sense", population, threads=workers,
-                     workers=workers if backend == "ray" else None, address=address)
+    b = make_backend(
+        backend,
+        spec,
+        "sense",
+        population,
+        threads=workers,
+        workers=workers if backend == "ray" else None,
+        address=address,
+    )
     try:
         b.evaluate(thetas)  # warm-up
         times = []
@@ -72,10 +93,19 @@ def epoch_time(backend: str = "local", workers: int = 2, population: int = 20, t
         r = b.last_rollout
         steps = np.where(r.fell, r.fell_at + 1, r.n_steps)
         sim = float(steps.sum()) * spec.config.sim.control_dt
-    return {"backend": backend, "workers": workers, "population": population, "task": task,
-            "segments": spec.config.body.n_segments, "timestep": spec.config.timestep,
-            "episode_s": spec.time_limit, "epoch_s": min(times), "epoch_s_all": [round(t, 3) for t in times],
-            "simulated_s": sim, "sim_s_per_wall_s": sim / min(times)}
+    return {
+        "backend": backend,
+        "workers": workers,
+        "population": population,
+        "task": task,
+        "segments": spec.config.body.n_segments,
+        "timestep": spec.config.timestep,
+        "episode_s": spec.time_limit,
+        "epoch_s": min(times),
+        "epoch_s_all": [round(t, 3) for t in times],
+        "simulated_s": sim,
+        "sim_s_per_wall_s": sim / min(times),
+    }
 
 
 def workers_scaling(counts=(1, 2), repeat: int = 2, log=print) -> dict:
@@ -98,8 +128,7 @@ def population_scaling(sizes=(20, 40, 80), workers: int = 2, repeat: int = 2, lo
     return {"rows": rows}
 
 
-def segments_scaling(sizes=(5, 40, 80), seconds: float = 10.0, workers: int = 2, repeat: int = 2,
-                     log=print) -> dict:
+def segments_scaling(sizes=(5, 40, 80), seconds: float = 10.0, workers: int = 2, repeat: int = 2, log=print) -> dict:
     """Measured epochs of 20 episodes of the same length at N = 5, 40, 80 (Table 1 body)."""
     rows = []
     for n in sizes:
@@ -115,15 +144,18 @@ def task_costs(workers: int = 2, repeat: int = 2, seconds: float = 10.0, log=pri
     """Core-seconds per simulated second of each task's body (20 episodes, short)."""
     rows = []
     for task in TASK_NAMES:
-        r = epoch_time("local", workers, population=20, task=task, seconds=TASK_SECONDS.get(task, seconds),
-                       repeat=repeat)
+        r = epoch_time(
+            "local", workers, population=20, task=task, seconds=TASK_SECONDS.get(task, seconds), repeat=repeat
+        )
         r["core_s_per_sim_s"] = workers / r["sim_s_per_wall_s"]
         rows.append(r)
         full = 20 * task_spec(task).time_limit * r["core_s_per_sim_s"] / workers
         r["full_epoch_s_projected"] = full
-        log(f"  {task:<12} N={r['segments']:<3} dt={r['timestep'] * 1e3:g} ms: "
+        log(
+            f"  {task:<12} N={r['segments']:<3} dt={r['timestep'] * 1e3:g} ms: "
             f"{r['core_s_per_sim_s'] * 1e3:.2f} core-ms per simulated second; an epoch of 20 x "
-            f"{task_spec(task).time_limit:g} s on {workers} workers: {full:.1f} s (projected)")
+            f"{task_spec(task).time_limit:g} s on {workers} workers: {full:.1f} s (projected)"
+        )
     return {"rows": rows}
 
 
@@ -137,22 +169,29 @@ def projection(tasks: dict, efficiency: float, cores: int = 64, seeds: int = 10)
         core_s = p.epochs * 20 * spec.time_limit * cost[p.task] * n_seeds
         rows.append({"preset": p.name, "seeds": n_seeds, "epochs": p.epochs, "core_hours": core_s / 3600.0})
         total += core_s
-    return {"cores": cores, "efficiency_assumed": efficiency, "rows": rows, "core_hours": total / 3600.0,
-            "wall_hours": total / 3600.0 / (cores * efficiency), "projection": True,
-            "note": "a projection: the measured cost per simulated second of each body, times the paper's "
-                    "budgets, over 64 cores at the efficiency measured with 2 workers"}
-
+    return {
+        "cores": cores,
+        "efficiency_assumed": efficiency,
+        "rows": rows,
+        "core_hours": total / 3600.0,
+        "wall_hours": total / 3600.0 / (cores * efficiency),
+        "projection": True,
+        "note": "a projection: the measured cost per simulated second of each body, times the paper's "
+        "budgets, over 64 cores at the efficiency measured with 2 workers",
+    }
 
 
 def _strict_json(x) -> str:
     """One strict JSON line (NaN and inf as null)."""
     from sensecpg_mj.training.run import json_safe
+
     return json.dumps(json_safe(x), allow_nan=False)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sensecpg_mj.scaling", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m sensecpg_mj.scaling", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--only", choices=PARTS, action="append", help="run only these parts (repeatable)")
     p.add_argument("--repeat", type=int, default=2, help="timed epochs per point, fastest kept (default 2)")
     p.add_argument("--cores", type=int, default=64, help="cluster size of the projection (default 64)")
@@ -181,8 +220,10 @@ def main(argv=None) -> int:
         eff = out["workers"]["efficiency"]["ray_2"]
         out["projection"] = projection(out["tasks"], eff, cores=args.cores)
         pr = out["projection"]
-        print(f"PROJECTION: the paper's full budgets ({pr['core_hours']:.0f} core-hours) on {args.cores} cores at "
-              f"efficiency {eff:.2f}: {pr['wall_hours']:.1f} h")
+        print(
+            f"PROJECTION: the paper's full budgets ({pr['core_hours']:.0f} core-hours) on {args.cores} cores at "
+            f"efficiency {eff:.2f}: {pr['wall_hours']:.1f} h"
+        )
     print(_strict_json(out))
     return 0
 

@@ -38,8 +38,17 @@ BODIES = {"table1": "crawl", "condition_a": "condition_a", "condition_b": "condi
 WAVE_LAGS = (0.3, 0.5, 1.0, 1.57)
 
 
-def check(task: str, timestep: float, *, n_segments: int | None = None, seconds: float = 100.0,
-          n_random: int = 12, seed: int = 0, threads: int = 2, sim: dict | None = None) -> dict:
+def check(
+    task: str,
+    timestep: float,
+    *,
+    n_segments: int | None = None,
+    seconds: float = 100.0,
+    n_random: int = 12,
+    seed: int = 0,
+    threads: int = 2,
+    sim: dict | None = None,
+) -> dict:
     """Run the population once; returns a summary dict. `sim` overrides other SimOptions."""
     spec = task_spec(task, time_limit=seconds, sim={**(sim or {}), "timestep": timestep}, n_segments=n_segments)
     body = spec.config.body
@@ -69,10 +78,16 @@ def check(task: str, timestep: float, *, n_segments: int | None = None, seconds:
     div = rollout.diverged_at
     ok = div < 0
     return {
-        "task": task, "segments": body.n_segments, "timestep": timestep,
-        "contact_timeconst": spec.config.contact_timeconst, "seconds": seconds, "copies": p,
+        "task": task,
+        "segments": body.n_segments,
+        "timestep": timestep,
+        "contact_timeconst": spec.config.contact_timeconst,
+        "seconds": seconds,
+        "copies": p,
         "diverged": int((div >= 0).sum()),
-        "first_divergence_s": float((div[div >= 0].min() + 1) * spec.config.sim.control_dt) if (div >= 0).any() else None,
+        "first_divergence_s": float((div[div >= 0].min() + 1) * spec.config.sim.control_dt)
+        if (div >= 0).any()
+        else None,
         "wave_returns": [round(float(x), 4) for x in rollout.returns[: len(WAVE_LAGS)]],
         "shortest_link_m": round(float(shortest[ok].min()), 4) if ok.any() else None,
         "link_limit_m": round(2 * body.r_seg * spec.config.sim.min_link_fraction, 4),
@@ -99,35 +114,53 @@ def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2) -
     rows = []
     for dt in timesteps:
         err = np.abs(out[dt] - ref) / np.maximum(np.abs(ref), 0.05)
-        rows.append({"task": task, "timestep": dt, "returns": [round(float(x), 4) for x in out[dt]],
-                     "rel_error": [round(float(x), 3) for x in err]})
+        rows.append(
+            {
+                "task": task,
+                "timestep": dt,
+                "returns": [round(float(x), 4) for x in out[dt]],
+                "rel_error": [round(float(x), 3) for x in err],
+            }
+        )
     return {"task": task, "lags": list(WAVE_LAGS), "rows": rows}
-
 
 
 def _strict_json(x) -> str:
     """One strict JSON line (NaN and inf as null)."""
     from sensecpg_mj.training.run import json_safe
+
     return json.dumps(json_safe(x), allow_nan=False)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sensecpg_mj.stability", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--timesteps", default="0.0005,0.001,0.002,0.0025,0.005",
-                        help="comma-separated candidate timesteps, s; each must divide 0.01")
+    parser = argparse.ArgumentParser(
+        prog="python -m sensecpg_mj.stability",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--timesteps",
+        default="0.0005,0.001,0.002,0.0025,0.005",
+        help="comma-separated candidate timesteps, s; each must divide 0.01",
+    )
     parser.add_argument("--bodies", default=",".join(BODIES), help=f"comma-separated, from {list(BODIES)}")
     parser.add_argument("--segments", type=int, default=None, help="N (default: 5)")
     parser.add_argument("--seconds", type=float, default=100.0)
     parser.add_argument("--random", type=int, default=12, help="random feedback policies per run (default 12)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--contact-timeconst", type=float, default=None, metavar="S",
-                        help="the contacts' solref time constant, s (default: the body's, "
-                             "config.default_contact_timeconst)")
-    parser.add_argument("--accuracy", action="store_true",
-                        help="measure accuracy against the finest timestep instead (default timesteps "
-                             "0.002,0.001,0.0005,0.00025)")
+    parser.add_argument(
+        "--contact-timeconst",
+        type=float,
+        default=None,
+        metavar="S",
+        help="the contacts' solref time constant, s (default: the body's, config.default_contact_timeconst)",
+    )
+    parser.add_argument(
+        "--accuracy",
+        action="store_true",
+        help="measure accuracy against the finest timestep instead (default timesteps 0.002,0.001,0.0005,0.00025)",
+    )
     args = parser.parse_args(argv)
     if args.accuracy and args.timesteps == parser.get_default("timesteps"):
         args.timesteps = "0.002,0.001,0.0005,0.00025"
@@ -141,8 +174,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(e))
     if args.accuracy:
         out = []
-        print(f"{'body':<12} {'timestep':>9}  displacement in 10 s (m) of the waves with lags {list(WAVE_LAGS)}"
-              f"  | relative error")
+        print(
+            f"{'body':<12} {'timestep':>9}  displacement in 10 s (m) of the waves with lags {list(WAVE_LAGS)}"
+            f"  | relative error"
+        )
         for name in bodies:
             acc = accuracy(BODIES[name], timesteps, threads=args.threads)
             acc["body"] = name
@@ -152,14 +187,23 @@ def main(argv: list[str] | None = None) -> int:
         print(_strict_json({"accuracy": out}))
         return 0
     results = []
-    print(f"{'body':<12} {'N':>3} {'timestep':>9} {'contact':>8} {'diverged':>9} {'first (s)':>9} "
-          f"{'shortest link (m)':>17} {'deepest (m)':>11} {'wall (s)':>8}  wave returns (m)")
+    print(
+        f"{'body':<12} {'N':>3} {'timestep':>9} {'contact':>8} {'diverged':>9} {'first (s)':>9} "
+        f"{'shortest link (m)':>17} {'deepest (m)':>11} {'wall (s)':>8}  wave returns (m)"
+    )
     for name in bodies:
         for dt in timesteps:
             try:
-                r = check(BODIES[name], dt, n_segments=args.segments, seconds=args.seconds, n_random=args.random,
-                          seed=args.seed, threads=args.threads,
-                          sim=None if args.contact_timeconst is None else {"contact_timeconst": args.contact_timeconst})
+                r = check(
+                    BODIES[name],
+                    dt,
+                    n_segments=args.segments,
+                    seconds=args.seconds,
+                    n_random=args.random,
+                    seed=args.seed,
+                    threads=args.threads,
+                    sim=None if args.contact_timeconst is None else {"contact_timeconst": args.contact_timeconst},
+                )
             except ValueError as e:
                 parser.error(str(e))
             r["body"] = name
@@ -167,8 +211,12 @@ def main(argv: list[str] | None = None) -> int:
             first = "-" if r["first_divergence_s"] is None else f"{r['first_divergence_s']:.2f}"
             short = "-" if r["shortest_link_m"] is None else f"{r['shortest_link_m']:.4f}"
             deep = "-" if r["deepest_penetration_m"] is None else f"{r['deepest_penetration_m']:.4f}"
-            print(f"{name:<12} {r['segments']:>3} {dt:>9.5f} {r['contact_timeconst']:>8.4f} {r['diverged']:>4}/{r['copies']:<4} "
-                  f"{first:>9} {short:>17} {deep:>11} {r['wall_s']:>8.1f}  {r['wave_returns']}", flush=True)
+            print(
+                f"{name:<12} {r['segments']:>3} {dt:>9.5f} {r['contact_timeconst']:>8.4f} "
+                f"{r['diverged']:>4}/{r['copies']:<4} {first:>9} {short:>17} {deep:>11} {r['wall_s']:>8.1f}  "
+                f"{r['wave_returns']}",
+                flush=True,
+            )
     print(_strict_json({"stability": results}))
     return 0
 

@@ -22,8 +22,19 @@ import numpy as np
 from sensecpg_mj import config as config_lib
 from sensecpg_mj.config import CaterpillarConfig
 
-__all__ = ["TaskDefaults", "TASKS", "TASK_NAMES", "TASK_LENGTHS", "EVAL_SECONDS", "TaskSpec", "task_spec",
-           "body_variant", "fall_penalty", "FALL_PENALTY_SCALE", "SimulationDiverged"]
+__all__ = [
+    "TaskDefaults",
+    "TASKS",
+    "TASK_NAMES",
+    "TASK_LENGTHS",
+    "EVAL_SECONDS",
+    "TaskSpec",
+    "task_spec",
+    "body_variant",
+    "fall_penalty",
+    "FALL_PENALTY_SCALE",
+    "SimulationDiverged",
+]
 
 EVAL_SECONDS = 100.0
 """The length of an evaluation episode, s: the paper reports every result over 100 s."""
@@ -40,6 +51,7 @@ def fall_penalty(t_on_substrate: np.ndarray | float, t_episode: float) -> np.nda
 
 def _physics_error():
     from dm_control.rl.control import PhysicsError
+
     return PhysicsError
 
 
@@ -71,16 +83,19 @@ class TaskDefaults:
     fall_penalty: bool = False
 
 
-TASKS = {t.name: t for t in (
-    TaskDefaults("crawl", 5, "flat", "table1", 50.0),
-    TaskDefaults("climb_step", 5, "step", "table1", 100.0, hamper_sensor=True),
-    TaskDefaults("condition_a", 5, "flat", "condition_a", 100.0),
-    TaskDefaults("condition_b", 5, "flat", "condition_b", 100.0),
-    TaskDefaults("ground", 5, "flat", "ground_ceiling", 100.0),
-    TaskDefaults("ceiling", 5, "ceiling", "ground_ceiling", 100.0, fall_penalty=True),
-    TaskDefaults("crawl_40", 40, "flat", "table1", 100.0),
-    TaskDefaults("crawl_80", 80, "flat", "table1", 100.0),
-)}
+TASKS = {
+    t.name: t
+    for t in (
+        TaskDefaults("crawl", 5, "flat", "table1", 50.0),
+        TaskDefaults("climb_step", 5, "step", "table1", 100.0, hamper_sensor=True),
+        TaskDefaults("condition_a", 5, "flat", "condition_a", 100.0),
+        TaskDefaults("condition_b", 5, "flat", "condition_b", 100.0),
+        TaskDefaults("ground", 5, "flat", "ground_ceiling", 100.0),
+        TaskDefaults("ceiling", 5, "ceiling", "ground_ceiling", 100.0, fall_penalty=True),
+        TaskDefaults("crawl_40", 40, "flat", "table1", 100.0),
+        TaskDefaults("crawl_80", 80, "flat", "table1", 100.0),
+    )
+}
 TASK_NAMES = tuple(TASKS)
 TASK_LENGTHS = {name: t.episode_seconds for name, t in TASKS.items()}
 """Each task's episode length, s (the paper's: 50 s for crawl, 100 s for the rest)."""
@@ -111,8 +126,7 @@ class TaskSpec:
     """End the episode with the paper's penalty when no segment is on the substrate."""
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.time_limit, (int, float)) and math.isfinite(self.time_limit)
-                and self.time_limit > 0):
+        if not (isinstance(self.time_limit, (int, float)) and math.isfinite(self.time_limit) and self.time_limit > 0):
             raise ValueError(f"time_limit must be a positive number of seconds, got {self.time_limit!r}")
 
     @property
@@ -132,10 +146,12 @@ class TaskSpec:
     def sensor_names(self) -> list[str]:
         """Labels of the mechanosensors in Eq. (12) order, as the paper writes them."""
         from sensecpg_mj.cpg import sensor_names
+
         return sensor_names(self.config, self.hamper_sensor)
 
     def xml(self) -> str:
         from sensecpg_mj import model as model_lib
+
         return model_lib.to_xml(self.config, model_name=f"caterpillar_{self.name}")
 
     def to_dict(self) -> dict:
@@ -150,9 +166,16 @@ class TaskSpec:
         return cls(**d)
 
 
-def task_spec(name: str, *, time_limit: float | None = None, body: Mapping[str, Any] | None = None,
-              terrain: Mapping[str, Any] | None = None, sim: Mapping[str, Any] | None = None,
-              n_segments: int | None = None, fall_penalty: bool | None = None) -> TaskSpec:
+def task_spec(
+    name: str,
+    *,
+    time_limit: float | None = None,
+    body: Mapping[str, Any] | None = None,
+    terrain: Mapping[str, Any] | None = None,
+    sim: Mapping[str, Any] | None = None,
+    n_segments: int | None = None,
+    fall_penalty: bool | None = None,
+) -> TaskSpec:
     """The spec of a named task, with optional overrides of the body, terrain and numerics,
     and of whether a fall ends the episode with the paper's penalty (`fall_penalty`: the
     ceiling's by default; True on the ground is the other reading of the paper,
@@ -172,5 +195,10 @@ def task_spec(name: str, *, time_limit: float | None = None, body: Mapping[str, 
     cfg = base_cfg.with_overrides(body=body, terrain=terrain, sim=sim)
     if cfg.terrain.kind != t.terrain:
         raise ValueError(f"task {name!r} is defined on {t.terrain!r} terrain; terrain kind cannot be overridden")
-    return TaskSpec(name=name, config=cfg, time_limit=t.episode_seconds if time_limit is None else time_limit,
-                    hamper_sensor=t.hamper_sensor, fall_penalty=fall)
+    return TaskSpec(
+        name=name,
+        config=cfg,
+        time_limit=t.episode_seconds if time_limit is None else time_limit,
+        hamper_sensor=t.hamper_sensor,
+        fall_penalty=fall,
+    )

@@ -45,9 +45,29 @@ from sensecpg_mj.reference.pointmass import PointMassModel
 from sensecpg_mj.runtime import IO
 from sensecpg_mj.task import task_spec
 
-__all__ = ["rest", "relaxation", "rtts_step", "grip_pull", "grip_lift", "gait", "GAITS", "GAITS_NO_GRIP", "RATIO_BOUNDS",
-           "sensors", "SENSOR_BOUNDS", "SENSOR_GAITS", "closed_loop_compare", "closed_loop_gate", "CLOSED_LOOP_RUNS",
-           "PITFALLS", "wave_displacements", "pitfalls", "closed_loop", "run_all", "main"]
+__all__ = [
+    "rest",
+    "relaxation",
+    "rtts_step",
+    "grip_pull",
+    "grip_lift",
+    "gait",
+    "GAITS",
+    "GAITS_NO_GRIP",
+    "RATIO_BOUNDS",
+    "sensors",
+    "SENSOR_BOUNDS",
+    "SENSOR_GAITS",
+    "closed_loop_compare",
+    "closed_loop_gate",
+    "CLOSED_LOOP_RUNS",
+    "PITFALLS",
+    "wave_displacements",
+    "pitfalls",
+    "closed_loop",
+    "run_all",
+    "main",
+]
 
 RATIO_BOUNDS = (0.8, 1.25)
 """Allowed ratio of MuJoCo's to the reference model's displacement in a gait. The
@@ -129,8 +149,14 @@ def rest(seconds: float = 5.0) -> dict:
     rec = ref.run(np.zeros(ref.action_size), steps, phases=phases)
     drift_mj = float(np.abs(mj.positions() - start).max())
     drift_ref = float(np.abs(rec["positions"][-1, 0] - start).max())
-    return {"name": "rest", "quantity": "max drift in 5 s (m)", "mujoco": drift_mj, "reference": drift_ref,
-            "bound": "both < 5e-4 m", "ok": drift_mj < 5e-4 and drift_ref < 5e-4}
+    return {
+        "name": "rest",
+        "quantity": "max drift in 5 s (m)",
+        "mujoco": drift_mj,
+        "reference": drift_ref,
+        "bound": "both < 5e-4 m",
+        "ok": drift_mj < 5e-4 and drift_ref < 5e-4,
+    }
 
 
 def _chain_relaxation(body: BodyConfig, stretch: float, link: int, times: np.ndarray) -> np.ndarray:
@@ -144,7 +170,7 @@ def _chain_relaxation(body: BodyConfig, stretch: float, link: int, times: np.nda
         lap[i + 1, i] -= 1
     a = np.block([[np.zeros((n, n)), np.eye(n)], [-body.k_seg * lap / m, -body.c_seg * lap / m]])
     x0 = np.zeros(2 * n)
-    x0[link + 1:n] = stretch  # everything beyond the link moved out by `stretch`
+    x0[link + 1 : n] = stretch  # everything beyond the link moved out by `stretch`
     w, v = np.linalg.eig(a)
     coef = np.linalg.solve(v, x0)
     xs = np.real((v[None] * (coef * np.exp(w[None] * times[:, None]))[:, None, :]).sum(axis=2))
@@ -173,7 +199,7 @@ def relaxation(stretch: float = 0.005, seconds: float = 0.2) -> dict:
     ref.contact = False
     ref.gravity_scale = 0.0
     x = ref.x.copy()
-    x[:, link + 1:] += stretch
+    x[:, link + 1 :] += stretch
     ref.x = x
     ref_len = [ref.x[0, link + 1] - ref.x[0, link]]
     for _ in range(steps):
@@ -188,12 +214,19 @@ def relaxation(stretch: float = 0.005, seconds: float = 0.2) -> dict:
         k = int(np.argmax(d < stretch / math.e))
         frac = (d[k - 1] - stretch / math.e) / (d[k - 1] - d[k])
         return float(times[k - 1] + frac * (times[k] - times[k - 1]))
+
     tau = {"mujoco": t_e(mj_d), "reference": t_e(ref_d), "analytic": t_e(exact)}
     err = max(np.abs(mj_d - exact).max(), np.abs(ref_d - exact).max()) / stretch
-    return {"name": "relaxation", "quantity": "1/e time of a 5 mm stretch (s)", "mujoco": tau["mujoco"],
-            "reference": tau["reference"], "analytic": tau["analytic"],
-            "max_error_vs_analytic": float(err), "bound": "both within 5 % of the stretch of the analytic curve",
-            "ok": bool(err < 0.05)}
+    return {
+        "name": "relaxation",
+        "quantity": "1/e time of a 5 mm stretch (s)",
+        "mujoco": tau["mujoco"],
+        "reference": tau["reference"],
+        "analytic": tau["analytic"],
+        "max_error_vs_analytic": float(err),
+        "bound": "both within 5 % of the stretch of the analytic curve",
+        "ok": bool(err < 0.05),
+    }
 
 
 def rtts_step(target: float = 0.5, seconds: float = 0.3) -> dict:
@@ -218,9 +251,15 @@ def rtts_step(target: float = 0.5, seconds: float = 0.3) -> dict:
         th_ref.append(float(ref.bending_angles()[0, i - 1]))
     th_mj, th_ref = np.array(th_mj), np.array(th_ref)
     diff = float(np.abs(th_mj - th_ref).max())
-    return {"name": "rtts_step", "quantity": "bending angle after 0.3 s (rad)", "mujoco": float(th_mj[-1]),
-            "reference": float(th_ref[-1]), "max_difference": diff,
-            "bound": "curves within 0.05 rad (10 % of the step)", "ok": diff < 0.05}
+    return {
+        "name": "rtts_step",
+        "quantity": "bending angle after 0.3 s (rad)",
+        "mujoco": float(th_mj[-1]),
+        "reference": float(th_ref[-1]),
+        "max_difference": diff,
+        "bound": "curves within 0.05 rad (10 % of the step)",
+        "ok": diff < 0.05,
+    }
 
 
 def grip_pull(force: float = 0.05, seconds: float = 1.0) -> dict:
@@ -247,11 +286,19 @@ def grip_pull(force: float = 0.05, seconds: float = 1.0) -> dict:
     f_ref = float(ref.observe()["mechanosensors"][0, body.n_rtts + mid])
     defl_ref = float(ref.x[0, mid] - 2 * body.r_seg * mid)
     expect = force / body.k_grip
-    ok = all(abs(v - expect) < 0.05 * expect for v in (defl_mj, defl_ref)) and \
-        all(abs(f + force) < 0.02 * force for f in (f_mj, f_ref))
-    return {"name": "grip_pull", "quantity": "deflection under 0.05 N (m)", "mujoco": defl_mj, "reference": defl_ref,
-            "analytic": expect, "F_gx": {"mujoco": f_mj, "reference": f_ref},
-            "bound": "deflection within 5 % of F / k_grip, F_gx within 2 % of -F", "ok": ok}
+    ok = all(abs(v - expect) < 0.05 * expect for v in (defl_mj, defl_ref)) and all(
+        abs(f + force) < 0.02 * force for f in (f_mj, f_ref)
+    )
+    return {
+        "name": "grip_pull",
+        "quantity": "deflection under 0.05 N (m)",
+        "mujoco": defl_mj,
+        "reference": defl_ref,
+        "analytic": expect,
+        "F_gx": {"mujoco": f_mj, "reference": f_ref},
+        "bound": "deflection within 5 % of F / k_grip, F_gx within 2 % of -F",
+        "ok": ok,
+    }
 
 
 def grip_lift(force: float = 0.5, seconds: float = 0.5) -> dict:
@@ -278,17 +325,27 @@ def grip_lift(force: float = 0.5, seconds: float = 0.5) -> dict:
     lift_ref = float(ref.z[0, mid] - body.r_seg)
     fz_ref = float(ref.observe()["mechanosensors"][0, body.n_rtts + n + mid])
     expect = -(force - body.m_seg * body.g)
-    ok = abs(lift_mj) < 2e-4 and abs(lift_ref) < 2e-4 and all(abs(f - expect) < 0.05 * abs(expect)
-                                                                 for f in (fz_mj, fz_ref))
-    return {"name": "grip_lift", "quantity": "z change under a 0.5 N lift (m)", "mujoco": lift_mj,
-            "reference": lift_ref, "F_gz": {"mujoco": fz_mj, "reference": fz_ref, "expected": expect},
-            "bound": "|z change| < 0.2 mm, F_gz within 5 % of -(F - m g)", "ok": ok}
+    ok = (
+        abs(lift_mj) < 2e-4
+        and abs(lift_ref) < 2e-4
+        and all(abs(f - expect) < 0.05 * abs(expect) for f in (fz_mj, fz_ref))
+    )
+    return {
+        "name": "grip_lift",
+        "quantity": "z change under a 0.5 N lift (m)",
+        "mujoco": lift_mj,
+        "reference": lift_ref,
+        "F_gz": {"mujoco": fz_mj, "reference": fz_ref, "expected": expect},
+        "bound": "|z change| < 0.2 mm, F_gz within 5 % of -(F - m g)",
+        "ok": ok,
+    }
 
 
 def _grip_intervals(gripping: np.ndarray) -> list[list[tuple[int, int]]]:
     """Per segment, the [start, end) control-step intervals of its grips, from (T, N) bools."""
-    g = np.vstack([np.zeros((1, gripping.shape[1]), bool), gripping.astype(bool),
-                   np.zeros((1, gripping.shape[1]), bool)]).astype(int)
+    g = np.vstack(
+        [np.zeros((1, gripping.shape[1]), bool), gripping.astype(bool), np.zeros((1, gripping.shape[1]), bool)]
+    ).astype(int)
     d = np.diff(g, axis=0)
     out = []
     for j in range(gripping.shape[1]):
@@ -311,8 +368,9 @@ def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None)
     ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
     g_mj, g_ref = mj.record["gripping"][:, 0], ref["gripping"][:, 0]
     iv_mj, iv_ref = _grip_intervals(g_mj), _grip_intervals(g_ref)
-    same = all(len(a) == len(b) and all(sa < eb and sb < ea for (sa, ea), (sb, eb) in zip(a, b))
-               for a, b in zip(iv_mj, iv_ref))
+    same = all(
+        len(a) == len(b) and all(sa < eb and sb < ea for (sa, ea), (sb, eb) in zip(a, b)) for a, b in zip(iv_mj, iv_ref)
+    )
     pairs = [(p, q) for a, b in zip(iv_mj, iv_ref) for p, q in zip(a, b)]
     dt = spec.config.sim.control_dt
     onset = max((abs(p[0] - q[0]) for p, q in pairs), default=0) * dt
@@ -322,11 +380,20 @@ def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None)
     ratio = dx_mj / dx_ref if dx_ref else math.nan
     ok = same and np.sign(dx_mj) == np.sign(dx_ref) and RATIO_BOUNDS[0] <= ratio <= RATIO_BOUNDS[1]
     label = f"gait {task} lag {lag}" + (" " + ",".join(f"{k}={v}" for k, v in body.items()) if body else "")
-    return {"name": label, "quantity": f"displacement in {seconds:g} s (m)", "mujoco": dx_mj,
-            "reference": dx_ref, "ratio": ratio, "same_grip_sequence": bool(same),
-            "grip_state_agreement": float((g_mj == g_ref).mean()), "grips": len(pairs),
-            "max_onset_difference_s": onset, "max_release_difference_s": release,
-            "bound": f"same grip sequence, same sign, ratio in {list(RATIO_BOUNDS)}", "ok": bool(ok)}
+    return {
+        "name": label,
+        "quantity": f"displacement in {seconds:g} s (m)",
+        "mujoco": dx_mj,
+        "reference": dx_ref,
+        "ratio": ratio,
+        "same_grip_sequence": bool(same),
+        "grip_state_agreement": float((g_mj == g_ref).mean()),
+        "grips": len(pairs),
+        "max_onset_difference_s": onset,
+        "max_release_difference_s": release,
+        "bound": f"same grip sequence, same sign, ratio in {list(RATIO_BOUNDS)}",
+        "ok": bool(ok),
+    }
 
 
 SENSOR_GROUPS = {"T_s": "RTTS torque", "F_gx": "gripper x tension", "F_gz": "gripper z tension"}
@@ -397,17 +464,33 @@ def sensors(task: str, lag: float, seconds: float = 10.0, sim: dict | None = Non
         for i in idx:
             rms = float(np.sqrt(np.mean((a[keep, i] - b[keep, i]) ** 2))) / scale
             mean = abs(float(a[:, i].mean() - b[:, i].mean())) / scale
-            channels.append({"sensor": names[i], "rms_difference": rms, "mean_difference": mean,
-                             "ok": rms <= SENSOR_BOUNDS[group] and mean <= SENSOR_MEAN_BOUND})
+            channels.append(
+                {
+                    "sensor": names[i],
+                    "rms_difference": rms,
+                    "mean_difference": mean,
+                    "ok": rms <= SENSOR_BOUNDS[group] and mean <= SENSOR_MEAN_BOUND,
+                }
+            )
             worst[group] = max(worst.get(group, 0.0), rms)
     gz = _sensor_groups(names)["F_gz"]
-    peak = {"mujoco": float(np.abs(a[settling][:, gz]).max()) if settling.any() else 0.0,
-            "reference": float(np.abs(b[settling][:, gz]).max()) if settling.any() else 0.0}
+    peak = {
+        "mujoco": float(np.abs(a[settling][:, gz]).max()) if settling.any() else 0.0,
+        "reference": float(np.abs(b[settling][:, gz]).max()) if settling.any() else 0.0,
+    }
     label = f"sensors {task} lag {lag}" + (" " + ",".join(f"{k}={v}" for k, v in sim.items()) if sim else "")
-    return {"name": label, "quantity": "worst RMS difference / group RMS", "mujoco": max(worst.values()),
-            "reference": 0.0, "worst": worst, "channels": channels, "settling_fraction": float(settling.mean()),
-            "onset_peak_F_gz": peak, "bound": f"per group {SENSOR_BOUNDS}, means within {SENSOR_MEAN_BOUND}",
-            "ok": all(c["ok"] for c in channels)}
+    return {
+        "name": label,
+        "quantity": "worst RMS difference / group RMS",
+        "mujoco": max(worst.values()),
+        "reference": 0.0,
+        "worst": worst,
+        "channels": channels,
+        "settling_fraction": float(settling.mean()),
+        "onset_peak_F_gz": peak,
+        "bound": f"per group {SENSOR_BOUNDS}, means within {SENSOR_MEAN_BOUND}",
+        "ok": all(c["ok"] for c in channels),
+    }
 
 
 SENSOR_GAITS = (("crawl", 0.5), ("crawl", 1.0), ("condition_a", 1.0), ("condition_b", 1.57))
@@ -416,9 +499,15 @@ SENSOR_GAITS = (("crawl", 0.5), ("crawl", 1.0), ("condition_a", 1.0), ("conditio
 CLOSED_LOOP_SECONDS = 20.0
 
 CLOSED_LOOP_RUNS = (
-    "results-v0.2/crawl-sense/seed0", "results-v0.2/crawl-local/seed0", "results-v0.2/crawl-kuramoto/seed0",
-    "results/step-sense/seed0", "results/step-local/seed0", "results/step-kuramoto/seed0",
-    "results-v0.2/condition-a/seed0", "results-v0.2/condition-b/seed0", "results-v0.2/ground/seed0",
+    "results-v0.2/crawl-sense/seed0",
+    "results-v0.2/crawl-local/seed0",
+    "results-v0.2/crawl-kuramoto/seed0",
+    "results/step-sense/seed0",
+    "results/step-local/seed0",
+    "results/step-kuramoto/seed0",
+    "results-v0.2/condition-a/seed0",
+    "results-v0.2/condition-b/seed0",
+    "results-v0.2/ground/seed0",
 )
 """The trained controllers of the closed-loop gate: SenseCPG, LocalSenseCPG and Kuramoto on
 `crawl` and `climb_step`, and SenseCPG on the bodies A, B and the ground. The step
@@ -440,11 +529,34 @@ must agree; the bounds are twice the open-loop waves' (`SENSOR_MEAN_BOUND`,
 `SENSOR_BOUNDS`), for that drift."""
 
 
-def closed_loop_compare(run_path, params: str = "mu", seconds: float = CLOSED_LOOP_SECONDS,
-                        sim: dict | None = None) -> dict:
-    """One trained controller closed loop in both models from the same start: the
-    displacement ratio (`RATIO_BOUNDS`), each segment's grip duty (`GRIP_DUTY_BOUND`) and each
-    sensor channel's mean and RMS (`CLOSED_SENSOR_BOUNDS`). `sim` changes MuJoCo's numerics."""
+CLOSED_LOOP_STARTS = 8
+"""Closed loop: the starts compared, the run's own and ones whose initial phases are jittered
+by up to `PHASE_JITTER`. A gait that climbs a step, or switches on its sensors, can branch on
+a small difference (the body gets over the edge, or falls back), so one trajectory of each
+model is a sample, not a measurement; the means over these starts are compared."""
+PHASE_JITTER = 0.05
+"""rad: the largest change of an initial phase between the gate's starts."""
+
+
+def _starts(spec, n: int, seed: int = 0) -> np.ndarray:
+    b = spec.config.body
+    phases = np.concatenate([np.full(b.n_rtts, b.rtts_phase0), np.full(b.n_segments, b.gripper_phase0)])
+    jitter = np.random.default_rng(seed).uniform(-PHASE_JITTER, PHASE_JITTER, (n, b.n_oscillators))
+    jitter[0] = 0.0  # the run's own start
+    return phases + jitter
+
+
+def closed_loop_compare(
+    run_path,
+    params: str = "mu",
+    seconds: float = CLOSED_LOOP_SECONDS,
+    sim: dict | None = None,
+    starts: int = CLOSED_LOOP_STARTS,
+) -> dict:
+    """One trained controller closed loop in both models, from the same `starts` starts
+    (`CLOSED_LOOP_STARTS`): the ratio of the mean displacements (`RATIO_BOUNDS`), each
+    segment's grip duty (`GRIP_DUTY_BOUND`), and each sensor channel's mean and spread
+    (`CLOSED_SENSOR_BOUNDS`), pooled over the starts. `sim` changes MuJoCo's numerics."""
     from sensecpg_mj.controllers import make_controller
     from sensecpg_mj.training.evaluate import evaluation_spec, final_mu
     from sensecpg_mj.training.run import RunFolder
@@ -455,48 +567,77 @@ def closed_loop_compare(run_path, params: str = "mu", seconds: float = CLOSED_LO
     spec = evaluation_spec(config, seconds)
     if sim:
         spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim=sim))
-    policy = make_controller(config["controller"], spec).policy(theta)
-    mj = Engine(spec, 1, threads=1).run(policy, record=True).record
-    ref = PointMassModel(spec.config, 1, hamper_sensor=spec.hamper_sensor).run(
-        lambda obs: policy(cpg_lib.Observation(**obs, copies=np.array([0]))), spec.n_control_steps)
-    dx_mj = float(mj["middle_x"][-1, 0] - mj["middle_x"][0, 0])
-    dx_ref = float(ref["middle_x"][-1, 0] - ref["middle_x"][0, 0])
-    ratio = dx_mj / dx_ref if dx_ref else math.nan
-    duty_mj, duty_ref = mj["gripping"][:, 0].mean(axis=0), ref["gripping"][:, 0].mean(axis=0)
+    policy = make_controller(config["controller"], spec).policy(np.repeat(theta[None], starts, axis=0))
+    phases = _starts(spec, starts)
+    mj = Engine(spec, starts, threads=1).run(policy, record=True, phases=phases).record
+    ref = PointMassModel(spec.config, starts, hamper_sensor=spec.hamper_sensor).run(
+        lambda obs: policy(cpg_lib.Observation(**obs, copies=np.arange(starts))), spec.n_control_steps, phases=phases
+    )
+    dx_mj = mj["middle_x"][-1] - mj["middle_x"][0]
+    dx_ref = ref["middle_x"][-1] - ref["middle_x"][0]
+    m_mj, m_ref = float(dx_mj.mean()), float(dx_ref.mean())
+    ratio = m_mj / m_ref if m_ref else math.nan
+    duty_mj, duty_ref = mj["gripping"].mean(axis=(0, 1)), ref["gripping"].mean(axis=(0, 1))
     grips_ok = bool(np.abs(duty_mj - duty_ref).max() <= GRIP_DUTY_BOUND)
-    a, b = mj["mechanosensors"][:, 0], ref["mechanosensors"][:, 0]
-    quiet = [~(_settling(r["touching"][:, 0], SENSOR_SETTLE_STEPS) | _settling(r["gripping"][:, 0], SENSOR_SETTLE_STEPS))
-             for r in (mj, ref)]
     names = spec.sensor_names
+    pooled = {}
+    for key, rec in (("mujoco", mj), ("reference", ref)):
+        quiet = ~np.stack(
+            [
+                _settling(rec["touching"][:, c], SENSOR_SETTLE_STEPS)
+                | _settling(rec["gripping"][:, c], SENSOR_SETTLE_STEPS)
+                for c in range(starts)
+            ],
+            axis=1,
+        )
+        pooled[key] = (rec["mechanosensors"].reshape(-1, len(names)), quiet.reshape(-1))
+    (a, qa), (b, qb) = pooled["mujoco"], pooled["reference"]
     worst = {"mean": 0.0, "spread": 0.0}
     sensors_ok = True
     for group, idx in _sensor_groups(names).items():
         scale = max(float(np.sqrt(np.mean(b[:, idx] ** 2))), 1e-12)
         for i in idx:
             mean = abs(float(a[:, i].mean() - b[:, i].mean())) / scale
-            spread = float(np.abs(np.percentile(a[quiet[0], i], [10, 90])
-                                  - np.percentile(b[quiet[1], i], [10, 90])).max()) / scale
+            spread = float(np.abs(np.percentile(a[qa, i], [10, 90]) - np.percentile(b[qb, i], [10, 90])).max()) / scale
             worst["mean"], worst["spread"] = max(worst["mean"], mean), max(worst["spread"], spread)
             sensors_ok &= mean <= CLOSED_SENSOR_MEAN_BOUND and spread <= CLOSED_SENSOR_BOUNDS[group]
-    ratio_ok = bool(np.sign(dx_mj) == np.sign(dx_ref) and RATIO_BOUNDS[0] <= ratio <= RATIO_BOUNDS[1])
-    return {"run": str(run_path), "controller": config["controller"], "task": spec.name, "mujoco_m": dx_mj,
-            "reference_m": dx_ref, "ratio": ratio, "grip_duty_difference": float(np.abs(duty_mj - duty_ref).max()),
-            "sensor_mean_difference": worst["mean"], "sensor_spread_difference": worst["spread"],
-            "grips_ok": grips_ok, "sensors_ok": bool(sensors_ok), "ok": bool(ratio_ok and grips_ok and sensors_ok)}
+    ratio_ok = bool(np.sign(m_mj) == np.sign(m_ref) and RATIO_BOUNDS[0] <= ratio <= RATIO_BOUNDS[1])
+    return {
+        "run": str(run_path),
+        "controller": config["controller"],
+        "task": spec.name,
+        "mujoco_m": m_mj,
+        "reference_m": m_ref,
+        "ratio": ratio,
+        "starts": starts,
+        "mujoco_m_per_start": [float(v) for v in dx_mj],
+        "reference_m_per_start": [float(v) for v in dx_ref],
+        "grip_duty_difference": float(np.abs(duty_mj - duty_ref).max()),
+        "sensor_mean_difference": worst["mean"],
+        "sensor_spread_difference": worst["spread"],
+        "grips_ok": grips_ok,
+        "sensors_ok": bool(sensors_ok),
+        "ok": bool(ratio_ok and grips_ok and sensors_ok),
+    }
 
 
-def closed_loop_gate(runs=CLOSED_LOOP_RUNS, seconds: float = CLOSED_LOOP_SECONDS, log=print,
-                     sim: dict | None = None) -> list[dict]:
+def closed_loop_gate(
+    runs=CLOSED_LOOP_RUNS, seconds: float = CLOSED_LOOP_SECONDS, log=print, sim: dict | None = None
+) -> list[dict]:
     """`closed_loop_compare` for each run; prints one row each."""
     rows = []
-    log(f"{'run':<36} {'controller':<9} {'task':<12} {'mujoco':>8} {'reference':>9} {'ratio':>6} "
-        f"{'duty':>5} {'mean':>5} {'p10-90':>6}  ok")
+    log(
+        f"{'run':<36} {'controller':<9} {'task':<12} {'mujoco':>8} {'reference':>9} {'ratio':>6} "
+        f"{'duty':>5} {'mean':>5} {'p10-90':>6}  ok"
+    )
     for run in runs:
         r = closed_loop_compare(run, seconds=seconds, sim=sim)
         rows.append(r)
-        log(f"{r['run']:<36} {r['controller']:<9} {r['task']:<12} {r['mujoco_m']:>+8.3f} {r['reference_m']:>+9.3f} "
+        log(
+            f"{r['run']:<36} {r['controller']:<9} {r['task']:<12} {r['mujoco_m']:>+8.3f} {r['reference_m']:>+9.3f} "
             f"{r['ratio']:>6.3f} {r['grip_duty_difference']:>5.3f} {r['sensor_mean_difference']:>5.3f} "
-            f"{r['sensor_spread_difference']:>6.3f}  {'OK' if r['ok'] else 'FAIL'}")
+            f"{r['sensor_spread_difference']:>6.3f}  {'OK' if r['ok'] else 'FAIL'}"
+        )
     return rows
 
 
@@ -508,16 +649,18 @@ PITFALLS = {
 }
 
 
-def wave_displacements(task: str, lag: float, seconds: float = 10.0, sim: dict | None = None,
-                       reference: dict | None = None) -> tuple[float, float]:
+def wave_displacements(
+    task: str, lag: float, seconds: float = 10.0, sim: dict | None = None, reference: dict | None = None
+) -> tuple[float, float]:
     """(MuJoCo, reference) displacement of the middle segment under an open-loop wave;
     `sim` changes MuJoCo's numerics and `reference` the point-mass model's options (a
     pitfall put back)."""
     spec = task_spec(task, time_limit=seconds, sim=sim)
     phases = waves.travelling_wave(spec.config.body, lag=lag)
     dx_mj = float(Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases).returns[0])
-    ref = PointMassModel(spec.config, 1, **(reference or {})).run(np.zeros(spec.action_size), spec.n_control_steps,
-                                                                  phases=phases)
+    ref = PointMassModel(spec.config, 1, **(reference or {})).run(
+        np.zeros(spec.action_size), spec.n_control_steps, phases=phases
+    )
     return dx_mj, float(ref["middle_x"][-1, 0] - ref["middle_x"][0, 0])
 
 
@@ -532,8 +675,14 @@ def pitfalls(seconds: float = 10.0, log=print) -> list[dict]:
             ratios.append(dx_mj / dx_ref if dx_ref else math.nan)
             moved.append((dx_mj, dx_ref))
         caught = [not (RATIO_BOUNDS[0] <= r <= RATIO_BOUNDS[1]) for r in ratios]
-        rows.append({"pitfall": label, "ratios": ratios, "displacements": moved,
-                     "caught_by": [f"{t} {lag}" for (t, lag), c in zip(GAITS, caught) if c]})
+        rows.append(
+            {
+                "pitfall": label,
+                "ratios": ratios,
+                "displacements": moved,
+                "caught_by": [f"{t} {lag}" for (t, lag), c in zip(GAITS, caught) if c],
+            }
+        )
         log(f"{label:<50} ratios {[round(r, 3) for r in ratios]}  outside the bound: {sum(caught)}/{len(GAITS)}")
         log(f"{'':<50} (MuJoCo, reference) displacements {[(round(a, 4), round(b, 4)) for a, b in moved]}")
     return rows
@@ -563,24 +712,30 @@ def closed_loop(run_path, params: str = "best", seconds: float = 20.0, damping: 
         body = dataclasses.replace(spec.config.body, seg_damping=damping)
         spec = dataclasses.replace(spec, config=dataclasses.replace(spec.config, body=body))
     if spec.config.terrain.kind != "flat":
-        raise ValueError(f"{run.path} is on {spec.config.terrain.kind!r} terrain; the closed-loop comparison "
-                         "reads heights above flat ground")
+        raise ValueError(
+            f"{run.path} is on {spec.config.terrain.kind!r} terrain; the closed-loop comparison "
+            "reads heights above flat ground"
+        )
     policy = make_controller(config["controller"], spec).policy(theta)
     mj = Engine(spec, 1, threads=1).run(policy, record=True).record
     # The reference's observation has the CPG's fields, so the policy reads it as it reads MuJoCo's.
-    ref = PointMassModel(spec.config, 1).run(lambda obs: policy(cpg_lib.Observation(**obs, copies=np.array([0]))),
-                                             spec.n_control_steps)
+    ref = PointMassModel(spec.config, 1).run(
+        lambda obs: policy(cpg_lib.Observation(**obs, copies=np.array([0]))), spec.n_control_steps
+    )
     body = spec.config.body
     out = {"run": str(run_path), "params": params, "seconds": seconds, "seg_damping": spec.config.body.seg_damping}
     for name, rec in (("mujoco", mj), ("reference", ref)):
         pos = rec["positions"][:, 0]
         dx = float(rec["middle_x"][-1, 0] - rec["middle_x"][0, 0])
         rise = pos[:, :, 1].max(axis=0) - body.r_seg  # per segment, tail first
-        out[name] = {"displacement_m": dx, "highest_rise_m": float(rise.max()),
-                     "highest_rise_per_segment_m": [float(z) for z in rise],
-                     "turned_over_fraction": gait_lib.turned_over_fraction(pos),
-                     "flight_fraction": gait_lib.flight_fraction(rec["touching"][:, 0]),
-                     "gait_type": gait_lib.gait_type(rec["touching"][:, 0], dx, body.body_length, pos)}
+        out[name] = {
+            "displacement_m": dx,
+            "highest_rise_m": float(rise.max()),
+            "highest_rise_per_segment_m": [float(z) for z in rise],
+            "turned_over_fraction": gait_lib.turned_over_fraction(pos),
+            "flight_fraction": gait_lib.flight_fraction(rec["touching"][:, 0]),
+            "gait_type": gait_lib.gait_type(rec["touching"][:, 0], dx, body.body_length, pos),
+        }
     return out
 
 
@@ -612,45 +767,69 @@ def _fmt(v) -> str:
 def _row(r: dict, log) -> None:
     extra = ""
     if "ratio" in r:
-        extra = (f"ratio {r['ratio']:.3f}; {r['grips']} grips, same sequence {r['same_grip_sequence']}, "
-                 f"onsets within {r['max_onset_difference_s']:.2f} s, releases within "
-                 f"{r['max_release_difference_s']:.2f} s")
+        extra = (
+            f"ratio {r['ratio']:.3f}; {r['grips']} grips, same sequence {r['same_grip_sequence']}, "
+            f"onsets within {r['max_onset_difference_s']:.2f} s, releases within "
+            f"{r['max_release_difference_s']:.2f} s"
+        )
     elif "analytic" in r:
         extra = f"analytic {_fmt(r['analytic'])}"
     elif "worst" in r:
         extra = "worst per group " + ", ".join(f"{k} {v:.3f}" for k, v in r["worst"].items())
     elif "max_difference" in r:
         extra = f"max difference {r['max_difference']:.4f}"
-    log(f"{r['name']:<26} {r['quantity']:<36} mujoco {_fmt(r['mujoco']):>10}  reference {_fmt(r['reference']):>10}"
-        f"  {'OK  ' if r['ok'] else 'FAIL'}  {extra}")
-
+    log(
+        f"{r['name']:<26} {r['quantity']:<36} mujoco {_fmt(r['mujoco']):>10}  reference {_fmt(r['reference']):>10}"
+        f"  {'OK  ' if r['ok'] else 'FAIL'}  {extra}"
+    )
 
 
 def _strict_json(x) -> str:
     """One strict JSON line (NaN and inf as null)."""
     from sensecpg_mj.training.run import json_safe
+
     return json.dumps(json_safe(x), allow_nan=False)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sensecpg_mj.validate", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m sensecpg_mj.validate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--seconds", type=float, default=10.0, help="length of the gait comparisons (default 10)")
     parser.add_argument("--json", action="store_true", help="also print the results as one JSON line")
-    parser.add_argument("--pitfalls", action="store_true",
-                        help="instead, show how far each known fidelity pitfall moves the gait ratios")
-    parser.add_argument("--closed-loop", nargs="*", metavar="RUN", default=None,
-                        help="instead, the closed-loop gate: trained controllers (run folders; default: "
-                             "the gate's list, CLOSED_LOOP_RUNS) in both models for 20 s (--seconds)")
-    parser.add_argument("--run", metavar="RUN",
-                        help="instead, run this run folder's trained controller closed loop in both models "
-                             "(flat-ground tasks; --seconds, default 10)")
-    parser.add_argument("--params", choices=["mu", "best"], default="best",
-                        help="with --run: the final mu (checkpoint, else mu.npz) or best.npz (default)")
-    parser.add_argument("--damping", choices=list(SEG_DAMPING), default=None,
-                        help="the intersegment damper of both models in the gait comparisons and --run: along "
-                             "the link (the paper's Kelvin-Voigt element) or on the full relative velocity (the "
-                             "authors' code); default: each body's own (axial unless a run set it)")
+    parser.add_argument(
+        "--pitfalls",
+        action="store_true",
+        help="instead, show how far each known fidelity pitfall moves the gait ratios",
+    )
+    parser.add_argument(
+        "--closed-loop",
+        nargs="*",
+        metavar="RUN",
+        default=None,
+        help="instead, the closed-loop gate: trained controllers (run folders; default: "
+        "the gate's list, CLOSED_LOOP_RUNS) in both models for 20 s (--seconds)",
+    )
+    parser.add_argument(
+        "--run",
+        metavar="RUN",
+        help="instead, run this run folder's trained controller closed loop in both models "
+        "(flat-ground tasks; --seconds, default 10)",
+    )
+    parser.add_argument(
+        "--params",
+        choices=["mu", "best"],
+        default="best",
+        help="with --run: the final mu (checkpoint, else mu.npz) or best.npz (default)",
+    )
+    parser.add_argument(
+        "--damping",
+        choices=list(SEG_DAMPING),
+        default=None,
+        help="the intersegment damper of both models in the gait comparisons and --run: along "
+        "the link (the paper's Kelvin-Voigt element) or on the full relative velocity (the "
+        "authors' code); default: each body's own (axial unless a run set it)",
+    )
     args = parser.parse_args(argv)
     if not args.seconds > 0:
         parser.error("--seconds must be positive")
@@ -658,27 +837,51 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--damping applies to the gait comparisons and --run, not to --pitfalls")
     if args.closed_loop is not None:
         from sensecpg_mj.training.run import RunError
+
         seconds = args.seconds if args.seconds != parser.get_default("seconds") else CLOSED_LOOP_SECONDS
         try:
             rows = closed_loop_gate(args.closed_loop or CLOSED_LOOP_RUNS, seconds)
         except (RunError, ValueError, FileNotFoundError) as e:
             parser.error(str(e))
-        print(_strict_json([{k: r[k] for k in ("run", "controller", "task", "mujoco_m", "reference_m", "ratio",
-                                             "sensors_ok", "grips_ok", "ok")} for r in rows]))
+        print(
+            _strict_json(
+                [
+                    {
+                        k: r[k]
+                        for k in (
+                            "run",
+                            "controller",
+                            "task",
+                            "mujoco_m",
+                            "reference_m",
+                            "ratio",
+                            "sensors_ok",
+                            "grips_ok",
+                            "ok",
+                        )
+                    }
+                    for r in rows
+                ]
+            )
+        )
         return 0 if all(r["ok"] for r in rows) else 1
     if args.run:
         from sensecpg_mj.training.run import RunError
+
         try:
             r = closed_loop(args.run, args.params, args.seconds, args.damping)
         except (RunError, ValueError, FileNotFoundError) as e:
             parser.error(str(e))
         for name in ("mujoco", "reference"):
             m = r[name]
-            print(f"{name:<10} displacement {m['displacement_m']:+.3f} m in {args.seconds:g} s, highest rise "
-                  f"{m['highest_rise_m']:.3f} m, turned over {100 * m['turned_over_fraction']:.1f} % of the time, "
-                  f"in flight {100 * m['flight_fraction']:.1f} %, "
-                  f"{m['gait_type']}; highest rise per segment, tail to head: "
-                  + " ".join(f"{z:.3f}" for z in m["highest_rise_per_segment_m"]) + " m")
+            print(
+                f"{name:<10} displacement {m['displacement_m']:+.3f} m in {args.seconds:g} s, highest rise "
+                f"{m['highest_rise_m']:.3f} m, turned over {100 * m['turned_over_fraction']:.1f} % of the time, "
+                f"in flight {100 * m['flight_fraction']:.1f} %, "
+                f"{m['gait_type']}; highest rise per segment, tail to head: "
+                + " ".join(f"{z:.3f}" for z in m["highest_rise_per_segment_m"])
+                + " m"
+            )
         if args.json:
             print(_strict_json(r))
         return 0

@@ -26,8 +26,7 @@ DEFAULT_GRIP_OFFSET = 1.5 * math.pi
 = -cos(phi) <= 0 exactly while the RTTS target (Eq. 11) is in its warping half."""
 
 
-def travelling_wave(body: BodyConfig, lag: float = DEFAULT_LAG,
-                    grip_offset: float = DEFAULT_GRIP_OFFSET) -> np.ndarray:
+def travelling_wave(body: BodyConfig, lag: float = DEFAULT_LAG, grip_offset: float = DEFAULT_GRIP_OFFSET) -> np.ndarray:
     """(n_osc,) initial phases: RTTS i at -i lag, gripper j at -j lag + grip_offset."""
     if not (math.isfinite(lag) and math.isfinite(grip_offset)):
         raise ValueError("lag and grip_offset must be finite")

@@ -25,6 +25,7 @@ def ctrl_c_in_call(monkeypatch):
     """ctrl_c_in_call(n): the n-th Engine.run from now raises KeyboardInterrupt, as Ctrl-C
     would (in training without evaluation, one call an epoch); ctrl_c_in_call(None) undoes it."""
     from sensecpg_mj.engine import Engine
+
     real_run = Engine.run
 
     def arm(n):
@@ -38,7 +39,9 @@ def ctrl_c_in_call(monkeypatch):
             if calls["n"] == n:
                 raise KeyboardInterrupt
             return real_run(self, *args, **kwargs)
+
         monkeypatch.setattr(Engine, "run", run)
+
     return arm
 
 

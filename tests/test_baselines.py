@@ -44,9 +44,16 @@ def test_the_agents_policy_is_the_tanh_linear_controller(algo):
     rng = np.random.default_rng(0)
     f = rng.normal(scale=0.5, size=(4, 13))
     agent, _ = model.predict(f.astype(np.float32), deterministic=True)
-    obs = Observation(mechanosensors=f, phases=np.zeros((4, 8)), positions=np.zeros((4, 5, 2)),
-                      gripping=np.zeros((4, 5), bool), touching=np.zeros((4, 5), bool), hampered=np.zeros(4, bool),
-                      copies=np.arange(4), bending_angles=np.zeros((4, 3)))
+    obs = Observation(
+        mechanosensors=f,
+        phases=np.zeros((4, 8)),
+        positions=np.zeros((4, 5, 2)),
+        gripping=np.zeros((4, 5), bool),
+        touching=np.zeros((4, 5), bool),
+        hampered=np.zeros(4, bool),
+        copies=np.arange(4),
+        bending_angles=np.zeros((4, 3)),
+    )
     ours = ctrl.policy(np.repeat(theta[None], 4, axis=0))(obs) / spec.config.body.f_max
     np.testing.assert_allclose(ours, agent, atol=2e-6)
     env.close()

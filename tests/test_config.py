@@ -10,9 +10,23 @@ from sensecpg_mj import config
 from sensecpg_mj.config import BodyConfig, CaterpillarConfig, SimOptions, Terrain
 
 TABLE_1 = {
-    "omega": 3.14, "theta_grip": 0.0, "theta_max": 1.047, "theta_min": -1.047, "k_ts": 0.007,
-    "c_ts": 0.007, "k_rtts": 0.07, "k_grip": 1000.0, "c_grip": 10.0, "k_seg": 300.0, "c_seg": 10.0,
-    "eta_viscosity": 1.0, "eta_static": 0.1, "eta_dynamic": 0.1, "r_seg": 0.035, "m_seg": 0.003, "g": 9.8,
+    "omega": 3.14,
+    "theta_grip": 0.0,
+    "theta_max": 1.047,
+    "theta_min": -1.047,
+    "k_ts": 0.007,
+    "c_ts": 0.007,
+    "k_rtts": 0.07,
+    "k_grip": 1000.0,
+    "c_grip": 10.0,
+    "k_seg": 300.0,
+    "c_seg": 10.0,
+    "eta_viscosity": 1.0,
+    "eta_static": 0.1,
+    "eta_dynamic": 0.1,
+    "r_seg": 0.035,
+    "m_seg": 0.003,
+    "g": 9.8,
 }
 
 
@@ -60,25 +74,44 @@ def test_named_variants():
         config.variant("condition_c")
 
 
-@pytest.mark.parametrize("field, value, match", [
-    ("n_segments", 2, r"n_segments = 2 is out of range; allowed: \[3, inf\]"),
-    ("n_segments", 5.0, "n_segments must be an integer"),
-    ("k_seg", -1.0, r"k_seg = -1.0 is out of range; allowed: \[0.0, inf\]"),
-    ("c_grip", -0.1, "c_grip"),
-    ("m_seg", 0.0, r"m_seg = 0.0 is out of range; allowed: \(0.0, inf\]"),
-    ("theta_min", 1.2, r"theta_min = 1.2 is out of range; allowed: \[-3.14159\d*, 1.047\]"),
-    ("k_rtts", math.nan, "k_rtts must be a finite number"),
-    ("omega", math.inf, "omega must be a finite number"),
-    ("theta_grip", 1.5, "theta_grip"),
-])
+@pytest.mark.parametrize(
+    "field, value, match",
+    [
+        ("n_segments", 2, r"n_segments = 2 is out of range; allowed: \[3, inf\]"),
+        ("n_segments", 5.0, "n_segments must be an integer"),
+        ("k_seg", -1.0, r"k_seg = -1.0 is out of range; allowed: \[0.0, inf\]"),
+        ("c_grip", -0.1, "c_grip"),
+        ("m_seg", 0.0, r"m_seg = 0.0 is out of range; allowed: \(0.0, inf\]"),
+        ("theta_min", 1.2, r"theta_min = 1.2 is out of range; allowed: \[-3.14159\d*, 1.047\]"),
+        ("k_rtts", math.nan, "k_rtts must be a finite number"),
+        ("omega", math.inf, "omega must be a finite number"),
+        ("theta_grip", 1.5, "theta_grip"),
+    ],
+)
 def test_bad_body_values_name_the_field(field, value, match):
     with pytest.raises(ValueError, match=match):
         BodyConfig(**{field: value})
 
 
-@given(st.sampled_from(["k_ts", "c_ts", "k_rtts", "k_grip", "c_grip", "k_seg", "c_seg", "eta_viscosity",
-                        "eta_static", "eta_dynamic", "g", "f_max"]),
-       st.floats(max_value=-1e-12, allow_nan=False, allow_infinity=False))
+@given(
+    st.sampled_from(
+        [
+            "k_ts",
+            "c_ts",
+            "k_rtts",
+            "k_grip",
+            "c_grip",
+            "k_seg",
+            "c_seg",
+            "eta_viscosity",
+            "eta_static",
+            "eta_dynamic",
+            "g",
+            "f_max",
+        ]
+    ),
+    st.floats(max_value=-1e-12, allow_nan=False, allow_infinity=False),
+)
 def test_any_negative_coefficient_is_rejected(field, value):
     with pytest.raises(ValueError, match=field):
         BodyConfig(**{field: value})
@@ -131,9 +164,15 @@ def test_key_value_assignments_take_the_fields_types_and_refuse_bad_items():
     assert got == {"m_seg": 0.03, "n_segments": 7} and isinstance(got["n_segments"], int)
     assert config.parse_assignments(SimOptions, ["timestep=0.0005"], "--sim") == {"timestep": 0.0005}
     assert config.parse_assignments(Terrain, [], "--terrain") == {}
-    for items, match in [(["m_seg"], "takes KEY=VALUE"), (["=1"], "takes KEY=VALUE"), (["m_seg="], "KEY=VALUE"),
-                         (["mseg=1"], "unknown field 'mseg'; valid: .*m_seg"), (["m_seg=heavy"], "is not a float"),
-                         (["n_segments=5.5"], "is not a int"), (["m_seg=1", "m_seg=2"], "given twice")]:
+    for items, match in [
+        (["m_seg"], "takes KEY=VALUE"),
+        (["=1"], "takes KEY=VALUE"),
+        (["m_seg="], "KEY=VALUE"),
+        (["mseg=1"], "unknown field 'mseg'; valid: .*m_seg"),
+        (["m_seg=heavy"], "is not a float"),
+        (["n_segments=5.5"], "is not a int"),
+        (["m_seg=1", "m_seg=2"], "given twice"),
+    ]:
         with pytest.raises(ValueError, match=match):
             config.parse_assignments(BodyConfig, items, "--body")
 
@@ -145,8 +184,10 @@ def test_the_timestep_and_the_contacts_follow_the_rtts_stiffness():
     assert bodies["condition_b"].timestep == bodies["ground_ceiling"].timestep == 0.001
     assert all(c.contact_timeconst == 0.005 for c in bodies.values())
     # the torque reading's stiff bodies get 0.5 ms and the stiffest stable contact
-    stiff = [CaterpillarConfig(body=config.variant(name, rtts_reading="torque"))
-             for name in ("condition_b", "ground_ceiling")]
+    stiff = [
+        CaterpillarConfig(body=config.variant(name, rtts_reading="torque"))
+        for name in ("condition_b", "ground_ceiling")
+    ]
     assert all(c.timestep == 0.0005 and c.contact_timeconst == 2 * c.timestep for c in stiff)
     assert CaterpillarConfig(body=config.variant("condition_a", rtts_reading="torque")).timestep == 0.001
     chosen = CaterpillarConfig(body=config.variant("condition_b"), sim=SimOptions(contact_timeconst=0.003))
@@ -156,8 +197,12 @@ def test_the_timestep_and_the_contacts_follow_the_rtts_stiffness():
 
 
 def test_a_saved_none_timestep_is_read_with_the_rule_it_ran_with():
-    for variant_name, then in (("table1", 0.002), ("condition_a", 0.001), ("condition_b", 0.001),
-                               ("ground_ceiling", 0.0005)):
+    for variant_name, then in (
+        ("table1", 0.002),
+        ("condition_a", 0.001),
+        ("condition_b", 0.001),
+        ("ground_ceiling", 0.0005),
+    ):
         d = CaterpillarConfig(body=config.variant(variant_name, rtts_reading="torque")).to_dict()
         d["sim"]["timestep"] = None
         assert CaterpillarConfig.from_dict(d).timestep == then, variant_name

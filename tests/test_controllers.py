@@ -12,11 +12,16 @@ from sensecpg_mj.suite import task_spec
 
 def fake_obs(spec, p, rng, copies=None):
     n = spec.config.body.n_segments
-    return Observation(mechanosensors=rng.normal(size=(p, spec.n_mechanosensors)),
-                       phases=rng.uniform(0, 10, size=(p, spec.config.body.n_oscillators)),
-                       positions=np.zeros((p, n, 2)), gripping=np.zeros((p, n), bool),
-                       touching=np.zeros((p, n), bool), hampered=np.zeros(p, bool),
-                       copies=np.arange(p) if copies is None else copies, bending_angles=np.zeros((p, n - 2)))
+    return Observation(
+        mechanosensors=rng.normal(size=(p, spec.n_mechanosensors)),
+        phases=rng.uniform(0, 10, size=(p, spec.config.body.n_oscillators)),
+        positions=np.zeros((p, n, 2)),
+        gripping=np.zeros((p, n), bool),
+        touching=np.zeros((p, n), bool),
+        hampered=np.zeros(p, bool),
+        copies=np.arange(p) if copies is None else copies,
+        bending_angles=np.zeros((p, n - 2)),
+    )
 
 
 def test_parameter_counts():
@@ -58,8 +63,9 @@ def test_sensecpg_is_eqs_2_and_3():
     for row, copy in enumerate([1, 3]):
         parts = ctrl.unflatten(params[copy])
         f = obs.mechanosensors[row]
-        np.testing.assert_allclose(act[row], np.r_[parts["W_cos"] @ f + parts["b_cos"],
-                                                   parts["W_sin"] @ f + parts["b_sin"]], rtol=1e-12)
+        np.testing.assert_allclose(
+            act[row], np.r_[parts["W_cos"] @ f + parts["b_cos"], parts["W_sin"] @ f + parts["b_sin"]], rtol=1e-12
+        )
 
 
 def test_local_sensecpg_ignores_masked_sensors():
@@ -79,8 +85,11 @@ def test_local_sensecpg_ignores_masked_sensors():
     parts = ctrl.unflatten(params)
     f = obs.mechanosensors[0]
     act = ctrl.policy(params[None])(obs)[0]
-    np.testing.assert_allclose(act, np.r_[(parts["W_cos"] * mask) @ f + parts["b_cos"],
-                                          (parts["W_sin"] * mask) @ f + parts["b_sin"]], rtol=1e-12)
+    np.testing.assert_allclose(
+        act,
+        np.r_[(parts["W_cos"] * mask) @ f + parts["b_cos"], (parts["W_sin"] * mask) @ f + parts["b_sin"]],
+        rtol=1e-12,
+    )
     assert mask.any(axis=1).all() and not mask.all()
     assert np.abs(act - np.r_[parts["b_cos"], parts["b_sin"]]).min() > 0
 

@@ -59,8 +59,7 @@ def test_phases_follow_eq_1_and_targets_eq_11():
     expect = phi + 0.01 * eq_1(phi, a[:, :8], a[:, 8:], 3.14)
     np.testing.assert_allclose(c.phases, expect, rtol=0, atol=1e-15)
     b = cfg.body
-    np.testing.assert_allclose(d.ctrl[lay.rtts_actuator],
-                               eq_11(c.phases[0, :3], b.theta_min, b.theta_max), atol=1e-15)
+    np.testing.assert_allclose(d.ctrl[lay.rtts_actuator], eq_11(c.phases[0, :3], b.theta_min, b.theta_max), atol=1e-15)
 
 
 def test_actions_are_clipped_and_checked():
@@ -149,6 +148,7 @@ def test_a_gripping_segment_holds_its_z(kind):
     """The paper cancels the z force on a gripping segment: lifted with 0.5 N (17 times
     its weight), it stays within a fraction of a millimetre and F_gz reads the pull."""
     from sensecpg_mj.config import Terrain
+
     cfg, m, d, lay, c = setup(CaterpillarConfig(body=BodyConfig(k_rtts=0.0), terrain=Terrain(kind=kind)))
     io = IO.from_data(d)
     hold = np.r_[0.5, 0.5, 1.5, 0.5, 0.5] * math.pi
@@ -177,6 +177,7 @@ def _grip_all_at_rest(kind: str, seconds: float = 1.0):
     """The body with no drive, every gripper holding, for `seconds`: (cfg, model, data,
     layout, cpg, mechanosensors)."""
     from sensecpg_mj.config import Terrain
+
     body = config.ground_ceiling(5) if kind == "ceiling" else BodyConfig()
     body = body.replace(k_rtts=0.0, omega=1e-9, gripper_phase0=1.5 * math.pi)
     cfg, m, d, lay, c = setup(CaterpillarConfig(body=body, terrain=Terrain(kind=kind)))

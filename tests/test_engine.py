@@ -58,6 +58,7 @@ def test_a_batched_policy_sees_which_copies_it_drives():
     def policy(obs):
         seen.append(obs.copies.copy())
         return np.zeros((len(obs.copies), 16))
+
     engine.Engine(spec, 5, threads=2).run(policy)
     assert sorted(set(np.concatenate(seen).tolist())) == [0, 1, 2, 3, 4]
     assert {tuple(c) for c in seen} == {(0, 1, 2), (3, 4)}
@@ -66,8 +67,12 @@ def test_a_batched_policy_sees_which_copies_it_drives():
 def test_batched_policy_and_records(wave):
     spec = suite.task_spec("crawl", time_limit=2.0)
     e = engine.Engine(spec, 2, threads=1)
-    r = e.run(np.zeros(16), phases=np.stack([wave(spec.config.body), wave(spec.config.body, lag=1.0)]),
-              record=True, record_inputs=True)
+    r = e.run(
+        np.zeros(16),
+        phases=np.stack([wave(spec.config.body), wave(spec.config.body, lag=1.0)]),
+        record=True,
+        record_inputs=True,
+    )
     assert r.record["phases"].shape == (201, 2, 8) and r.record["actions"].shape == (200, 2, 16)
     assert r.inputs["ctrl"].shape == (200, 2, 8)
     np.testing.assert_allclose(r.returns, r.record["middle_x"][-1] - r.record["middle_x"][0], atol=1e-12)
@@ -183,6 +188,7 @@ def test_the_env_and_the_engine_observe_the_same_keys_shapes_and_dtypes():
     """One observation builder: a single-env policy reads in the engine what it reads in the
     suite (`engine.per_copy`), bending angles included."""
     from sensecpg_mj.runtime import OBSERVATION_KEYS
+
     spec = suite.task_spec("crawl", time_limit=0.05)
     env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 0.05})
     ts = env.reset()

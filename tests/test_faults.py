@@ -21,15 +21,18 @@ TINY = ["--pairs", "1", "--episode-seconds", "0.2", "--quiet", "--threads", "1"]
 
 def _strict(path: pathlib.Path):
     """The file parsed as strict JSON: a bare NaN or Infinity is an error."""
+
     def refuse(token):
         raise ValueError(f"{path} holds {token}, which is not JSON")
+
     return json.loads(path.read_text(), parse_constant=refuse)
 
 
 def _train(tmp_path, *extra, name="r"):
     out = tmp_path / name
-    return cli.main(["train", "crawl-sense", "--epochs", "2", "--out", str(out), "--no-evaluate"] + TINY
-                    + list(extra)), out
+    return cli.main(
+        ["train", "crawl-sense", "--epochs", "2", "--out", str(out), "--no-evaluate"] + TINY + list(extra)
+    ), out
 
 
 def test_a_run_whose_episodes_all_diverge_stops_with_an_error(tmp_path, capsys):
@@ -44,6 +47,7 @@ def test_a_run_whose_episodes_all_diverge_stops_with_an_error(tmp_path, capsys):
 
 def test_a_diverged_evaluation_is_reported_in_valid_json(tmp_path):
     from sensecpg_mj.training.evaluate import evaluate
+
     rc, out = _train(tmp_path, "--body", "k_seg=1000")  # trains: stiff, not diverging
     assert rc == 0
     run = RunFolder(out)
@@ -75,10 +79,30 @@ def test_sigterm_stops_within_the_epoch(tmp_path):
     """An epoch of 1000 s episodes takes minutes; SIGTERM stops it at the next control step
     (exit 130), drops the partial epoch and leaves a run that --resume continues."""
     out = tmp_path / "long"
-    proc = subprocess.Popen([sys.executable, "-m", "sensecpg_mj.cli", "train", "crawl-sense", "--epochs", "1",
-                             "--pairs", "2", "--threads", "2", "--episode-seconds", "1000", "--quiet",
-                             "--no-evaluate", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sensecpg_mj.cli",
+            "train",
+            "crawl-sense",
+            "--epochs",
+            "1",
+            "--pairs",
+            "2",
+            "--threads",
+            "2",
+            "--episode-seconds",
+            "1000",
+            "--quiet",
+            "--no-evaluate",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         for _ in range(600):
             if (out / "config.json").exists():
@@ -103,10 +127,13 @@ def test_resume_refuses_damaged_metrics(tmp_path, capsys, damage):
     assert rc == 0
     metrics = out / "metrics.csv"
     text = metrics.read_text()
-    metrics.write_text({"cut": text[: len(text) - 12], "emptied": "",
-                        "header only": text.splitlines()[0] + "\n"}[damage])
-    assert cli.main(["train", "crawl-sense", "--epochs", "4", "--out", str(out), "--resume", "--no-evaluate"]
-                    + TINY) == cli.EXIT_USAGE
+    metrics.write_text(
+        {"cut": text[: len(text) - 12], "emptied": "", "header only": text.splitlines()[0] + "\n"}[damage]
+    )
+    assert (
+        cli.main(["train", "crawl-sense", "--epochs", "4", "--out", str(out), "--resume", "--no-evaluate"] + TINY)
+        == cli.EXIT_USAGE
+    )
     err = capsys.readouterr().err
     assert "metrics.csv" in err and ("--force" in err or "restore" in err)
 
@@ -119,8 +146,10 @@ def test_resume_refuses_a_checkpoint_from_elsewhere(tmp_path, capsys):
         arrays = {k: z[k] for k in z.files}
     arrays["epoch"] = np.array(50)
     np.savez(path, **arrays)
-    assert cli.main(["train", "crawl-sense", "--epochs", "3", "--out", str(out), "--resume", "--no-evaluate"]
-                    + TINY) == cli.EXIT_USAGE
+    assert (
+        cli.main(["train", "crawl-sense", "--epochs", "3", "--out", str(out), "--resume", "--no-evaluate"] + TINY)
+        == cli.EXIT_USAGE
+    )
     assert "epoch 50" in capsys.readouterr().err
 
 
@@ -138,8 +167,10 @@ def test_a_short_evaluation_or_video_does_not_replace_the_canonical_files(tmp_pa
 
 
 def test_a_sweep_checks_every_name_before_any_work(tmp_path, capsys):
-    assert cli.main(["sweep", "crawl-sense", "nope", "--epochs", "1", "--seeds", "0", "--out", str(tmp_path),
-                     "--quiet"]) == cli.EXIT_USAGE
+    assert (
+        cli.main(["sweep", "crawl-sense", "nope", "--epochs", "1", "--seeds", "0", "--out", str(tmp_path), "--quiet"])
+        == cli.EXIT_USAGE
+    )
     assert "nope" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
 
@@ -150,21 +181,33 @@ def test_an_out_that_cannot_hold_a_run_is_a_clear_error(tmp_path, capsys):
     assert _train(tmp_path, name="a-file")[0] == cli.EXIT_USAGE
     assert "is a file" in capsys.readouterr().err
     if pathlib.Path("/proc/self").exists():  # a place no process can write, root included
-        assert cli.main(["train", "crawl-sense", "--epochs", "1", "--out", "/proc/self/sensecpg-run"]
-                        + TINY) == cli.EXIT_USAGE
+        assert (
+            cli.main(["train", "crawl-sense", "--epochs", "1", "--out", "/proc/self/sensecpg-run"] + TINY)
+            == cli.EXIT_USAGE
+        )
         assert "cannot write" in capsys.readouterr().err
 
 
 def test_too_many_pairs_is_refused_up_front_with_the_memory_it_needs(tmp_path, capsys):
-    assert cli.main(["train", "crawl-sense", "--pairs", "100000000", "--out", str(tmp_path / "r"), "--quiet"]) \
+    assert (
+        cli.main(["train", "crawl-sense", "--pairs", "100000000", "--out", str(tmp_path / "r"), "--quiet"])
         == cli.EXIT_USAGE
+    )
     err = capsys.readouterr().err
     assert "GiB" in err and "pairs" in err
     assert not (tmp_path / "r").exists()
 
 
-@pytest.mark.parametrize("flag, value", [("--mu-lr", "1e9"), ("--sigma-lr", "50"), ("--sigma-init", "100"),
-                                         ("--episode-seconds", "0.001"), ("--eval-seconds", "0.001")])
+@pytest.mark.parametrize(
+    "flag, value",
+    [
+        ("--mu-lr", "1e9"),
+        ("--sigma-lr", "50"),
+        ("--sigma-init", "100"),
+        ("--episode-seconds", "0.001"),
+        ("--eval-seconds", "0.001"),
+    ],
+)
 def test_settings_out_of_range_are_refused_with_the_range(tmp_path, capsys, flag, value):
     assert cli.main(["train", "crawl-sense", flag, value, "--out", str(tmp_path / "r"), "--quiet"]) == cli.EXIT_USAGE
     assert "allowed" in capsys.readouterr().err
@@ -177,6 +220,12 @@ def test_a_runs_files_have_the_usual_mode(tmp_path):
     assert cli.main(["evaluate", str(out)]) == 0
     mask = os.umask(0)
     os.umask(mask)
-    for name in ("config.json", "metrics.csv", "checkpoint.npz", "best.npz", "mu.npz", "report.json",
-                 "evaluation.npz"):
+    for name in ("config.json", "metrics.csv", "checkpoint.npz", "best.npz", "mu.npz", "report.json", "evaluation.npz"):
         assert (out / name).stat().st_mode & 0o777 == 0o666 & ~mask, name
+
+
+def test_sweep_step_takes_fig_7s_heights_by_default(tmp_path, capsys):
+    """`sensecpg sweep-step` with no --heights uses the paper's heights (a name that was not
+    imported once made it fail); a folder without runs is a clear error."""
+    assert cli.main(["sweep-step", str(tmp_path)]) == cli.EXIT_USAGE
+    assert "no run folders" in capsys.readouterr().err

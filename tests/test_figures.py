@@ -12,8 +12,28 @@ from sensecpg_mj.training.run import RunFolder
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("fig") / "run"
-    assert cli.main(["train", "crawl-sense", "--epochs", "2", "--pairs", "1", "--episode-seconds", "0.2",
-                     "--eval-seconds", "3", "--quiet", "--threads", "1", "--out", str(out)]) == 0
+    assert (
+        cli.main(
+            [
+                "train",
+                "crawl-sense",
+                "--epochs",
+                "2",
+                "--pairs",
+                "1",
+                "--episode-seconds",
+                "0.2",
+                "--eval-seconds",
+                "3",
+                "--quiet",
+                "--threads",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     return RunFolder(out)
 
 

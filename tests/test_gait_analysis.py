@@ -106,6 +106,7 @@ def test_the_simulated_wave_is_measured():
     """The frequency is omega's, and the gait type MuJoCo's touches give is the one the
     paper's point-mass model's touches give for the same wave."""
     from sensecpg_mj.reference.pointmass import PointMassModel
+
     spec = task_spec("crawl", time_limit=20.0)
     phases = waves.travelling_wave(spec.config.body)
     r = Engine(spec, 1, 1).run(np.zeros(16), phases=phases, record=True)
@@ -113,8 +114,9 @@ def test_the_simulated_wave_is_measured():
     assert f == pytest.approx(3.14 / (2 * math.pi), rel=1e-9)  # no feedback: every oscillator at omega
     ref = PointMassModel(spec.config, 1).run(np.zeros(16), spec.n_control_steps, phases=phases)
     length = spec.config.body.body_length
-    expected = gait.gait_type(ref["touching"][:, 0], ref["middle_x"][-1, 0] - ref["middle_x"][0, 0], length,
-                              ref["positions"][:, 0])
+    expected = gait.gait_type(
+        ref["touching"][:, 0], ref["middle_x"][-1, 0] - ref["middle_x"][0, 0], length, ref["positions"][:, 0]
+    )
     assert expected in ("inching", "crawling")
     assert gait.gait_type(r.record["touching"][:, 0], r.returns[0], length, r.record["positions"][:, 0]) == expected
 

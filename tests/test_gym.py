@@ -14,6 +14,7 @@ from sensecpg_mj import suite  # noqa: E402
 @pytest.mark.parametrize("task", ["crawl", "climb_step", "ceiling"])
 def test_gymnasiums_checker_passes_without_warnings(task):
     from gymnasium.utils.env_checker import check_env
+
     env = gymnasium.make(gym_envs.ENV_IDS[task], time_limit=0.5, render_mode="rgb_array")
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # any warning fails the test

@@ -25,8 +25,7 @@ def test_committed_models_are_current(fname):
     fresh = model.to_xml(cfg, model_name=fname[:-4])
     path = MODELS / fname
     assert path.exists(), f"{path} is missing: run `python -m sensecpg_mj.model --write models/`"
-    assert path.read_text() == fresh, (
-        f"{path} is stale: regenerate with `python -m sensecpg_mj.model --write models/`")
+    assert path.read_text() == fresh, f"{path} is stale: regenerate with `python -m sensecpg_mj.model --write models/`"
 
 
 @pytest.mark.parametrize("fname", sorted(model.STANDARD_MODELS))
@@ -120,7 +119,7 @@ def test_only_the_full_damper_resists_a_rigid_turn_in_the_air(seg_damping):
     # each link's turning rate: the velocity of its far end across it, over its length
     pos, vel = d.xpos[lay.segment_body][:, [0, 2]], np.array([_point_velocity(m, d, i) for i in lay.segment_body])
     link, dv = np.diff(pos, axis=0), np.diff(vel, axis=0)
-    turning = (link[:, 0] * dv[:, 1] - link[:, 1] * dv[:, 0]) / np.sum(link ** 2, axis=1)
+    turning = (link[:, 0] * dv[:, 1] - link[:, 1] * dv[:, 0]) / np.sum(link**2, axis=1)
     if seg_damping == "axial":
         np.testing.assert_allclose(np.abs(turning), 1.0, rtol=1e-3)
     else:
@@ -153,8 +152,9 @@ def test_positive_rtts_target_bends_away_from_the_substrate(kind, i):
 
 def test_body_rests_on_the_substrate():
     for kind in ("flat", "ceiling"):
-        cfg = CaterpillarConfig(body=config.ground_ceiling() if kind == "ceiling" else BodyConfig(k_rtts=0.0),
-                                terrain=Terrain(kind=kind))
+        cfg = CaterpillarConfig(
+            body=config.ground_ceiling() if kind == "ceiling" else BodyConfig(k_rtts=0.0), terrain=Terrain(kind=kind)
+        )
         m, d, lay = compile_(cfg)
         if kind == "ceiling":  # hold on with every gripper (x spring and z hold), as the ceiling task starts
             d.eq_active[lay.grip_eq] = 1
@@ -194,6 +194,7 @@ def test_weld_and_connect_grippers_are_the_same_constraint(wave):
     """The 3-D x springs of sensecpg-mj 0.1 (the default is now a tendon along x)."""
     from sensecpg_mj.engine import Engine
     from sensecpg_mj.suite import task_spec
+
     out = []
     for kind in ("connect", "weld"):
         spec = task_spec("crawl", time_limit=3.0, sim={"grip_constraint": kind})
@@ -310,3 +311,32 @@ def test_depth_into_the_substrate_is_measured_from_the_rest_height_over_ground_s
     np.testing.assert_allclose(depth_into_substrate(step, pos), [0.0, 0.002, -0.05, 0.003, 0.0002], atol=1e-12)
     hanging = np.array([[0.0, CEILING_HEIGHT - r + 0.004], [0.1, CEILING_HEIGHT - r - 0.01]])
     np.testing.assert_allclose(depth_into_substrate(ceiling, hanging), [0.004, -0.01], atol=1e-12)
+
+
+def test_the_steps_face_only_blocks_and_its_top_rubs():
+    """The paper's face stops a segment's forward motion and nothing else: a segment pushed
+    against it falls as freely as through the air. On the top, the substrate's friction acts:
+    a push smaller than eta N moves a resting segment by no more than the contact's give."""
+    from sensecpg_mj.config import Terrain
+
+    cfg = CaterpillarConfig(body=BodyConfig(eta_viscosity=0.0), terrain=Terrain(kind="step"))
+    t, r = cfg.terrain, cfg.body.r_seg
+    m = mujoco.MjModel.from_xml_string(model.segment_probe_xml(cfg))
+    d = mujoco.MjData(m)
+    x0, z0 = 0.0, r  # the probe's body frame starts at the first segment's place
+    d.qpos[:2] = [t.step_x - x0 - 2e-4, 0.07 - z0]  # against the face, 3.5 cm up
+    d.xfrc_applied[1, 0] = 0.05  # pressed into it
+    mujoco.mj_forward(m, d)
+    mujoco.mj_step(m, d, int(round(0.05 / m.opt.timestep)))
+    drop = 0.07 - (d.qpos[1] + z0)
+    n, dt = int(round(0.05 / m.opt.timestep)), m.opt.timestep
+    free = cfg.body.g * dt**2 * n * (n + 1) / 2  # free fall, in the integrator's own steps
+    assert d.qpos[0] + x0 <= t.step_x + 1e-3, "the face did not block"
+    assert drop == pytest.approx(free, rel=0.02), "the face rubbed"
+    # on the top, pushed with half of what static friction can hold
+    mujoco.mj_resetData(m, d)
+    d.qpos[:2] = [t.step_x + 0.1 - x0, t.step_height + r - z0]
+    d.xfrc_applied[1, 0] = 0.5 * cfg.body.eta_static * cfg.body.m_seg * cfg.body.g
+    mujoco.mj_forward(m, d)
+    mujoco.mj_step(m, d, int(round(0.5 / m.opt.timestep)))
+    assert abs(d.qpos[0] + x0 - (t.step_x + 0.1)) < 2e-3, "the top does not hold by friction"

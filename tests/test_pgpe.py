@@ -20,8 +20,14 @@ def test_a_hand_computed_update():
     #   r_S = (2, 1.5) - 1.75, sigma = 2 + 0.07 / (3 - 1.75) * S^T r_S = (2.00525, 1.965)
     np.testing.assert_allclose(p.sigma, [2.00525, 1.965], rtol=1e-12)
     assert p.baseline == pytest.approx(1.75) and p.r_max == 3.0
-    assert out == {"epoch": 1, "mean": 1.75, "max": 3.0, "best": 3.0, "sigma_mean": pytest.approx(1.985125),
-                   "baseline": pytest.approx(1.75)}
+    assert out == {
+        "epoch": 1,
+        "mean": 1.75,
+        "max": 3.0,
+        "best": 3.0,
+        "sigma_mean": pytest.approx(1.985125),
+        "baseline": pytest.approx(1.75),
+    }
     # the next epoch's baseline moves by gamma towards its mean
     p.ask()
     p.tell(np.array([1.0, 1.0, 1.0, 1.0]))
@@ -134,9 +140,14 @@ def test_bad_input():
         p.tell(np.zeros(3))
     with pytest.raises(ValueError, match="NaN or infinite"):
         p.tell(np.array([0.0, np.nan, 1.0, 2.0]))
-    for kwargs, match in [({"num_params": 0}, "num_params"), ({"pairs": 0}, "pairs"), ({"sigma_init": 0.0}, "sigma_init"),
-                          ({"mu_lr": -1.0}, "mu_lr"), ({"baseline_gamma": 2.0}, "baseline_gamma"),
-                          ({"optimizer": "adam"}, "optimizer")]:
+    for kwargs, match in [
+        ({"num_params": 0}, "num_params"),
+        ({"pairs": 0}, "pairs"),
+        ({"sigma_init": 0.0}, "sigma_init"),
+        ({"mu_lr": -1.0}, "mu_lr"),
+        ({"baseline_gamma": 2.0}, "baseline_gamma"),
+        ({"optimizer": "adam"}, "optimizer"),
+    ]:
         args = {"num_params": 3, **kwargs}
         with pytest.raises(ValueError, match=match):
             PGPE(args.pop("num_params"), **args)

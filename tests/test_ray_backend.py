@@ -45,8 +45,24 @@ def test_an_unreachable_address_is_a_clear_error_without_a_hang(tmp_path, capsys
     with pytest.raises(ValueError, match="HOST:PORT"):
         backends.check_address("nonsense")
     out = tmp_path / "run"
-    assert cli.main(["train", "crawl-sense", "--epochs", "1", "--backend", "ray", "--address", "127.0.0.1:9",
-                     "--out", str(out), "--quiet"]) == 2
+    assert (
+        cli.main(
+            [
+                "train",
+                "crawl-sense",
+                "--epochs",
+                "1",
+                "--backend",
+                "ray",
+                "--address",
+                "127.0.0.1:9",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 2
+    )
     assert "cannot reach a Ray cluster" in capsys.readouterr().err
     assert not out.exists()  # nothing was written
     assert cli.main(["train", "crawl-sense", "--workers", "2", "--out", str(out), "--quiet"]) == 2
@@ -78,16 +94,20 @@ def local_ray():
 
 
 def test_a_ray_run_has_the_metrics_of_a_local_run(local_ray, tmp_path):
-    local = train(TrainSettings("crawl-sense", epochs=3, out=str(tmp_path / "local"), threads=2, **SMALL),
-                  progress=False)
-    on_ray = train(TrainSettings("crawl-sense", epochs=3, out=str(tmp_path / "ray"), backend="ray", workers=2,
-                                 **SMALL), progress=False)
+    local = train(
+        TrainSettings("crawl-sense", epochs=3, out=str(tmp_path / "local"), threads=2, **SMALL), progress=False
+    )
+    on_ray = train(
+        TrainSettings("crawl-sense", epochs=3, out=str(tmp_path / "ray"), backend="ray", workers=2, **SMALL),
+        progress=False,
+    )
     assert _metrics(local.path) == _metrics(on_ray.path) and len(_metrics(local.path)) == 3
     # and a Ray run resumed on the local backend continues it exactly
-    mixed = train(TrainSettings("crawl-sense", epochs=5, out=str(tmp_path / "ray"), resume=True, threads=2, **SMALL),
-                  progress=False)
-    ref = train(TrainSettings("crawl-sense", epochs=5, out=str(tmp_path / "ref"), threads=1, **SMALL),
-                progress=False)
+    mixed = train(
+        TrainSettings("crawl-sense", epochs=5, out=str(tmp_path / "ray"), resume=True, threads=2, **SMALL),
+        progress=False,
+    )
+    ref = train(TrainSettings("crawl-sense", epochs=5, out=str(tmp_path / "ref"), threads=1, **SMALL), progress=False)
     assert _metrics(mixed.path) == _metrics(ref.path)
 
 
@@ -111,6 +131,7 @@ def test_a_worker_killed_mid_epoch_is_replaced_and_the_epoch_gives_the_same_rewa
 
 def test_a_sweep_on_ray_gives_the_runs_of_a_local_sweep(local_ray, tmp_path, capsys):
     from sensecpg_mj.training.sweep import run_sweep, sweep_items
+
     items = sweep_items(["crawl-sense"], [0, 1], epochs=2)
     kw = dict(evaluate=False, progress=False, log=lambda s: None, episode_seconds=0.5, pairs=2)
     run_sweep(items, tmp_path / "local", threads=1, **kw)
@@ -118,15 +139,35 @@ def test_a_sweep_on_ray_gives_the_runs_of_a_local_sweep(local_ray, tmp_path, cap
     for seed in (0, 1):
         a, b = (tmp_path / x / "crawl-sense" / f"seed{seed}" for x in ("local", "ray"))
         assert _metrics(a) == _metrics(b) and len(_metrics(a)) == 2
-    assert _metrics(tmp_path / "local" / "crawl-sense" / "seed0") != _metrics(tmp_path / "local" / "crawl-sense" / "seed1")
+    assert _metrics(tmp_path / "local" / "crawl-sense" / "seed0") != _metrics(
+        tmp_path / "local" / "crawl-sense" / "seed1"
+    )
     # a finished sweep is only read
-    assert cli.main(["sweep", "crawl-sense", "--seeds", "0-1", "--epochs", "2", "--out", str(tmp_path / "ray"),
-                     "--no-evaluate", "--quiet", "--episode-seconds", "0.5"]) == 0
+    assert (
+        cli.main(
+            [
+                "sweep",
+                "crawl-sense",
+                "--seeds",
+                "0-1",
+                "--epochs",
+                "2",
+                "--out",
+                str(tmp_path / "ray"),
+                "--no-evaluate",
+                "--quiet",
+                "--episode-seconds",
+                "0.5",
+            ]
+        )
+        == 0
+    )
     assert "2 runs, 2 already finished" in capsys.readouterr().out
 
 
 def test_the_scaling_measurements_and_the_projection(local_ray):
     from sensecpg_mj import scaling
+
     local = scaling.epoch_time("local", 1, population=4, seconds=0.5, repeat=1)
     on_ray = scaling.epoch_time("ray", 2, population=4, seconds=0.5, repeat=1)
     for r in (local, on_ray):
@@ -148,6 +189,7 @@ def test_an_interrupted_sweep_on_ray_stops_its_running_runs(local_ray, tmp_path,
     from sensecpg_mj.training import trainer
     from sensecpg_mj.training.run import RunFolder
     from sensecpg_mj.training.sweep import run_sweep, sweep_items
+
     real = trainer.train
     started = threading.Event()
 
@@ -167,7 +209,16 @@ def test_an_interrupted_sweep_on_ray_stops_its_running_runs(local_ray, tmp_path,
     monkeypatch.setattr(RunFolder, "save_checkpoint", save)
     items = sweep_items(["crawl-sense"], [0, 1], epochs=2000)
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(items, tmp_path, backend="ray", workers=1, evaluate=False, progress=False, log=lambda s: None,
-                  episode_seconds=0.5, pairs=2)
+        run_sweep(
+            items,
+            tmp_path,
+            backend="ray",
+            workers=1,
+            evaluate=False,
+            progress=False,
+            log=lambda s: None,
+            episode_seconds=0.5,
+            pairs=2,
+        )
     done = RunFolder(tmp_path / "crawl-sense" / "seed0").load_checkpoint()["epoch"]
     assert 1 <= done < 2000

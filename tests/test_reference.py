@@ -35,8 +35,8 @@ def run_zero(model: PointMassModel, seconds: float) -> None:
         model.step(zero)
 
 
-NO_GRIP = math.pi / 2      # sin = 1 > theta_grip: grippers open
-GRIP = 1.5 * math.pi       # sin = -1: grippers hold
+NO_GRIP = math.pi / 2  # sin = 1 > theta_grip: grippers open
+GRIP = 1.5 * math.pi  # sin = -1: grippers hold
 
 
 # -- rest ------------------------------------------------------------------------------
@@ -114,8 +114,7 @@ def test_one_link_relaxation_matches_linear_solution():
     d = 0.2 * b.r_seg
     m.x = m.x + np.array([0.0, 0.0, d])
     lap = np.array([[1.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 1.0]])
-    a = np.block([[np.zeros((3, 3)), np.eye(3)],
-                  [-b.k_seg / b.m_seg * lap, -b.c_seg / b.m_seg * lap]])
+    a = np.block([[np.zeros((3, 3)), np.eye(3)], [-b.k_seg / b.m_seg * lap, -b.c_seg / b.m_seg * lap]])
     w, v = np.linalg.eig(a)
     y0 = np.concatenate([[0.0, 0.0, d], np.zeros(3)])
     c0 = np.linalg.solve(v, y0)
@@ -145,8 +144,7 @@ def test_rigid_rotation_is_damped_only_with_full_damping(damping):
 
 # -- internal forces conserve momentum -----------------------------------------------------
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(n=st.integers(3, 7), seed=st.integers(0, 2**31 - 1),
-       damping=st.sampled_from(["axial", "full"]))
+@given(n=st.integers(3, 7), seed=st.integers(0, 2**31 - 1), damping=st.sampled_from(["axial", "full"]))
 def test_internal_forces_conserve_momentum(n, seed, damping):
     rng = np.random.default_rng(seed)
     m = _free_body(n=n, damping=damping, k_ts=0.007, c_ts=0.007, k_rtts=3.0)
@@ -217,7 +215,7 @@ def _bend(target_phase: float, free: bool, seconds: float = 0.4):
 
 
 def test_positive_target_arches_the_body_away_from_the_substrate_in_the_air():
-    m = _bend(math.pi, free=True, seconds=0.7)   # Eq. (11): target Theta_max
+    m = _bend(math.pi, free=True, seconds=0.7)  # Eq. (11): target Theta_max
     b = m.cfg.body
     assert m.targets[0, 0] == pytest.approx(b.theta_max)
     assert m.z[0, 1] > 0.5 * (m.z[0, 0] + m.z[0, 2]) + 0.01
@@ -227,7 +225,7 @@ def test_positive_target_arches_the_body_away_from_the_substrate_in_the_air():
 
 
 def test_negative_target_warps_the_body_in_the_air():
-    m = _bend(0.0, free=True, seconds=0.7)       # target Theta_min < 0
+    m = _bend(0.0, free=True, seconds=0.7)  # target Theta_min < 0
     b = m.cfg.body
     assert m.z[0, 1] < 0.5 * (m.z[0, 0] + m.z[0, 2]) - 0.01
     expected = b.k_rtts * b.theta_min / (b.k_rtts + b.k_ts)
@@ -259,8 +257,8 @@ def test_gripper_holds_against_a_constant_pull():
     np.testing.assert_allclose(m.z, b.r_seg, atol=0)
     sens = m.observe()["mechanosensors"][0]
     n, nr = b.n_segments, b.n_rtts
-    np.testing.assert_allclose(sens[nr:nr + n], -force, rtol=1e-6)       # F_gx
-    np.testing.assert_allclose(sens[nr + n:], b.m_seg * b.g, rtol=1e-9)  # F_gz cancels gravity
+    np.testing.assert_allclose(sens[nr : nr + n], -force, rtol=1e-6)  # F_gx
+    np.testing.assert_allclose(sens[nr + n :], b.m_seg * b.g, rtol=1e-9)  # F_gz cancels gravity
 
 
 def test_static_friction_holds_a_mass_pushed_below_the_limit():
@@ -309,8 +307,7 @@ def test_ceiling_body_starts_gripping_and_hangs_on():
     np.testing.assert_allclose(obs0["positions"][..., 1], CEILING_HEIGHT - b.r_seg)
     n = b.n_segments
     # The grippers cancel every z force: gravity pulls away from the ceiling.
-    np.testing.assert_allclose(obs0["mechanosensors"][:, -n:].sum(axis=1), -n * b.m_seg * b.g,
-                               rtol=1e-9)
+    np.testing.assert_allclose(obs0["mechanosensors"][:, -n:].sum(axis=1), -n * b.m_seg * b.g, rtol=1e-9)
 
     def policy(obs):
         ph = obs["phases"]
@@ -390,9 +387,16 @@ def test_run_record_shapes_and_batch_independence():
     m2 = PointMassModel(cfg, 2, hamper_sensor=True)
     rec = m2.run(a, 10)
     n, n_osc, m_s = cfg.body.n_segments, cfg.body.n_oscillators, cfg.body.n_mechanosensors + 1
-    shapes = {"time": (11,), "phases": (11, 2, n_osc), "positions": (11, 2, n, 2),
-              "gripping": (11, 2, n), "touching": (11, 2, n), "mechanosensors": (11, 2, m_s),
-              "middle_x": (11, 2), "actions": (10, 2, 2 * n_osc)}
+    shapes = {
+        "time": (11,),
+        "phases": (11, 2, n_osc),
+        "positions": (11, 2, n, 2),
+        "gripping": (11, 2, n),
+        "touching": (11, 2, n),
+        "mechanosensors": (11, 2, m_s),
+        "middle_x": (11, 2),
+        "actions": (10, 2, 2 * n_osc),
+    }
     assert {k: v.shape for k, v in rec.items()} == shapes
     np.testing.assert_array_equal(rec["middle_x"], rec["positions"][:, :, cfg.body.middle, 0])
     for i in range(2):
@@ -416,7 +420,7 @@ def test_bad_inputs_raise_value_error():
         PointMassModel(cfg, viscous="yes")
     m = PointMassModel(cfg, 2)
     with pytest.raises(ValueError, match="action must have shape"):
-        m.step(np.zeros(m.action_size))          # (A,) only when P == 1
+        m.step(np.zeros(m.action_size))  # (A,) only when P == 1
     with pytest.raises(ValueError, match="action must have shape"):
         m.step(np.zeros((2, m.action_size + 1)))
     bad = np.zeros((2, m.action_size))
@@ -443,9 +447,9 @@ def test_grip_z_spring_variant_lets_a_held_mass_rise():
     import math
     from sensecpg_mj.config import BodyConfig, CaterpillarConfig
     from sensecpg_mj.reference.pointmass import PointMassModel
+
     cfg = CaterpillarConfig(body=BodyConfig(omega=1e-9, k_rtts=0.0))
-    phases = np.concatenate([np.zeros(3), [0.5 * math.pi, 0.5 * math.pi, 1.5 * math.pi, 0.5 * math.pi,
-                                           0.5 * math.pi]])
+    phases = np.concatenate([np.zeros(3), [0.5 * math.pi, 0.5 * math.pi, 1.5 * math.pi, 0.5 * math.pi, 0.5 * math.pi]])
     lifts = {}
     for mode in ("frozen", "spring"):
         ref = PointMassModel(cfg, 1, grip_z=mode)

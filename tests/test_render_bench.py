@@ -13,10 +13,12 @@ from sensecpg_mj.suite import task_spec
 @pytest.mark.parametrize("task", ["crawl", "climb_step", "ceiling"])
 def test_frames_show_the_body_and_the_substrate(task):
     spec = task_spec(task, time_limit=0.5)
-    r = engine.Engine(spec, 1, 1).run(np.zeros(spec.action_size), phases=waves.travelling_wave(spec.config.body),
-                                      record=True)
-    frames = render.render_frames(spec, r.record["qpos"][[0, -1], 0], r.record["gripping"][[0, -1], 0],
-                                  width=160, height=90)
+    r = engine.Engine(spec, 1, 1).run(
+        np.zeros(spec.action_size), phases=waves.travelling_wave(spec.config.body), record=True
+    )
+    frames = render.render_frames(
+        spec, r.record["qpos"][[0, -1], 0], r.record["gripping"][[0, -1], 0], width=160, height=90
+    )
     assert frames.shape == (2, 90, 160, 3) and frames.dtype == np.uint8
     for f in frames:
         assert f.std() > 10, "a blank frame"
@@ -31,8 +33,7 @@ def test_gripping_segments_are_dark_green(tmp_path):
     spec = task_spec("ceiling", time_limit=0.1)  # the ceiling body starts gripping
     r = engine.Engine(spec, 1, 1).run(np.zeros(16), record=True)
     assert r.record["gripping"][0, 0].all()
-    frame = render.render_frames(spec, r.record["qpos"][:1, 0], r.record["gripping"][:1, 0], width=320,
-                                 height=180)[0]
+    frame = render.render_frames(spec, r.record["qpos"][:1, 0], r.record["gripping"][:1, 0], width=320, height=180)[0]
     target = np.array(GRIPPING_RGBA[:3]) * 255
     dark_green = np.linalg.norm(frame.reshape(-1, 3) - target, axis=1) < 40
     assert dark_green.mean() > 0.005
@@ -46,13 +47,16 @@ def test_the_substrate_shows_motion_and_the_links_are_drawn():
     """A checkered substrate with distance marks, so that forward motion shows in a camera
     that follows the body, and links visible between the drawn segments."""
     from sensecpg_mj.model import MARK_RGBA, SUBSTRATE_RGB2, SUBSTRATE_RGBA
+
     spec = task_spec("crawl", time_limit=0.1)
     model = __import__("mujoco").MjModel.from_xml_string(spec.xml())
     assert model.ntex >= 2 and sum(model.geom(i).name.startswith("mark") for i in range(model.ngeom)) > 10
     frame = render.render_frames(spec, np.zeros((1, model.nq)), np.zeros((1, 5), bool), width=320, height=180)[0]
     px = frame.reshape(-1, 3).astype(float)
-    near = {name: (np.linalg.norm(px - 255 * np.array([float(v) for v in rgba.split()[:3]]), axis=1) < 45).mean()
-            for name, rgba in (("light", SUBSTRATE_RGBA), ("dark", SUBSTRATE_RGB2), ("mark", MARK_RGBA))}
+    near = {
+        name: (np.linalg.norm(px - 255 * np.array([float(v) for v in rgba.split()[:3]]), axis=1) < 45).mean()
+        for name, rgba in (("light", SUBSTRATE_RGBA), ("dark", SUBSTRATE_RGB2), ("mark", MARK_RGBA))
+    }
     assert near["light"] > 0.02 and near["dark"] > 0.02, near  # both checker browns in view
     assert near["mark"] > 0.0005, near
     link = np.array(model.mat_rgba[model.material("link").id][:3]) * 255
@@ -68,8 +72,25 @@ def test_render_rejects_mismatched_inputs():
 
 
 def test_bench_runs_and_ends_with_json(capsys):
-    assert bench.main(["--segments", "5,6", "--population", "2", "--threads", "1", "--repeat", "1",
-                       "--batch-seconds", "0.3", "--physics-seconds", "0.3"]) == 0
+    assert (
+        bench.main(
+            [
+                "--segments",
+                "5,6",
+                "--population",
+                "2",
+                "--threads",
+                "1",
+                "--repeat",
+                "1",
+                "--batch-seconds",
+                "0.3",
+                "--physics-seconds",
+                "0.3",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out.strip().splitlines()
     result = json.loads(out[-1])
     rows = result["bench"]

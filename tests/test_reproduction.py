@@ -49,7 +49,8 @@ def test_the_plan_is_breadth_first_and_caps_the_many_segment_runs():
     assert names[3:6] == [("crawl-ppo", 0), ("crawl-trpo", 0), ("crawl-ddpg", 0)]  # Fig. 3 complete early
     assert names.index(("crawl80-sense", 0)) < names.index(("crawl-ppo", 1)) and names[-1] == ("crawl-ddpg", 2)
     assert plan_lib.plan(seeds=[0], presets=["crawl-sense"], baseline_seeds=[0]) == [
-        plan_lib.Item("crawl-sense", 0, 500)]
+        plan_lib.Item("crawl-sense", 0, 500)
+    ]
     with pytest.raises(ValueError, match="unknown experiment"):
         plan_lib.plan(presets=["crawl-nope"])
 
@@ -58,8 +59,10 @@ def test_run_plan_resumes_and_skips_what_is_finished(tmp_path, monkeypatch):
     """The plan trains into RESULTS/PRESET/seedK; walked again, it trains nothing."""
     from sensecpg_mj.training import presets
     import sensecpg_mj.training.trainer as trainer
-    monkeypatch.setitem(presets.PRESETS, "crawl-sense",
-                        presets.Preset("crawl-sense", "crawl", "sense", 2, "test", eval_seconds=1.0))
+
+    monkeypatch.setitem(
+        presets.PRESETS, "crawl-sense", presets.Preset("crawl-sense", "crawl", "sense", 2, "test", eval_seconds=1.0)
+    )
     items = plan_lib.plan(seeds=[0], presets=["crawl-sense"])
     real_train, calls = trainer.train, []
 
@@ -98,8 +101,10 @@ def test_the_hours_left_project_the_finished_seeds_cost_onto_the_epochs_left(tmp
     _fake_run(other / "ceiling" / "seed0", [40.0] * 20, finished=False)  # no finished seed: its own cost
     assert plan_lib.seconds_left(plan_lib.Item("ceiling", 0, 200), other) == pytest.approx(180 * 40.0)
     assert plan_lib.seconds_left(plan_lib.Item("ground", 0, 200), tmp_path) is None
-    assert cli.main(["reproduce", "--list", "--seeds", "0-2", "--only", "condition-a,ground",
-                     "--results", str(tmp_path)]) == 0
+    assert (
+        cli.main(["reproduce", "--list", "--seeds", "0-2", "--only", "condition-a,ground", "--results", str(tmp_path)])
+        == 0
+    )
     out = capsys.readouterr().out
     assert "left: 1.9 h of one core" in out and "not measured yet: ground seed 0, ground seed 1, ground seed 2" in out
 
@@ -108,6 +113,7 @@ def test_the_plan_skips_a_run_it_cannot_continue_and_projects_it_from_epoch_0(tm
     """A 40- or 80-segment run committed without its checkpoint: `reproduce` leaves its
     trained epochs as they are and says why, and `--list` projects its whole budget."""
     import sensecpg_mj.training.trainer as trainer
+
     folder = tmp_path / "crawl40-sense" / "seed0"
     _fake_run(folder, [300.0] * 30, finished=True)  # trained 30 epochs, evaluated, no checkpoint
     (folder / "config.json").write_text("{}")
@@ -120,8 +126,25 @@ def test_the_plan_skips_a_run_it_cannot_continue_and_projects_it_from_epoch_0(tm
     plan_lib.run_plan([item], results=tmp_path, progress=False, log=logged.append)
     assert len(logged) == 1 and "skipped" in logged[0] and "holds 30 trained epochs but no checkpoint.npz" in logged[0]
     assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
-    assert cli.main(["reproduce", "--list", "--seeds", "0", "--only", "crawl40-sense", "--many-seeds", "0",
-                     "--epochs-many", "45", "--results", str(tmp_path)]) == 0
+    assert (
+        cli.main(
+            [
+                "reproduce",
+                "--list",
+                "--seeds",
+                "0",
+                "--only",
+                "crawl40-sense",
+                "--many-seeds",
+                "0",
+                "--epochs-many",
+                "45",
+                "--results",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "cannot continue (trained epochs, no checkpoint.npz; projected from epoch 0): crawl40-sense seed 0" in out
     assert "left: 3.8 h of one core" in out
@@ -137,10 +160,19 @@ def test_list_shows_a_stopped_ablation_and_its_command_continues_it_exactly(tmp_
     uninterrupted run of the same settings ends."""
     import shlex
     from sensecpg_mj.training.trainer import Interrupted, TrainSettings, train
-    settings = dict(epochs=3, body={"m_seg": 0.03}, fall_penalty=True, pairs=2, mu_lr=0.1, ranking=True,
-                    episode_seconds=0.5, eval_seconds=1.0, threads=1)
-    whole = train(TrainSettings("crawl-sense", out=str(tmp_path / "whole"), evaluate=False, **settings),
-                  progress=False)
+
+    settings = dict(
+        epochs=3,
+        body={"m_seg": 0.03},
+        fall_penalty=True,
+        pairs=2,
+        mu_lr=0.1,
+        ranking=True,
+        episode_seconds=0.5,
+        eval_seconds=1.0,
+        threads=1,
+    )
+    whole = train(TrainSettings("crawl-sense", out=str(tmp_path / "whole"), evaluate=False, **settings), progress=False)
     stopped = tmp_path / "results" / "crawl-sense-heavy" / "seed0"
     ctrl_c_in_call(3)
     with pytest.raises(Interrupted):
@@ -148,13 +180,19 @@ def test_list_shows_a_stopped_ablation_and_its_command_continues_it_exactly(tmp_
     ctrl_c_in_call(None)
 
     def listed():
-        assert cli.main(["reproduce", "--list", "--seeds", "0", "--only", "crawl-sense",
-                         "--results", str(tmp_path / "results")]) == 0
+        assert (
+            cli.main(
+                ["reproduce", "--list", "--seeds", "0", "--only", "crawl-sense", "--results", str(tmp_path / "results")]
+            )
+            == 0
+        )
         return capsys.readouterr().out
 
     out = listed()
-    assert ("crawl-sense [m_seg=0.03, fall_penalty=True] (mu_lr=0.1, pairs=2, ranking=True, episode 0.5 s, "
-            "evaluation 1 s): epoch 2 of 3") in out
+    assert (
+        "crawl-sense [m_seg=0.03, fall_penalty=True] (mu_lr=0.1, pairs=2, ranking=True, episode 0.5 s, "
+        "evaluation 1 s): epoch 2 of 3"
+    ) in out
     command = next(line.strip() for line in out.splitlines() if line.strip().startswith("sensecpg train"))
     words = shlex.split(command)
     assert words[:3] == ["sensecpg", "train", "crawl-sense"] and words[-1] == "--resume"
@@ -168,8 +206,19 @@ def test_list_shows_a_stopped_ablation_and_its_command_continues_it_exactly(tmp_
 def test_a_baseline_gamma_ablation_resumes_from_its_command(tmp_path):
     """--baseline-gamma is on the command line, so the run's resume command carries it."""
     from sensecpg_mj.training.trainer import TrainSettings, resume_command, run_label, train
-    run = train(TrainSettings("crawl-sense", epochs=1, pairs=2, episode_seconds=0.5, baseline_gamma=0.99,
-                              evaluate=False, out=str(tmp_path / "r")), progress=False)
+
+    run = train(
+        TrainSettings(
+            "crawl-sense",
+            epochs=1,
+            pairs=2,
+            episode_seconds=0.5,
+            baseline_gamma=0.99,
+            evaluate=False,
+            out=str(tmp_path / "r"),
+        ),
+        progress=False,
+    )
     config = run.read_config()
     words = resume_command(config, run.path).split()
     assert words[words.index("--baseline-gamma") + 1] == "0.99"
@@ -190,9 +239,16 @@ def test_tanh_linear_is_f_max_tanh_of_w_f_plus_b(crawl_spec):
     np.testing.assert_array_equal(parts["W"], w)
     np.testing.assert_array_equal(parts["b"], b)
     f = rng.normal(size=(2, m))
-    obs = Observation(mechanosensors=f, phases=np.zeros((2, 8)), positions=np.zeros((2, 5, 2)),
-                      gripping=np.zeros((2, 5), bool), touching=np.zeros((2, 5), bool), hampered=np.zeros(2, bool),
-                      copies=np.arange(2), bending_angles=np.zeros((2, 3)))
+    obs = Observation(
+        mechanosensors=f,
+        phases=np.zeros((2, 8)),
+        positions=np.zeros((2, 5, 2)),
+        gripping=np.zeros((2, 5), bool),
+        touching=np.zeros((2, 5), bool),
+        hampered=np.zeros(2, bool),
+        copies=np.arange(2),
+        bending_angles=np.zeros((2, 3)),
+    )
     out = c.policy(np.stack([theta, 0 * theta]))(obs)
     np.testing.assert_allclose(out[0], crawl_spec.config.body.f_max * np.tanh(w @ f[0] + b))
     np.testing.assert_array_equal(out[1], 0.0)
@@ -262,17 +318,29 @@ def _as_paper_setting(run_path):
 def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     results = tmp_path / "results"
     for seed in (0, 1):
-        train(TrainSettings("crawl-sense", epochs=2, seed=seed, out=str(results / "crawl-sense" / f"seed{seed}"),
-                            **SMALL), progress=False)
-    train(TrainSettings("crawl-local", epochs=1, out=str(results / "crawl-local" / "seed0"), evaluate=False,
-                        **SMALL), progress=False)  # still training: not in the report
-    train(TrainSettings("crawl-sense", epochs=1, out=str(results / "crawl-sense-heavy" / "seed0"),
-                        body={"m_seg": 0.006}, **SMALL), progress=False)  # an ablation: its own table
+        train(
+            TrainSettings(
+                "crawl-sense", epochs=2, seed=seed, out=str(results / "crawl-sense" / f"seed{seed}"), **SMALL
+            ),
+            progress=False,
+        )
+    train(
+        TrainSettings("crawl-local", epochs=1, out=str(results / "crawl-local" / "seed0"), evaluate=False, **SMALL),
+        progress=False,
+    )  # still training: not in the report
+    train(
+        TrainSettings(
+            "crawl-sense", epochs=1, out=str(results / "crawl-sense-heavy" / "seed0"), body={"m_seg": 0.006}, **SMALL
+        ),
+        progress=False,
+    )  # an ablation: its own table
     shutil.copytree(step_run.path, results / "step-sense" / "seed0")
     for run in ("crawl-sense/seed0", "crawl-sense/seed1", "crawl-sense-heavy/seed0", "step-sense/seed0"):
         _as_paper_setting(results / run)
-    train(TrainSettings("crawl-kuramoto", epochs=1, out=str(results / "crawl-kuramoto-short" / "seed0"), **SMALL),
-          progress=False)  # short episodes: an ablation of crawl-kuramoto, not one of its seeds
+    train(
+        TrainSettings("crawl-kuramoto", epochs=1, out=str(results / "crawl-kuramoto-short" / "seed0"), **SMALL),
+        progress=False,
+    )  # short episodes: an ablation of crawl-kuramoto, not one of its seeds
     for f in ("checkpoint.npz", "evaluation.npz"):  # as committed: the report evaluates mu.npz again for figures
         (results / "step-sense" / "seed0" / f).unlink()
     sweep_step(RunFolder(results / "step-sense" / "seed0"), heights=(0.05, 0.08), seconds=1.0)
@@ -287,14 +355,18 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     committed_report = (results / "step-sense" / "seed0" / "report.json").read_text()
     docs = tmp_path / "docs"
     docs.mkdir()
-    (docs / "REPRODUCTION.md").write_text("# R\n\nprose\n\n<!-- report:methods -->\nold\n<!-- /report:methods -->\n\nend\n")
+    (docs / "REPRODUCTION.md").write_text(
+        "# R\n\nprose\n\n<!-- report:methods -->\nold\n<!-- /report:methods -->\n\nend\n"
+    )
     (docs / "figures").mkdir()
     for stale in ("weights_crawl-sense_seed7.png", "weights_crawl-sense-heavy_seed7.png"):  # a seed gone or not best
         (docs / "figures" / stale).write_bytes(b"old")
     logged = []
     summary = write_report(results, docs, log=logged.append)
-    best = max((0, 1), key=lambda k: json.loads((results / "crawl-sense" / f"seed{k}" / "report.json").read_text())
-               ["episode_reward"])
+    best = max(
+        (0, 1),
+        key=lambda k: json.loads((results / "crawl-sense" / f"seed{k}" / "report.json").read_text())["episode_reward"],
+    )
     weights = sorted(f.name for f in (docs / "figures").glob("weights_crawl-sense*"))
     assert weights == ["weights_crawl-sense-heavy_seed7.png", f"weights_crawl-sense_seed{best}.png"]
     assert "crawl-local" not in summary["methods"]["presets"]
@@ -313,8 +385,10 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     assert "0.521 ± 0.082" in md and "`crawl-sense` | runs (seeds) | 10 | 2 (0, 1)" in md
     assert "| `step-sense` | highest step climbed in the sweep (cm) | 8.50 | 0.00 |" in md
     rep = json.loads((results / "step-sense" / "seed0" / "report.json").read_text())
-    assert (f"| `step-sense` | 0 | {rep['displacement_m']:.3f} | {rep['gait_frequency_hz']:.3f} | "
-            f"{rep['body_lengths_per_cycle']:.4f} | {rep['gait_type']} | no | — |") in md  # the run, row by row
+    assert (
+        f"| `step-sense` | 0 | {rep['displacement_m']:.3f} | {rep['gait_frequency_hz']:.3f} | "
+        f"{rep['body_lengths_per_cycle']:.4f} | {rep['gait_type']} | no | — |"
+    ) in md  # the run, row by row
     assert "| experiment | seed | 5.0 cm | 8.0 cm |" in md  # the sweep run by run, one column a height
     sweeps = json.loads((docs / "results.json").read_text())["sweeps"]
     assert [r["step_height_m"] for r in sweeps["step-sense seed 0"]] == [0.05, 0.08]
@@ -325,15 +399,28 @@ def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     assert "| `crawl-sense [m_seg=0.006]` | runs (seeds) | 10 | 1 (0), 1 epochs planned |" in md
     deep = m["rows"]["deepest_penetration_m"]
     assert deep["n"] == 2 and 0.0 <= deep["mean"] < 0.035  # in the contact's give, not through it
-    assert f"| `crawl-sense` | deepest a segment's centre sank into the substrate" in md
+    assert "| `crawl-sense` | deepest a segment's centre sank into the substrate" in md
     figs = {p.name.rsplit("_seed", 1)[0] for p in (docs / "figures").iterdir()}
-    assert {"learning_curves_methods.png", "learning_curves_ablations_crawl-sense.png", "learning_curves_ablations_crawl-kuramoto.png", "learning_curves_step.png", "step_sweep.png", "step_sweep_ablations_step-sense.png", "phases_crawl-sense",
-            "pca_crawl-sense", "weights_crawl-sense", "weights_step-sense", "phase_differences_step-sense"} <= figs
+    assert {
+        "learning_curves_methods.png",
+        "learning_curves_ablations_crawl-sense.png",
+        "learning_curves_ablations_crawl-kuramoto.png",
+        "learning_curves_step.png",
+        "step_sweep.png",
+        "step_sweep_ablations_step-sense.png",
+        "phases_crawl-sense",
+        "pca_crawl-sense",
+        "weights_crawl-sense",
+        "weights_step-sense",
+        "phase_differences_step-sense",
+    } <= figs
     for run in ("crawl-sense/seed0", "crawl-sense/seed1", "step-sense/seed0"):
         assert (results / run / "figures" / "learning_curves.png").exists(), run
         # a clean clone lacks later seeds' figures: drawing them takes minutes, so each is logged
-        assert any(line.startswith(f"  {results / run / 'figures'}/ (") and "run folders without figures" in line
-                   for line in logged), run
+        assert any(
+            line.startswith(f"  {results / run / 'figures'}/ (") and "run folders without figures" in line
+            for line in logged
+        ), run
     # figures of the committed run came from a fresh evaluation; its report was not rewritten
     assert (results / "step-sense" / "seed0" / "report.json").read_text() == committed_report
 
@@ -356,11 +443,18 @@ def _committed_runs(every: bool = ALL_RESULTS):
     the highest seed of each results folder (a preset or an ablation: the seed a sitting
     added last), or with SENSECPG_CHECK_ALL_RESULTS=1 every seed (about 17 s of one core's
     time a run on this 2-core machine)."""
-    runs = sorted((p.parent for folder in RESULTS for p in (REPO / folder).glob("*/seed*/report.json")
-                   if (p.parent / "best.npz").exists() and (p.parent / "mu.npz").exists()
-                   and not p.parent.parent.name.startswith(("crawl40", "crawl80"))
-                   and not superseded(json.loads((p.parent / "config.json").read_text()))),
-                  key=lambda r: (r.parent.parent.name, r.parent.name, int(r.name.removeprefix("seed"))))
+    runs = sorted(
+        (
+            p.parent
+            for folder in RESULTS
+            for p in (REPO / folder).glob("*/seed*/report.json")
+            if (p.parent / "best.npz").exists()
+            and (p.parent / "mu.npz").exists()
+            and not p.parent.parent.name.startswith(("crawl40", "crawl80"))
+            and not superseded(json.loads((p.parent / "config.json").read_text()))
+        ),
+        key=lambda r: (r.parent.parent.name, r.parent.name, int(r.name.removeprefix("seed"))),
+    )
     if not every:
         runs = [r for i, r in enumerate(runs) if i == len(runs) - 1 or runs[i + 1].parent != r.parent]
     return [r.relative_to(REPO).as_posix() for r in runs]
@@ -386,8 +480,11 @@ def test_a_committed_best_npz_evaluates_to_the_number_in_its_report(committed, t
 
 def _runs_in_training():
     """Committed runs stopped mid-way (a checkpoint, no report yet): the next sitting resumes them."""
-    return sorted(p.parent.relative_to(REPO).as_posix() for p in (REPO / "results").glob("*/seed*/checkpoint.npz")
-                  if not (p.parent / "report.json").exists())
+    return sorted(
+        p.parent.relative_to(REPO).as_posix()
+        for p in (REPO / "results").glob("*/seed*/checkpoint.npz")
+        if not (p.parent / "report.json").exists()
+    )
 
 
 @pytest.mark.skipif(not _runs_in_training(), reason="no committed run in training")
@@ -409,17 +506,23 @@ def test_git_keeps_a_five_segment_checkpoint_and_leaves_out_the_large_ones():
     many-segment checkpoints (MBs), evaluations and videos stay out of git, and so do the
     figures of seeds past the first three (`sensecpg report` draws them again)."""
     import subprocess
+
     if shutil.which("git") is None or not (REPO / ".git").exists():
         pytest.skip("not a git checkout")
 
     def ignored(path):
         return subprocess.run(["git", "check-ignore", "-q", path], cwd=REPO).returncode == 0
+
     assert not ignored("results/ground/seed7/checkpoint.npz")
     assert not ignored("results/ground/seed7/best.npz")
-    for path in ("results/crawl40-sense/seed7/checkpoint.npz", "results/crawl80-sense/seed7/checkpoint.npz",
-                 "results/ground/seed7/evaluation.npz", "runs/crawl-sense/seed0/checkpoint.npz",
-                 "results/step-local/seed3/figures/learning_curves.png",
-                 "results/step-local/seed10/figures/learning_curves.png"):
+    for path in (
+        "results/crawl40-sense/seed7/checkpoint.npz",
+        "results/crawl80-sense/seed7/checkpoint.npz",
+        "results/ground/seed7/evaluation.npz",
+        "runs/crawl-sense/seed0/checkpoint.npz",
+        "results/step-local/seed3/figures/learning_curves.png",
+        "results/step-local/seed10/figures/learning_curves.png",
+    ):
         assert ignored(path), path
     for seed in (0, 1, 2):
         assert not ignored(f"results/step-local/seed{seed}/figures/learning_curves.png"), seed
@@ -430,6 +533,7 @@ def test_git_keeps_a_five_segment_checkpoint_and_leaves_out_the_large_ones():
 def test_the_sweep_rows_count_a_height_failed_below_the_highest():
     """A run that climbs 7 and 9 cm and fails 8 cm: highest 9 cm, but 2 of 3 heights."""
     from sensecpg_mj.reproduction.report import RunInfo, _values
+
     rows = [{"step_height_m": h, "climbed_step": c} for h, c in ((0.07, True), (0.08, False), (0.09, True))]
     info = RunInfo(None, {}, [], None, {"rows": rows})
     assert _values([info], "highest_step_m") == [0.09]
@@ -440,11 +544,26 @@ def test_the_sweep_rows_count_a_height_failed_below_the_highest():
 def test_the_per_run_sweep_table_marks_each_height_climbed_or_not():
     """Fig. 7 run by run: a run swept on fewer heights than another gets a dash there."""
     from sensecpg_mj.reproduction.report import RunInfo, sweep_table
-    a = RunInfo(None, {"seed": 3, "preset": {"name": "step-sense"}}, [], {}, {"rows": [
-        {"step_height_m": 0.07, "displacement_m": 3.104, "climbed_step": True},
-        {"step_height_m": 0.08, "displacement_m": 0.271, "climbed_step": False}]})
-    b = RunInfo(None, {"seed": 0, "preset": {"name": "step-local"}}, [], {}, {"rows": [
-        {"step_height_m": 0.08, "displacement_m": 2.5, "climbed_step": True}]})
+
+    a = RunInfo(
+        None,
+        {"seed": 3, "preset": {"name": "step-sense"}},
+        [],
+        {},
+        {
+            "rows": [
+                {"step_height_m": 0.07, "displacement_m": 3.104, "climbed_step": True},
+                {"step_height_m": 0.08, "displacement_m": 0.271, "climbed_step": False},
+            ]
+        },
+    )
+    b = RunInfo(
+        None,
+        {"seed": 0, "preset": {"name": "step-local"}},
+        [],
+        {},
+        {"rows": [{"step_height_m": 0.08, "displacement_m": 2.5, "climbed_step": True}]},
+    )
     table, data = sweep_table({"step-sense": [a], "step-local": [b], "crawl-sense": [RunInfo(None, {}, [], {}, None)]})
     assert "| experiment | seed | 7.0 cm | 8.0 cm |" in table
     assert "| `step-sense` | 3 | 3.10 ✓ | 0.27 ✗ |" in table and "| `step-local` | 0 | — | 2.50 ✓ |" in table
@@ -455,8 +574,8 @@ def test_the_per_run_sweep_table_marks_each_height_climbed_or_not():
 def test_learning_summary_of_a_known_curve():
     """The learning table's numbers on a ramp whose milestones are known by hand."""
     from sensecpg_mj.reproduction.report import learning
-    metrics = [{"mean": min(e, 100) / 100, "max": min(e, 100) / 100 + 0.1, "seconds": 2.0}
-               for e in range(1, 201)]
+
+    metrics = [{"mean": min(e, 100) / 100, "max": min(e, 100) / 100 + 0.1, "seconds": 2.0} for e in range(1, 201)]
     d = learning(metrics)
     assert d["final"] == pytest.approx(1.0) and d["epochs"] == 200
     assert d["epoch_50"] == 50 and d["epoch_95"] == 95
@@ -471,6 +590,7 @@ def test_learning_summary_of_a_known_curve():
 def test_seed_statistics_use_the_sample_standard_deviation():
     """Three seeds 1, 2, 3: mean 2, sample std 1 (the population one would be 0.816)."""
     from sensecpg_mj.reproduction.report import _stats
+
     s = _stats([1.0, 2.0, 3.0])
     assert s["mean"] == pytest.approx(2.0) and s["std"] == pytest.approx(1.0) and s["n"] == 3
     assert _stats([4.0])["std"] == 0.0
@@ -481,6 +601,7 @@ def test_seed_statistics_use_the_sample_standard_deviation():
 
 def test_a_run_outside_the_working_folder_is_named_without_the_root():
     from sensecpg_mj.training.evaluate import _portable
+
     assert _portable("/somewhere/else/results/crawl-sense/seed0") == "results/crawl-sense/seed0"
     assert _portable("/tmp/run") == "tmp/run"  # not "//tmp/run"
 
@@ -488,12 +609,16 @@ def test_a_run_outside_the_working_folder_is_named_without_the_root():
 @pytest.mark.parametrize("doc", ["README.md", "docs/REPRODUCTION.md", "docs/results.md", "docs/DECISIONS.md"])
 def test_every_figure_and_video_a_document_names_is_committed(doc):
     text = (REPO / doc).read_text()
-    named = (set(re.findall(r"(?:docs/|results/[\w.+-]+/seed\d+/)?figures/[\w.+-]+\.png", text))
-             | set(re.findall(r"videos/[\w.+-]+\.mp4", text)))
-    missing = [n for n in sorted(named)
-               if not (REPO / "docs" / n.removeprefix("docs/")).exists() and not (REPO / n).exists()]
-    assert not missing, f"{doc} names files that are not there (rerun `sensecpg report results/ --out docs/` " \
-                        f"and point the prose at the figures it wrote): {missing}"
+    named = set(re.findall(r"(?:docs/|results/[\w.+-]+/seed\d+/)?figures/[\w.+-]+\.png", text)) | set(
+        re.findall(r"videos/[\w.+-]+\.mp4", text)
+    )
+    missing = [
+        n for n in sorted(named) if not (REPO / "docs" / n.removeprefix("docs/")).exists() and not (REPO / n).exists()
+    ]
+    assert not missing, (
+        f"{doc} names files that are not there (rerun `sensecpg report results/ --out docs/` "
+        f"and point the prose at the figures it wrote): {missing}"
+    )
 
 
 def test_runs_recorded_before_the_physics_version_are_superseded():

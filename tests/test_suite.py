@@ -1,6 +1,5 @@
 """The dm_control task suite: loading, specs, rewards, termination and bad input."""
 
-
 import numpy as np
 import pytest
 from dm_control.rl import control
@@ -11,8 +10,7 @@ from sensecpg_mj.suite import caterpillar
 
 def test_all_tasks_are_listed():
     names = [t for _, t in suite.ALL_TASKS]
-    assert names == ["crawl", "climb_step", "condition_a", "condition_b", "ground", "ceiling", "crawl_40",
-                     "crawl_80"]
+    assert names == ["crawl", "climb_step", "condition_a", "condition_b", "ground", "ceiling", "crawl_40", "crawl_80"]
     assert suite.TASKS_BY_DOMAIN["caterpillar"] == tuple(names)
 
 
@@ -23,10 +21,19 @@ def test_unknown_names_list_the_tasks():
         suite.load("inchworm", "crawl")
 
 
-@pytest.mark.parametrize("task, n, episode, sensors", [
-    ("crawl", 5, 50.0, 13), ("climb_step", 5, 100.0, 14), ("condition_a", 5, 100.0, 13),
-    ("condition_b", 5, 100.0, 13), ("ground", 5, 100.0, 13), ("ceiling", 5, 100.0, 13),
-    ("crawl_40", 40, 100.0, 118), ("crawl_80", 80, 100.0, 238)])
+@pytest.mark.parametrize(
+    "task, n, episode, sensors",
+    [
+        ("crawl", 5, 50.0, 13),
+        ("climb_step", 5, 100.0, 14),
+        ("condition_a", 5, 100.0, 13),
+        ("condition_b", 5, 100.0, 13),
+        ("ground", 5, 100.0, 13),
+        ("ceiling", 5, 100.0, 13),
+        ("crawl_40", 40, 100.0, 118),
+        ("crawl_80", 80, 100.0, 238),
+    ],
+)
 def test_every_task_loads_and_steps(task, n, episode, sensors):
     spec = suite.task_spec(task)
     assert spec.config.body.n_segments == n and spec.time_limit == episode
@@ -36,8 +43,7 @@ def test_every_task_loads_and_steps(task, n, episode, sensors):
     assert a.shape == (2 * (2 * n - 2),) and np.all(a.minimum == -1) and np.all(a.maximum == 1)
     ts = env.reset()
     obs = ts.observation
-    assert list(obs) == ["mechanosensors", "phases", "segment_positions", "gripping", "touching",
-                         "bending_angles"]
+    assert list(obs) == ["mechanosensors", "phases", "segment_positions", "gripping", "touching", "bending_angles"]
     assert obs["mechanosensors"].shape == (sensors,) and obs["phases"].shape == (2 * n - 2,)
     assert obs["segment_positions"].shape == (n, 2)
     assert list(before_reset) == list(obs)
@@ -66,8 +72,7 @@ def test_variants_reach_the_physics():
 
 def test_return_is_the_middle_segments_displacement(wave):
     spec = suite.task_spec("crawl")
-    env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 3.0,
-                                                          "initial_phases": wave(spec.config.body)})
+    env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 3.0, "initial_phases": wave(spec.config.body)})
     ts = env.reset()
     x0 = env.physics.middle_x()
     assert x0 == pytest.approx(2 * 2 * 0.035)
@@ -86,6 +91,7 @@ def test_actions_outside_the_bounds_are_clipped():
         while not ts.last():
             ts = env.step(a)
         return ts.observation["phases"]
+
     np.testing.assert_array_equal(run(np.full(16, 7.0)), run(np.full(16, 1.0)))
     env = suite.load("caterpillar", "crawl")
     env.reset()
@@ -102,6 +108,7 @@ def test_initial_phase_noise_is_seeded():
     def phases(seed):
         env = suite.load("caterpillar", "crawl", task_kwargs={"random": seed, "initial_phase_noise": 0.3})
         return env.reset().observation["phases"]
+
     np.testing.assert_array_equal(phases(3), phases(3))
     assert not np.array_equal(phases(3), phases(4))
     assert np.all(np.abs(phases(3)) <= 0.3)
@@ -135,6 +142,7 @@ def test_falling_off_the_ceiling_ends_with_the_papers_penalty():
     # (1 mm of free fall: 14 ms), when the paper's point-mass model does
     assert 0.75 < t_on <= 0.77
     from sensecpg_mj.reference.pointmass import PointMassModel
+
     ref = PointMassModel(env.task.spec.config, 1).run(np.zeros(16), 100)
     ref_steps = int(np.flatnonzero(~ref["touching"][:, 0].any(axis=1))[0])  # record k: after k control steps
     assert abs(steps - ref_steps) <= 1
@@ -145,7 +153,9 @@ def test_divergence_is_an_error_naming_the_task_and_step():
     env = suite.load("caterpillar", "ground", task_kwargs={"sim": {"timestep": 0.01}})
     env.reset()
     rng = np.random.default_rng(0)
-    with pytest.raises(suite.SimulationDiverged, match=r"caterpillar/ground: the physics diverged in control step \d+ \(t = "):
+    with pytest.raises(
+        suite.SimulationDiverged, match=r"caterpillar/ground: the physics diverged in control step \d+ \(t = "
+    ):
         for _ in range(2000):
             env.step(rng.uniform(-1, 1, 16))
     assert issubclass(suite.SimulationDiverged, control.PhysicsError)
@@ -163,19 +173,21 @@ def test_task_spec_round_trip_and_bad_time_limit():
 
 def test_the_step_blocks_the_head_and_raises_the_hamper_flag(wave):
     from sensecpg_mj.engine import Engine
+
     spec = suite.task_spec("climb_step", time_limit=10.0)
     r = Engine(spec, 1, 1).run(np.zeros(16), phases=wave(spec.config.body), record=True)
     head = r.record["positions"][:, 0, -1]
     flag = r.record["mechanosensors"][:, 0, -1]
     t = spec.config.terrain
     assert flag.max() == 1.0 and flag[0] == 0.0, "the head reaches the step face"
-    low = head[:, 1] < t.step_height + 0.035 - t.eps_hampered
-    # below the step top the face blocks the head: MuJoCo's soft contact lets it sink into
-    # the face by a few millimetres, a tenth of a segment radius at most
+    # well below the step top (5 mm: a head on the top sinks into it by a millimetre or two,
+    # MuJoCo's soft contact) the face blocks the head: the soft contact lets it sink into
+    # the face by a fraction of a millimetre, a tenth of a segment radius at most
+    low = head[:, 1] < t.step_height + 0.035 - 0.005
     assert head[low, 0].max() > t.step_x - 0.005, "the head pressed on the face"
     assert np.all(head[low, 0] <= t.step_x + 0.1 * spec.config.body.r_seg)
     # the flag is exactly Eq. (14) evaluated at the head
-    hampered = (head[:, 1] <= t.height(head[:, 0] + spec.config.sim.touch_tolerance) + 0.035 - t.eps_hampered)
+    hampered = head[:, 1] <= t.height(head[:, 0] + spec.config.sim.touch_tolerance) + 0.035 - t.eps_hampered
     np.testing.assert_array_equal(flag.astype(bool), hampered)
     # on the flat ground before the step the head of this wave sinks more than eps_hampered
     # only in the control step of a landing (MuJoCo's soft contact; 1.2 mm at most here), so
@@ -187,8 +199,9 @@ def test_the_step_blocks_the_head_and_raises_the_hamper_flag(wave):
 
 
 def test_a_flat_observation_is_what_its_spec_says():
-    env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 0.1},
-                     environment_kwargs={"flat_observation": True})
+    env = suite.load(
+        "caterpillar", "crawl", task_kwargs={"time_limit": 0.1}, environment_kwargs={"flat_observation": True}
+    )
     spec = env.observation_spec()
     ts = env.reset()
     assert list(spec) == list(ts.observation) == ["observations"]
@@ -208,16 +221,20 @@ def test_headless_rendering_works_whatever_was_imported_first():
     import os
     import subprocess
     import sys
-    code = ("import dm_control.suite\n"
-            "from sensecpg_mj import suite\n"
-            "from sensecpg_mj.render import render_frames\n"
-            "env = suite.load('caterpillar', 'crawl')\n"
-            "env.reset()\n"
-            "a = env.physics.render(48, 64, camera_id='side')\n"
-            "b = render_frames(suite.task_spec('crawl'), env.physics.data.qpos[None].copy(),\n"
-            "                  env.physics.gripping()[None], width=64, height=48)\n"
-            "print('rendered', a.shape, b.shape, a.std() > 0, b.std() > 0)\n")
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY",
-                                                          "PYOPENGL_PLATFORM")}
+
+    code = (
+        "import dm_control.suite\n"
+        "from sensecpg_mj import suite\n"
+        "from sensecpg_mj.render import render_frames\n"
+        "env = suite.load('caterpillar', 'crawl')\n"
+        "env.reset()\n"
+        "a = env.physics.render(48, 64, camera_id='side')\n"
+        "b = render_frames(suite.task_spec('crawl'), env.physics.data.qpos[None].copy(),\n"
+        "                  env.physics.gripping()[None], width=64, height=48)\n"
+        "print('rendered', a.shape, b.shape, a.std() > 0, b.std() > 0)\n"
+    )
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY", "PYOPENGL_PLATFORM")
+    }
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert "rendered (48, 64, 3) (1, 48, 64, 3) True True" in out.stdout, out.stderr[-2000:]

@@ -23,8 +23,12 @@ def metrics(path, drop=("seconds",)):
 
 def _small_budget(tmp_path, **updates):
     """25 epochs of 5-s episodes of crawl-sense, seed 0: the population's mean reward per epoch."""
-    run = train(TrainSettings("crawl-sense", epochs=25, episode_seconds=5.0, out=str(tmp_path / "r"), seed=0,
-                              evaluate=False, **updates), progress=False)
+    run = train(
+        TrainSettings(
+            "crawl-sense", epochs=25, episode_seconds=5.0, out=str(tmp_path / "r"), seed=0, evaluate=False, **updates
+        ),
+        progress=False,
+    )
     return run, [float(r["mean"]) for r in metrics(run.path)]
 
 
@@ -66,8 +70,10 @@ def test_ctrl_c_saves_and_resume_finishes_identically(tmp_path, ctrl_c_in_call):
     ctrl_c_in_call(3)
     with pytest.raises(Interrupted, match="interrupted after epoch 2") as stopped:
         train(TrainSettings("crawl-sense", epochs=4, out=str(out), **SMALL), progress=False)
-    assert (f"`sensecpg train crawl-sense --seed 0 --epochs 4 --pairs 2 --episode-seconds 0.5 --out "
-            f"{out.as_posix()} --resume`") in str(stopped.value)
+    assert (
+        f"`sensecpg train crawl-sense --seed 0 --epochs 4 --pairs 2 --episode-seconds 0.5 --out "
+        f"{out.as_posix()} --resume`"
+    ) in str(stopped.value)
     assert RunFolder(out).load_checkpoint()["epoch"] == 2 and len(metrics(out)) == 2
     ctrl_c_in_call(None)
     train(TrainSettings("crawl-sense", epochs=4, out=str(out), resume=True, **SMALL), progress=False)
@@ -91,8 +97,22 @@ def test_resume_without_a_checkpoint_refuses_and_keeps_the_trained_epochs(tmp_pa
     nothing, where it once started over and replaced them. A folder stopped before its
     first epoch (no metrics yet) still starts over."""
     out = tmp_path / "run"
-    args = ["train", "crawl-sense", "--epochs", "3", "--pairs", "2", "--episode-seconds", "0.5", "--out", str(out),
-            "--quiet", "--no-evaluate", "--threads", "2"]
+    args = [
+        "train",
+        "crawl-sense",
+        "--epochs",
+        "3",
+        "--pairs",
+        "2",
+        "--episode-seconds",
+        "0.5",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-evaluate",
+        "--threads",
+        "2",
+    ]
     assert cli.main(args[:3] + ["2"] + args[4:]) == 0
     (out / "checkpoint.npz").unlink()
     before = {p.name: p.read_bytes() for p in out.iterdir()}
@@ -107,10 +127,36 @@ def test_resume_without_a_checkpoint_refuses_and_keeps_the_trained_epochs(tmp_pa
 
 def test_run_folder_contents_report_and_figures(tmp_path):
     out = tmp_path / "run"
-    assert cli.main(["train", "step-sense", "--epochs", "2", "--pairs", "2", "--episode-seconds", "0.5",
-                     "--eval-seconds", "3", "--out", str(out), "--quiet", "--video"]) == 0
-    for name in ("config.json", "metrics.csv", "checkpoint.npz", "best.npz", "report.json", "evaluation.npz",
-                 "video.mp4"):
+    assert (
+        cli.main(
+            [
+                "train",
+                "step-sense",
+                "--epochs",
+                "2",
+                "--pairs",
+                "2",
+                "--episode-seconds",
+                "0.5",
+                "--eval-seconds",
+                "3",
+                "--out",
+                str(out),
+                "--quiet",
+                "--video",
+            ]
+        )
+        == 0
+    )
+    for name in (
+        "config.json",
+        "metrics.csv",
+        "checkpoint.npz",
+        "best.npz",
+        "report.json",
+        "evaluation.npz",
+        "video.mp4",
+    ):
         assert (out / name).exists(), name
     config = json.loads((out / "config.json").read_text())
     assert config["preset"]["name"] == "step-sense" and config["seed"] == 0 and config["pgpe"]["pairs"] == 2
@@ -120,13 +166,16 @@ def test_run_folder_contents_report_and_figures(tmp_path):
     assert report["seconds"] == 3.0
     # the report describes the recorded episode (evaluation.npz), measured the same way
     from sensecpg_mj import gait
+
     with np.load(out / "evaluation.npz") as ev:
         assert report["displacement_m"] == pytest.approx(ev["middle_x"][-1] - ev["middle_x"][0], abs=1e-9)
-        assert report["gait_type"] == gait.gait_type(ev["touching"], report["displacement_m"],
-                                                     report["body_length_m"], ev["positions"])
+        assert report["gait_type"] == gait.gait_type(
+            ev["touching"], report["displacement_m"], report["body_length_m"], ev["positions"]
+        )
         terrain = config["task"]["config"]["terrain"]
-        assert report["climbed_step"] == gait.climbed_step(ev["positions"][-1], terrain["step_x"],
-                                                           terrain["step_height"])
+        assert report["climbed_step"] == gait.climbed_step(
+            ev["positions"][-1], terrain["step_x"], terrain["step_height"]
+        )
         assert report["grip_fraction"] == pytest.approx(ev["gripping"].mean())
     with np.load(out / "best.npz") as z:
         assert z["theta"].shape == (240,) and "part_W_cos" in z.files
@@ -134,11 +183,14 @@ def test_run_folder_contents_report_and_figures(tmp_path):
     clip = tmp_path / "clip.mp4"
     assert cli.main(["render", str(out), "--seconds", "1", "--speed", "2", "--fps", "10", "--out", str(clip)]) == 0
     import imageio_ffmpeg
+
     assert imageio_ffmpeg.count_frames_and_secs(str(clip))[0] == 6  # 1 s at 2 x real time, 10 frames a second
     before = sorted(p.name for p in out.iterdir())
     best_clip = tmp_path / "best.mp4"
-    assert cli.main(["render", str(out), "--params", "best", "--seconds", "1", "--fps", "10",
-                     "--out", str(best_clip)]) == 0
+    assert (
+        cli.main(["render", str(out), "--params", "best", "--seconds", "1", "--fps", "10", "--out", str(best_clip)])
+        == 0
+    )
     assert imageio_ffmpeg.count_frames_and_secs(str(best_clip))[0] == 11  # 1 s at 10 frames a second
     assert sorted(p.name for p in out.iterdir()) == before  # the run folder is left as it was
     figs = tmp_path / "figs"
@@ -147,6 +199,7 @@ def test_run_folder_contents_report_and_figures(tmp_path):
     assert "learning_curves.png" in names and len(names) == 5
     assert all((figs / n).stat().st_size > 5000 for n in names)
     from PIL import Image
+
     assert all(Image.open(figs / n).mode == "P" for n in names)  # written as palette PNGs (compact_png)
 
 
@@ -185,6 +238,7 @@ def test_ceiling_report_says_whether_it_fell(tmp_path):
     from sensecpg_mj.engine import Engine
     from sensecpg_mj.suite import task_spec
     from sensecpg_mj.training.evaluate import evaluate
+
     zero = np.zeros_like(RunFolder(out).load_params("best.npz")[0])
     report = evaluate(RunFolder(out), seconds=3.0, theta=zero, write=False)
     alone = Engine(task_spec("ceiling", time_limit=3.0), 1, threads=1).run(np.zeros(16))
@@ -212,8 +266,20 @@ def test_bad_input_is_refused_and_nothing_is_lost(tmp_path, capsys):
     out = tmp_path / "run"
     assert cli.main(["train", "crawl-sense", "--resume", "--out", str(out), "--quiet"]) == 2
     assert "holds no run to resume" in capsys.readouterr().err
-    args = ["train", "crawl-sense", "--epochs", "1", "--pairs", "2", "--episode-seconds", "0.5", "--out", str(out),
-            "--quiet", "--no-evaluate"]
+    args = [
+        "train",
+        "crawl-sense",
+        "--epochs",
+        "1",
+        "--pairs",
+        "2",
+        "--episode-seconds",
+        "0.5",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-evaluate",
+    ]
     assert cli.main(args) == 0
     before = (out / "metrics.csv").read_text()
     assert cli.main(args) == 2  # the folder already holds a run
@@ -235,12 +301,15 @@ def test_bad_input_is_refused_and_nothing_is_lost(tmp_path, capsys):
     assert not (tmp_path / "never").exists()
 
 
-@pytest.mark.parametrize("args, message", [
-    (["sweep", "crawl-fast", "--seeds", "0-1"], "unknown experiment 'crawl-fast'"),
-    (["sweep", "crawl-sense", "--seeds", "3-1"], "seeds must look like '0-2'"),
-    (["reproduce", "--only", "nope", "--seeds", "0"], "unknown experiment 'nope'"),
-    (["reproduce", "--seeds", "-1"], "seeds must look like"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["sweep", "crawl-fast", "--seeds", "0-1"], "unknown experiment 'crawl-fast'"),
+        (["sweep", "crawl-sense", "--seeds", "3-1"], "seeds must look like '0-2'"),
+        (["reproduce", "--only", "nope", "--seeds", "0"], "unknown experiment 'nope'"),
+        (["reproduce", "--seeds", "-1"], "seeds must look like"),
+    ],
+)
 def test_bad_sweeps_are_refused_before_anything_is_written(tmp_path, capsys, args, message):
     out = tmp_path / "sweep"
     assert cli.main(args + ["--results" if args[0] == "reproduce" else "--out", str(out)]) == 2
@@ -248,17 +317,21 @@ def test_bad_sweeps_are_refused_before_anything_is_written(tmp_path, capsys, arg
     assert not out.exists()
 
 
-@pytest.mark.parametrize("damage, message", [
-    (lambda c: c["task"]["config"]["body"].update(k_sg=1.0), r"unknown body field\(s\) \['k_sg'\]"),
-    (lambda c: c["task"]["config"].update(motors={}), r"unknown config section\(s\) \['motors'\]"),
-    (lambda c: c["task"].pop("config"), "'config'"),
-    (lambda c: c["task"]["config"]["sim"].update(solver="Euler"), "solver"),
-    (lambda c: c.pop("task"), "holds no task"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda c: c["task"]["config"]["body"].update(k_sg=1.0), r"unknown body field\(s\) \['k_sg'\]"),
+        (lambda c: c["task"]["config"].update(motors={}), r"unknown config section\(s\) \['motors'\]"),
+        (lambda c: c["task"].pop("config"), "'config'"),
+        (lambda c: c["task"]["config"]["sim"].update(solver="Euler"), "solver"),
+        (lambda c: c.pop("task"), "holds no task"),
+    ],
+)
 def test_a_hand_edited_config_is_a_clear_error(tmp_path, capsys, damage, message):
     """A config.json this version cannot build a task from: `evaluate` exits 2 with a
     message naming the file and the bad field, not a traceback; nothing is written."""
     import re
+
     out = tmp_path / "run"
     train(TrainSettings("crawl-sense", epochs=1, out=str(out), **SMALL), progress=False)
     config = json.loads((out / "config.json").read_text())
@@ -278,6 +351,7 @@ def test_list_and_module_entry_point(capsys):
         assert name in out
     import subprocess
     import sys
+
     r = subprocess.run([sys.executable, "-m", "sensecpg_mj", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "train" in r.stdout
 
@@ -294,8 +368,22 @@ def test_a_body_override_is_trained_recorded_labelled_and_kept_on_resume(tmp_pat
     from sensecpg_mj.suite import TaskSpec
 
     out = tmp_path / "heavy"
-    args = ["train", "condition-a", "--epochs", "1", "--pairs", "2", "--episode-seconds", "0.2", "--out", str(out),
-            "--quiet", "--no-evaluate", "--threads", "1"]
+    args = [
+        "train",
+        "condition-a",
+        "--epochs",
+        "1",
+        "--pairs",
+        "2",
+        "--episode-seconds",
+        "0.2",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-evaluate",
+        "--threads",
+        "1",
+    ]
     assert cli.main(args + ["--body", "m_seg=0.03", "--body", "k_seg=25"]) == 0
     cfg = RunFolder(out).read_config()
     assert cfg["overrides"] == {"body": {"m_seg": 0.03, "k_seg": 25.0}}
@@ -314,19 +402,37 @@ def test_a_body_override_is_trained_recorded_labelled_and_kept_on_resume(tmp_pat
     bad = tmp_path / "bad"
     assert cli.main(["train", "condition-a", "--out", str(bad), "--quiet", "--body", "mass=1"]) == 2
     assert "unknown field 'mass'" in capsys.readouterr().err and not bad.exists()
-    for change, why in ((["--body", "m_seg=0.003"], "condition-a's own value"),
-                        (["--terrain", "step_height=0.09"], "has no step"),
-                        (["--terrain", "kind=flat"], "own value")):
+    for change, why in (
+        (["--body", "m_seg=0.003"], "condition-a's own value"),
+        (["--terrain", "step_height=0.09"], "has no step"),
+        (["--terrain", "kind=flat"], "own value"),
+    ):
         assert cli.main(["train", "condition-a", "--out", str(bad), "--quiet"] + change) == 2
         assert why in capsys.readouterr().err and not bad.exists()
-    assert trainer.run_label({"preset": {"name": "crawl-sense"}, "pgpe": {"ranking": True}}) == \
-        "crawl-sense (ranking=True)"
+    assert (
+        trainer.run_label({"preset": {"name": "crawl-sense"}, "pgpe": {"ranking": True}})
+        == "crawl-sense (ranking=True)"
+    )
 
 
 def test_the_fall_penalty_switch_is_trained_recorded_labelled_and_refused_where_it_changes_nothing(tmp_path, capsys):
     out = tmp_path / "ground-fall"
-    args = ["train", "ground", "--epochs", "1", "--pairs", "2", "--episode-seconds", "2", "--out", str(out),
-            "--quiet", "--no-evaluate", "--threads", "1"]
+    args = [
+        "train",
+        "ground",
+        "--epochs",
+        "1",
+        "--pairs",
+        "2",
+        "--episode-seconds",
+        "2",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-evaluate",
+        "--threads",
+        "1",
+    ]
     assert cli.main(args + ["--fall-penalty", "on"]) == 0
     cfg = RunFolder(out).read_config()
     assert cfg["overrides"] == {"task": {"fall_penalty": True}} and cfg["task"]["fall_penalty"] is True
@@ -374,8 +480,25 @@ def test_sigterm_stops_a_training_like_ctrl_c_and_resume_continues(tmp_path):
     import time
 
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "sensecpg_mj", "train", "crawl-sense", "--epochs", "200", "--pairs", "2",
-           "--episode-seconds", "0.5", "--threads", "1", "--no-evaluate", "--quiet", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "sensecpg_mj",
+        "train",
+        "crawl-sense",
+        "--epochs",
+        "200",
+        "--pairs",
+        "2",
+        "--episode-seconds",
+        "0.5",
+        "--threads",
+        "1",
+        "--no-evaluate",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env)
     try:
@@ -393,8 +516,28 @@ def test_sigterm_stops_a_training_like_ctrl_c_and_resume_continues(tmp_path):
     done = RunFolder(out).load_checkpoint()["epoch"]
     # a signal between the metrics row and the checkpoint leaves one extra row, which resume drops
     assert 1 <= done < 200 and done <= len(metrics(out)) <= done + 1
-    assert cli.main(["train", "crawl-sense", "--epochs", "200", "--pairs", "2", "--episode-seconds", "0.5",
-                     "--threads", "1", "--no-evaluate", "--quiet", "--out", str(out), "--resume"]) == 0
+    assert (
+        cli.main(
+            [
+                "train",
+                "crawl-sense",
+                "--epochs",
+                "200",
+                "--pairs",
+                "2",
+                "--episode-seconds",
+                "0.5",
+                "--threads",
+                "1",
+                "--no-evaluate",
+                "--quiet",
+                "--out",
+                str(out),
+                "--resume",
+            ]
+        )
+        == 0
+    )
     assert [int(r["epoch"]) for r in metrics(out)] == list(range(1, 201))
 
 
@@ -402,6 +545,7 @@ def test_a_stop_event_ends_a_training_before_the_next_epoch(tmp_path, monkeypatc
     """How a sweep stops the runs in its threads: `stop` set during epoch 2 ends the run
     after it, saved, as Ctrl-C does."""
     import threading
+
     stop = threading.Event()
     real_save = RunFolder.save_checkpoint
 
@@ -434,8 +578,10 @@ def test_a_long_figure_title_is_wrapped_to_fit_the_figure():
 
     from sensecpg_mj.analysis.figures import fit_title
 
-    caption = ("Ablations: a preset with some settings changed (not the paper's experiments); the paper's "
-               "column is the unchanged experiment's\nsmoothed over 20 epochs; band: ± std over seeds")
+    caption = (
+        "Ablations: a preset with some settings changed (not the paper's experiments); the paper's "
+        "column is the unchanged experiment's\nsmoothed over 20 epochs; band: ± std over seeds"
+    )
     fig, ax = plt.subplots(figsize=(7, 4.2))
     wrapped = fit_title(caption, fig, fontsize=10)
     title = ax.set_title(wrapped, fontsize=10)

@@ -6,8 +6,11 @@ import pytest
 from sensecpg_mj import validate
 
 
-@pytest.mark.parametrize("check", [validate.rest, validate.relaxation, validate.rtts_step, validate.grip_pull,
-                                   validate.grip_lift], ids=lambda f: f.__name__)
+@pytest.mark.parametrize(
+    "check",
+    [validate.rest, validate.relaxation, validate.rtts_step, validate.grip_pull, validate.grip_lift],
+    ids=lambda f: f.__name__,
+)
 def test_elementary_responses_agree(check):
     r = check()
     assert r["ok"], r
@@ -79,8 +82,9 @@ def test_a_trained_controller_inches_closed_loop_in_both_models():
         assert len(m["highest_rise_per_segment_m"]) == 5
     assert r["mujoco"]["highest_rise_m"] == pytest.approx(r["reference"]["highest_rise_m"], rel=0.2)
     # the same arch, segment by segment (tail to head), not only the same top: within a centimetre
-    assert r["mujoco"]["highest_rise_per_segment_m"] == pytest.approx(r["reference"]["highest_rise_per_segment_m"],
-                                                                      abs=0.01)
+    assert r["mujoco"]["highest_rise_per_segment_m"] == pytest.approx(
+        r["reference"]["highest_rise_per_segment_m"], abs=0.01
+    )
 
 
 CONDITION_A = REPO / "results" / "condition-a" / "seed0"

@@ -67,7 +67,7 @@ def mujoco_run(spec, policy) -> dict:
                     push[i] += f6[0]
                     rub[i] += float(np.hypot(f6[1], f6[2]))
         if g.any():
-            fgz.extend(obs.mechanosensors[0, nr + n:nr + 2 * n][g])
+            fgz.extend(obs.mechanosensors[0, nr + n : nr + 2 * n][g])
             normal.extend(push[g])
             friction.extend(rub[g])
             touched += int((push[g] > 0).sum())
@@ -75,16 +75,25 @@ def mujoco_run(spec, policy) -> dict:
         cpg.apply(io, policy(obs))
         mujoco.mj_step(m, d, cfg.n_substeps)
         mujoco.mj_forward(m, d)
-    return {"displacement_m": float(d.qpos[lay.root_x]) - x0, "F_gz": _stats(fgz), "contact_normal_N": _stats(normal),
-            "friction_N": _stats(friction), "gripping_steps": held, "gripping_steps_in_contact": touched}
+    return {
+        "displacement_m": float(d.qpos[lay.root_x]) - x0,
+        "F_gz": _stats(fgz),
+        "contact_normal_N": _stats(normal),
+        "friction_N": _stats(friction),
+        "gripping_steps": held,
+        "gripping_steps_in_contact": touched,
+    }
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--run", default="results/crawl-sense/seed0")
     p.add_argument("--seconds", type=float, default=20.0)
-    p.add_argument("--clearances", default="none,0,0.00005,0.0001,0.0002,0.0005,0.001",
-                   help="comma-separated hold_clearance values in m, or none")
+    p.add_argument(
+        "--clearances",
+        default="none,0,0.00005,0.0001,0.0002,0.0005,0.001",
+        help="comma-separated hold_clearance values in m, or none",
+    )
     args = p.parse_args(argv)
     run = RunFolder(args.run)
     config = run.read_config()
@@ -94,23 +103,35 @@ def main(argv=None) -> int:
     for text in args.clearances.split(","):
         clearance = None if text.strip() == "none" else float(text)
         spec = dataclasses.replace(base, config=base.config.with_overrides(sim={"hold_clearance": clearance}))
-        r = {"model": "mujoco", "hold_clearance": clearance,
-             **mujoco_run(spec, make_controller(config["controller"], spec).policy(theta))}
+        r = {
+            "model": "mujoco",
+            "hold_clearance": clearance,
+            **mujoco_run(spec, make_controller(config["controller"], spec).policy(theta)),
+        }
         rows.append(r)
-        print(f"mujoco, hold_clearance {text:>8}: {r['displacement_m']:+.3f} m; F_gz mean {r['F_gz']['mean']:+.4f} N "
-              f"(p5 {r['F_gz']['p5']:+.3f}, p95 {r['F_gz']['p95']:+.3f}); contact normal mean "
-              f"{r['contact_normal_N']['mean']:.4f} N, friction mean {r['friction_N']['mean']:.4f} N; in contact "
-              f"{r['gripping_steps_in_contact']} of {r['gripping_steps']} gripping steps", flush=True)
+        print(
+            f"mujoco, hold_clearance {text:>8}: {r['displacement_m']:+.3f} m; F_gz mean {r['F_gz']['mean']:+.4f} N "
+            f"(p5 {r['F_gz']['p5']:+.3f}, p95 {r['F_gz']['p95']:+.3f}); contact normal mean "
+            f"{r['contact_normal_N']['mean']:.4f} N, friction mean {r['friction_N']['mean']:.4f} N; in contact "
+            f"{r['gripping_steps_in_contact']} of {r['gripping_steps']} gripping steps",
+            flush=True,
+        )
     policy = make_controller(config["controller"], base).policy(theta)
     rec = PointMassModel(base.config, 1, hamper_sensor=base.hamper_sensor).run(
-        lambda obs: policy(cpg_lib.Observation(**obs, copies=np.array([0]))), base.n_control_steps)
+        lambda obs: policy(cpg_lib.Observation(**obs, copies=np.array([0]))), base.n_control_steps
+    )
     nr, n = base.config.body.n_rtts, base.config.body.n_segments
     g = rec["gripping"][:, 0]
-    ref = {"model": "reference", "displacement_m": float(rec["middle_x"][-1, 0] - rec["middle_x"][0, 0]),
-           "F_gz": _stats(rec["mechanosensors"][:, 0, nr + n:nr + 2 * n][g])}
+    ref = {
+        "model": "reference",
+        "displacement_m": float(rec["middle_x"][-1, 0] - rec["middle_x"][0, 0]),
+        "F_gz": _stats(rec["mechanosensors"][:, 0, nr + n : nr + 2 * n][g]),
+    }
     rows.append(ref)
-    print(f"reference: {ref['displacement_m']:+.3f} m; F_gz mean {ref['F_gz']['mean']:+.4f} N "
-          f"(p5 {ref['F_gz']['p5']:+.3f}, p95 {ref['F_gz']['p95']:+.3f}); no contact while gripping")
+    print(
+        f"reference: {ref['displacement_m']:+.3f} m; F_gz mean {ref['F_gz']['mean']:+.4f} N "
+        f"(p5 {ref['F_gz']['p5']:+.3f}, p95 {ref['F_gz']['p95']:+.3f}); no contact while gripping"
+    )
     print(json.dumps({"run": args.run, "seconds": args.seconds, "rows": rows}))
     return 0
 

@@ -29,27 +29,49 @@ def main(argv=None) -> int:
     p.add_argument("--mu-lrs", default="0.05,0.1,0.2,0.4")
     p.add_argument("--sigma-lrs", default="0.07,0.2")
     p.add_argument("--out", default="runs/lr-study")
-    p.add_argument("--quadratic", action="store_true",
-                   help="instead, the same update on the 5-D quadratic of tests/test_pgpe.py, 300 epochs, "
-                        "for mu_lr 0.1 and 0.2: how far mu ends from the optimum, and sigma")
+    p.add_argument(
+        "--quadratic",
+        action="store_true",
+        help="instead, the same update on the 5-D quadratic of tests/test_pgpe.py, 300 epochs, "
+        "for mu_lr 0.1 and 0.2: how far mu ends from the optimum, and sigma",
+    )
     args = p.parse_args(argv)
     if args.quadratic:
         return quadratic()
     rows = []
     print(f"{'mu_lr':>6} {'sigma_lr':>8}  last-10 mean (m)  best (m)")
-    for mu_lr, sigma_lr in itertools.product([float(x) for x in args.mu_lrs.split(",")],
-                                             [float(x) for x in args.sigma_lrs.split(",")]):
+    for mu_lr, sigma_lr in itertools.product(
+        [float(x) for x in args.mu_lrs.split(",")], [float(x) for x in args.sigma_lrs.split(",")]
+    ):
         last, best = [], []
         for seed in range(args.seeds):
             out = pathlib.Path(f"{args.out}/mu{mu_lr}_sigma{sigma_lr}/seed{seed}")
-            run = train(TrainSettings("crawl-sense", epochs=args.epochs, seed=seed, mu_lr=mu_lr, sigma_lr=sigma_lr,
-                                      out=str(out), resume=(out / "config.json").exists(), evaluate=False),
-                        progress=False, log=lambda s: None)
+            run = train(
+                TrainSettings(
+                    "crawl-sense",
+                    epochs=args.epochs,
+                    seed=seed,
+                    mu_lr=mu_lr,
+                    sigma_lr=sigma_lr,
+                    out=str(out),
+                    resume=(out / "config.json").exists(),
+                    evaluate=False,
+                ),
+                progress=False,
+                log=lambda s: None,
+            )
             m = run.read_metrics()
             last.append(np.mean([r["mean"] for r in m[-10:]]))
             best.append(m[-1]["best"])
-        rows.append({"mu_lr": mu_lr, "sigma_lr": sigma_lr, "last10_mean": float(np.mean(last)),
-                     "last10_mean_per_seed": [float(x) for x in last], "best": float(np.mean(best))})
+        rows.append(
+            {
+                "mu_lr": mu_lr,
+                "sigma_lr": sigma_lr,
+                "last10_mean": float(np.mean(last)),
+                "last10_mean_per_seed": [float(x) for x in last],
+                "best": float(np.mean(best)),
+            }
+        )
         print(f"{mu_lr:>6g} {sigma_lr:>8g}  {rows[-1]['last10_mean']:>16.3f}  {rows[-1]['best']:>8.3f}", flush=True)
     print(json.dumps({"epochs": args.epochs, "seeds": args.seeds, "rows": rows}))
     return 0
@@ -57,6 +79,7 @@ def main(argv=None) -> int:
 
 def quadratic(epochs: int = 300) -> int:
     from sensecpg_mj.pgpe import PGPE
+
     c = np.array([1.5, -2.0, 0.5, 3.0, -1.0])
     for mu_lr in (0.1, 0.2):
         pg = PGPE(5, pairs=10, seed=1, mu_lr=mu_lr)

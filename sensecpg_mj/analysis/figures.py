@@ -25,8 +25,22 @@ from sensecpg_mj.controllers import make_controller  # noqa: E402
 from sensecpg_mj.task import TaskSpec  # noqa: E402
 from sensecpg_mj.training.run import RunFolder  # noqa: E402
 
-__all__ = ["break_wraps", "learning_curves", "phase_heatmap", "heatmap_window", "HEATMAP_CYCLES", "weight_heatmap", "phase_differences", "pca_trajectory",
-           "body_state", "step_sweep", "plot_runs", "compact_png", "fit_title", "SMOOTH_EPOCHS"]
+__all__ = [
+    "break_wraps",
+    "learning_curves",
+    "phase_heatmap",
+    "heatmap_window",
+    "HEATMAP_CYCLES",
+    "weight_heatmap",
+    "phase_differences",
+    "pca_trajectory",
+    "body_state",
+    "step_sweep",
+    "plot_runs",
+    "compact_png",
+    "fit_title",
+    "SMOOTH_EPOCHS",
+]
 
 SMOOTH_EPOCHS = 20  # "Curves are smoothed over every 20 epochs" (Fig. 3)
 
@@ -43,8 +57,9 @@ def _smooth(y: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, key: str = "mean",
-                    title: str | None = None) -> pathlib.Path:
+def learning_curves(
+    runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, key: str = "mean", title: str | None = None
+) -> pathlib.Path:
     """Mean +- std over runs of each experiment of the per-epoch `key` reward."""
     groups = collections.defaultdict(list)
     for run in runs:
@@ -62,13 +77,14 @@ def learning_curves(runs: list[RunFolder], path, smooth: int = SMOOTH_EPOCHS, ke
         m = y.mean(axis=0)
         s = y.std(axis=0, ddof=1) if len(y) > 1 else np.zeros_like(m)  # sample std, as the tables
         x = np.arange(1, n + 1)
-        line, = ax.plot(x, m, label=f"{name} ({len(curves)} run{'s' if len(curves) > 1 else ''})")
+        (line,) = ax.plot(x, m, label=f"{name} ({len(curves)} run{'s' if len(curves) > 1 else ''})")
         ax.fill_between(x, m - s, m + s, color=line.get_color(), alpha=0.2, lw=0)
     ax.set_xlabel("epoch")
     ax.set_ylabel(f"{key} episodic reward (m)")
     smoothed = f"smoothed over {window} epochs" if window > 1 else "not smoothed"
-    ax.set_title(fit_title(title or f"learning curves, {smoothed}; band = +- std over runs", fig, fontsize=10),
-                 fontsize=10)
+    ax.set_title(
+        fit_title(title or f"learning curves, {smoothed}; band = +- std over runs", fig, fontsize=10), fontsize=10
+    )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return _save(fig, path)
@@ -111,8 +127,9 @@ def phase_heatmap(run: RunFolder, path) -> pathlib.Path:
     time = ev["time"][:k]
     v = 1.0 - np.cos(ev["phases"][:k, :nr].astype(float))
     fig, ax = plt.subplots(figsize=(8, 3.5))
-    im = ax.imshow(v.T, aspect="auto", origin="lower", cmap="Greens", vmin=0, vmax=2,
-                   extent=[time[0], time[-1], 0.5, nr + 0.5])
+    im = ax.imshow(
+        v.T, aspect="auto", origin="lower", cmap="Greens", vmin=0, vmax=2, extent=[time[0], time[-1], 0.5, nr + 0.5]
+    )
     if nr <= 20:
         ax.set_yticks(range(1, nr + 1))
     ax.set_xlabel("time (s)")
@@ -131,8 +148,8 @@ def weight_heatmap(run: RunFolder, path, theta: np.ndarray | None = None) -> pat
     ctrl = make_controller(config["controller"], spec)
     if theta is None:
         from sensecpg_mj.training.evaluate import final_mu
-        theta = run.load_arrays("evaluation.npz")["theta"] if run.file("evaluation.npz").exists() else \
-            final_mu(run)[0]
+
+        theta = run.load_arrays("evaluation.npz")["theta"] if run.file("evaluation.npz").exists() else final_mu(run)[0]
     parts = ctrl.unflatten(theta)
     b = spec.config.body
     rows = [f"seg{i}" for i in range(1, b.n_segments - 1)] + [f"grip{j}" for j in range(b.n_segments)]
@@ -146,7 +163,9 @@ def weight_heatmap(run: RunFolder, path, theta: np.ndarray | None = None) -> pat
     else:
         mag, cols, title = np.abs(parts["kappa"]), rows, r"$|\kappa_{ij}|$"
     big = len(rows) > 20
-    fig, ax = plt.subplots(figsize=(max(6, 0.35 * len(cols)) if not big else 10, max(3, 0.3 * len(rows)) if not big else 8))
+    fig, ax = plt.subplots(
+        figsize=(max(6, 0.35 * len(cols)) if not big else 10, max(3, 0.3 * len(rows)) if not big else 8)
+    )
     im = ax.imshow(mag, aspect="auto", cmap="viridis")
     if not big:
         ax.set_xticks(range(len(cols)), cols, rotation=90, fontsize=7)
@@ -196,11 +215,21 @@ def step_sweep(sweeps: dict[str, list[dict]], path, trained_height: float, step_
     heights = sorted({r["step_height_m"] for v in sweeps.values() for s in v for r in s["rows"]})
     width = 0.8 / max(1, len(labels))
     for k, label in enumerate(labels):
-        d = np.array([[next((r["displacement_m"] for r in s["rows"] if r["step_height_m"] == h), np.nan)
-                       for h in heights] for s in sweeps[label]])
+        d = np.array(
+            [
+                [next((r["displacement_m"] for r in s["rows"] if r["step_height_m"] == h), np.nan) for h in heights]
+                for s in sweeps[label]
+            ]
+        )
         x = np.arange(len(heights)) + (k - (len(labels) - 1) / 2) * width
-        ax.bar(x, np.nanmean(d, axis=0), width, yerr=np.nanstd(d, axis=0, ddof=1) if len(d) > 1 else None, capsize=2,
-               label=f"{label} ({len(d)} run{'s' if len(d) > 1 else ''})")
+        ax.bar(
+            x,
+            np.nanmean(d, axis=0),
+            width,
+            yerr=np.nanstd(d, axis=0, ddof=1) if len(d) > 1 else None,
+            capsize=2,
+            label=f"{label} ({len(d)} run{'s' if len(d) > 1 else ''})",
+        )
     ax.set_xticks(range(len(heights)), [f"{h * 100:.1f}" for h in heights])
     ax.axhline(step_x, color="k", ls="--", lw=1, label=f"position of the step ({step_x:g} m)")
     ax.set_xlabel(f"step height (cm); trained on {trained_height * 100:g} cm")
@@ -230,14 +259,15 @@ def pca_trajectory(run: RunFolder, path) -> pathlib.Path:
     t = np.linspace(0, 1, len(y))
     colors = plt.cm.coolwarm_r(t)
     for k in range(len(y) - 1):
-        ax.plot(y[k:k + 2, 0], y[k:k + 2, 1], y[k:k + 2, 2], color=colors[k], lw=0.6)
+        ax.plot(y[k : k + 2, 0], y[k : k + 2, 1], y[k : k + 2, 2], color=colors[k], lw=0.6)
     ax.scatter(*y[0], marker="*", s=120, color="g")
-    explained = (np.linalg.svd(x, compute_uv=False) ** 2)
+    explained = np.linalg.svd(x, compute_uv=False) ** 2
     explained = explained / explained.sum()
     for k, setter in enumerate((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel)):
         setter(f"PC{k + 1} ({100 * explained[k]:.0f} % of the variance)", fontsize=8)
-    ax.set_title("body state (link lengths, bending angles), standardized\n(green star: start; red to blue: time)",
-                 fontsize=9)
+    ax.set_title(
+        "body state (link lengths, bending angles), standardized\n(green star: start; red to blue: time)", fontsize=9
+    )
     return _save(fig, path)
 
 
@@ -254,10 +284,12 @@ def plot_runs(paths, out) -> list[pathlib.Path]:
         if not run.file("evaluation.npz").exists():
             continue
         name = f"{run.read_config()['preset']['name']}_seed{run.read_config()['seed']}"
-        files += [phase_heatmap(run, out / f"{name}_phases.png"),
-                  weight_heatmap(run, out / f"{name}_weights.png"),
-                  phase_differences(run, out / f"{name}_phase_differences.png"),
-                  pca_trajectory(run, out / f"{name}_pca.png")]
+        files += [
+            phase_heatmap(run, out / f"{name}_phases.png"),
+            weight_heatmap(run, out / f"{name}_weights.png"),
+            phase_differences(run, out / f"{name}_phase_differences.png"),
+            pca_trajectory(run, out / f"{name}_pca.png"),
+        ]
     return files
 
 

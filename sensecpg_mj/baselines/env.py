@@ -16,8 +16,10 @@ from typing import Any, Mapping
 
 __all__ = ["make_env", "MISSING_EXTRA"]
 
-MISSING_EXTRA = ("the RL baselines need the optional extra: pip install -e \".[baselines]\" "
-                 "(stable-baselines3, sb3-contrib, shimmy, gymnasium and the CPU build of torch)")
+MISSING_EXTRA = (
+    'the RL baselines need the optional extra: pip install -e ".[baselines]" '
+    "(stable-baselines3, sb3-contrib, shimmy, gymnasium and the CPU build of torch)"
+)
 
 
 def make_env(task: str = "crawl", seed: int | None = None, task_kwargs: Mapping[str, Any] | None = None):

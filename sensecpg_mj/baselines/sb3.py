@@ -34,17 +34,15 @@ import dataclasses
 import json
 import math
 import pathlib
-import platform
 import time
 from typing import Callable
 
 import numpy as np
 
-from sensecpg_mj import __version__
 from sensecpg_mj.baselines.env import MISSING_EXTRA, make_env
 from sensecpg_mj.controllers import make_controller
 from sensecpg_mj.task import EVAL_SECONDS, task_spec
-from sensecpg_mj.training.run import RunError, RunFolder
+from sensecpg_mj.training.run import RunError, RunFolder, prepare_folder, summary_line, versions
 
 __all__ = ["ALGOS", "BaselineSettings", "train_baseline", "policy_theta", "HIDDEN"]
 
@@ -113,7 +111,7 @@ def _policies():
             self.out = nn.Linear(hidden, 1)
 
         def forward(self, x):  # x = [features, actions], as ContinuousCritic concatenates them
-            f, a = x[:, :self.obs_dim], x[:, self.obs_dim:]
+            f, a = x[:, : self.obs_dim], x[:, self.obs_dim :]
             h = th.tanh(self.inp(f))
             return self.out(th.tanh(self.hidden(th.cat([h, a], dim=1))))
 
@@ -142,14 +140,29 @@ def _make_model(algo: str, env, seed: int):
     tanh_mean, ddpg_policy = _policies()
     if algo in ("ppo", "trpo"):
         cls = PPO if algo == "ppo" else TRPO
-        return cls(tanh_mean, env, gamma=GAMMA, seed=seed, verbose=0, device="cpu",
-                   policy_kwargs=dict(net_arch=dict(pi=[], vf=[HIDDEN]), activation_fn=nn.Tanh))
+        return cls(
+            tanh_mean,
+            env,
+            gamma=GAMMA,
+            seed=seed,
+            verbose=0,
+            device="cpu",
+            policy_kwargs=dict(net_arch=dict(pi=[], vf=[HIDDEN]), activation_fn=nn.Tanh),
+        )
     n = env.action_space.shape[0]
-    noise = OrnsteinUhlenbeckActionNoise(mean=np.zeros(n), sigma=OU_SIGMA * np.ones(n), theta=OU_THETA,
-                                         dt=1e-2)
-    return DDPG(ddpg_policy, env, gamma=GAMMA, seed=seed, verbose=0, device="cpu", buffer_size=BUFFER_SIZE,
-                learning_starts=LEARNING_STARTS, action_noise=noise,
-                policy_kwargs=dict(net_arch=dict(pi=[], qf=[HIDDEN]), activation_fn=nn.Tanh))
+    noise = OrnsteinUhlenbeckActionNoise(mean=np.zeros(n), sigma=OU_SIGMA * np.ones(n), theta=OU_THETA, dt=1e-2)
+    return DDPG(
+        ddpg_policy,
+        env,
+        gamma=GAMMA,
+        seed=seed,
+        verbose=0,
+        device="cpu",
+        buffer_size=BUFFER_SIZE,
+        learning_starts=LEARNING_STARTS,
+        action_noise=noise,
+        policy_kwargs=dict(net_arch=dict(pi=[], qf=[HIDDEN]), activation_fn=nn.Tanh),
+    )
 
 
 def _load_model(algo: str, path: pathlib.Path, env):
@@ -178,9 +191,26 @@ def _noise_scale(model, algo: str) -> float:
 
 
 def _hyperparameters(model, algo: str) -> dict:
-    keys = ["learning_rate", "gamma", "n_steps", "batch_size", "n_epochs", "gae_lambda", "clip_range", "ent_coef",
-            "vf_coef", "max_grad_norm", "target_kl", "cg_max_steps", "n_critic_updates", "buffer_size",
-            "learning_starts", "tau", "train_freq", "gradient_steps"]
+    keys = [
+        "learning_rate",
+        "gamma",
+        "n_steps",
+        "batch_size",
+        "n_epochs",
+        "gae_lambda",
+        "clip_range",
+        "ent_coef",
+        "vf_coef",
+        "max_grad_norm",
+        "target_kl",
+        "cg_max_steps",
+        "n_critic_updates",
+        "buffer_size",
+        "learning_starts",
+        "tau",
+        "train_freq",
+        "gradient_steps",
+    ]
     out = {}
     for k in keys:
         if hasattr(model, k):
@@ -223,8 +253,9 @@ def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[st
     env = make_env(s.task, seed=s.seed, task_kwargs=task_kwargs)
     steps_per_episode = spec.n_control_steps
 
+    prepare_folder(run, resume=s.resume, force=s.force, extra=(MODEL_FILE,))
     if s.resume:
-        if not run.exists() or not run.file(MODEL_FILE).exists():
+        if not run.file(MODEL_FILE).exists():
             raise RunError(f"--resume: {run.path} holds no {s.algo} checkpoint ({MODEL_FILE}) to resume")
         config = run.read_config()
         if config.get("baseline", {}).get("algo") != s.algo or config["task"]["name"] != s.task:
@@ -235,34 +266,41 @@ def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[st
             if s.algo == "ddpg" and run.file(BUFFER_FILE).exists():
                 model.load_replay_buffer(run.file(BUFFER_FILE))
         except (OSError, ValueError, KeyError, json.JSONDecodeError, RuntimeError) as e:
-            raise RunError(f"--resume: the checkpoint in {run.path} is corrupt ({type(e).__name__}: {e}); "
-                           f"start again with --force") from None
+            raise RunError(
+                f"--resume: the checkpoint in {run.path} is corrupt ({type(e).__name__}: {e}); start again with --force"
+            ) from None
         done, best = int(state["episodes"]), float(state["best"])
         run.truncate_metrics(done)
         config["epochs"] = max(s.epochs, config["epochs"])
         log(f"resuming {run.path} at episode {done} of {config['epochs']}")
     else:
-        if run.exists():
-            if not s.force:
-                raise RunError(f"{run.path} already holds a run; continue it with --resume, or overwrite it "
-                               f"with --force")
-            run.clear()
-            for f in (MODEL_FILE, BUFFER_FILE, STATE_FILE):
-                run.file(f).unlink(missing_ok=True)
+        run.clear()
+        for f in (MODEL_FILE, BUFFER_FILE, STATE_FILE):
+            run.file(f).unlink(missing_ok=True)
         model = _make_model(s.algo, env, s.seed)
         done, best = 0, -math.inf
-        import mujoco
         import stable_baselines3
+
         config = {
-            "preset": {"name": name, "task": s.task, "controller": "tanh-linear", "epochs": s.epochs,
-                       "description": f"Fig. 3: {s.algo.upper()} (step-based RL baseline), one 50 s episode an epoch",
-                       "eval_seconds": EVAL_SECONDS},
-            "task": spec.to_dict(), "controller": "tanh-linear", "epochs": s.epochs, "seed": s.seed,
-            "baseline": {"algo": s.algo, "library": "stable-baselines3" + (" + sb3-contrib" if s.algo == "trpo" else ""),
-                         "steps_per_epoch": steps_per_episode, **_hyperparameters(model, s.algo)},
-            "versions": {"sensecpg_mj": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
-                         "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
-                         "python": platform.python_version()},
+            "preset": {
+                "name": name,
+                "task": s.task,
+                "controller": "tanh-linear",
+                "epochs": s.epochs,
+                "description": f"Fig. 3: {s.algo.upper()} (step-based RL baseline), one 50 s episode an epoch",
+                "eval_seconds": EVAL_SECONDS,
+            },
+            "task": spec.to_dict(),
+            "controller": "tanh-linear",
+            "epochs": s.epochs,
+            "seed": s.seed,
+            "baseline": {
+                "algo": s.algo,
+                "library": "stable-baselines3" + (" + sb3-contrib" if s.algo == "trpo" else ""),
+                "steps_per_epoch": steps_per_episode,
+                **_hyperparameters(model, s.algo),
+            },
+            "versions": versions(stable_baselines3=stable_baselines3.__version__, torch=torch.__version__),
         }
     run.write_config(config)
     epochs = config["epochs"]
@@ -272,6 +310,7 @@ def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[st
     bar = None
     if progress:
         from tqdm import tqdm
+
         bar = tqdm(total=epochs, initial=done, desc=name, unit="episode", dynamic_ncols=True)
 
     def checkpoint(model, episodes, best):
@@ -297,9 +336,17 @@ def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[st
                     self.best = ret
                     run.save_best(theta, ret, self.done, controller.unflatten(theta))
                 now = time.perf_counter()
-                run.append_metrics({"epoch": self.done, "mean": ret, "max": ret, "best": self.best,
-                                    "sigma_mean": _noise_scale(self.model, s.algo), "seconds": now - self.t0,
-                                    "diverged": 0})
+                run.append_metrics(
+                    {
+                        "epoch": self.done,
+                        "mean": ret,
+                        "max": ret,
+                        "best": self.best,
+                        "sigma_mean": _noise_scale(self.model, s.algo),
+                        "seconds": now - self.t0,
+                        "diverged": 0,
+                    }
+                )
                 self.t0 = now
                 if self.done % s.checkpoint_every == 0 or self.done >= epochs:
                     checkpoint(self.model, self.done, self.best)
@@ -313,12 +360,14 @@ def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[st
     cb = Episodes()
     try:
         if done < epochs:
-            model.learn(total_timesteps=(epochs - done) * steps_per_episode + 1, callback=cb,
-                        reset_num_timesteps=not s.resume)
+            model.learn(
+                total_timesteps=(epochs - done) * steps_per_episode + 1, callback=cb, reset_num_timesteps=not s.resume
+            )
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()
         from sensecpg_mj.training.trainer import Interrupted
+
         raise Interrupted(run, cb.done, command="baseline") from None
     finally:
         env.close()
@@ -329,7 +378,6 @@ def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[st
     run.save_params("mu.npz", theta, cb.done, controller.unflatten(theta))
     if s.evaluate:
         from sensecpg_mj.training.evaluate import evaluate
-        report = evaluate(run, threads=1)
-        log(f"{run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
-            f"{report['gait_frequency_hz']:.3f} Hz, {report['gait_type']}")
+
+        log(summary_line(run, evaluate(run, threads=1)))
     return run

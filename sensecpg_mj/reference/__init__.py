@@ -11,5 +11,6 @@ __all__ = ["PointMassModel", "SimulationDiverged", "DEFAULT_DT_SUB", "STATIC_SPE
 def __getattr__(name):
     if name in __all__:
         from sensecpg_mj.reference import pointmass
+
         return getattr(pointmass, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

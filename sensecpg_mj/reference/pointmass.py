@@ -139,8 +139,12 @@ _FACE_GAP = 1.0e-9
 
 def _diverged(step: int, rows: np.ndarray) -> SimulationDiverged:
     rows = np.asarray(rows)
-    return SimulationDiverged(f"point-mass state became non-finite or impossible during control step {step} "
-                              f"(batch rows {rows.tolist()}); try a smaller dt_sub", step=step, rows=rows)
+    return SimulationDiverged(
+        f"point-mass state became non-finite or impossible during control step {step} "
+        f"(batch rows {rows.tolist()}); try a smaller dt_sub",
+        step=step,
+        rows=rows,
+    )
 
 
 def _as_bool(name: str, v) -> bool:
@@ -152,13 +156,20 @@ def _as_bool(name: str, v) -> bool:
 class PointMassModel:
     """P independent copies of the paper's point-mass caterpillar, vectorized over P."""
 
-    def __init__(self, cfg: CaterpillarConfig, batch_size: int = 1, *, dt_sub: float | None = None,
-                 damping: str | None = None, viscous: bool = True, hamper_sensor: bool = False,
-                 grip_z: str = "frozen"):
+    def __init__(
+        self,
+        cfg: CaterpillarConfig,
+        batch_size: int = 1,
+        *,
+        dt_sub: float | None = None,
+        damping: str | None = None,
+        viscous: bool = True,
+        hamper_sensor: bool = False,
+        grip_z: str = "frozen",
+    ):
         if not isinstance(cfg, CaterpillarConfig):
             raise ValueError(f"cfg must be a CaterpillarConfig, got {type(cfg).__name__}")
-        if isinstance(batch_size, (bool, np.bool_)) or not isinstance(batch_size, (int, np.integer)) \
-                or batch_size < 1:
+        if isinstance(batch_size, (bool, np.bool_)) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
         if grip_z not in ("frozen", "spring"):
             raise ValueError(f"grip_z must be 'frozen' or 'spring', got {grip_z!r}")
@@ -172,13 +183,18 @@ class PointMassModel:
         control_dt = cfg.sim.control_dt
         if dt_sub is None:
             dt_sub = DEFAULT_DT_SUB
-        if isinstance(dt_sub, bool) or not isinstance(dt_sub, (int, float, np.floating)) \
-                or not math.isfinite(dt_sub) or not 0.0 < dt_sub <= control_dt:
+        if (
+            isinstance(dt_sub, bool)
+            or not isinstance(dt_sub, (int, float, np.floating))
+            or not math.isfinite(dt_sub)
+            or not 0.0 < dt_sub <= control_dt
+        ):
             raise ValueError(f"dt_sub must be a number in (0, control_dt = {control_dt}], got {dt_sub!r}")
         n_sub = control_dt / dt_sub
         if abs(n_sub - round(n_sub)) > 1e-6 * n_sub:
-            raise ValueError(f"dt_sub = {dt_sub!r} must divide control_dt = {control_dt!r} "
-                             f"into a whole number of sub-steps")
+            raise ValueError(
+                f"dt_sub = {dt_sub!r} must divide control_dt = {control_dt!r} into a whole number of sub-steps"
+            )
 
         self.cfg = cfg
         self.p = int(batch_size)
@@ -227,6 +243,7 @@ class PointMassModel:
                 arr[...] = np.broadcast_to(value, arr.shape)
             except ValueError:
                 raise ValueError(f"{name[1:]} must broadcast to {arr.shape}, got {value.shape}") from None
+
         return property(get, put, doc=f"{name[1:]} of every mass, (P, N), substrate frame.")
 
     x = _setter("_x")
@@ -249,8 +266,9 @@ class PointMassModel:
         try:
             self._external_force[...] = np.broadcast_to(value, self._external_force.shape)
         except ValueError:
-            raise ValueError(f"external_force must broadcast to {self._external_force.shape}, "
-                             f"got {value.shape}") from None
+            raise ValueError(
+                f"external_force must broadcast to {self._external_force.shape}, got {value.shape}"
+            ) from None
 
     @property
     def time(self) -> float:
@@ -266,8 +284,7 @@ class PointMassModel:
         else:
             ph = np.asarray(phases, dtype=float)
             if ph.shape not in ((self.n_osc,), (self.p, self.n_osc)):
-                raise ValueError(f"phases must have shape ({self.n_osc},) or ({self.p}, {self.n_osc}), "
-                                 f"got {ph.shape}")
+                raise ValueError(f"phases must have shape ({self.n_osc},) or ({self.p}, {self.n_osc}), got {ph.shape}")
             if not np.all(np.isfinite(ph)):
                 raise ValueError("phases must be finite")
             ph = np.broadcast_to(ph, (self.p, self.n_osc))
@@ -307,7 +324,7 @@ class PointMassModel:
         a = self._check_action(action)
         b = self.cfg.body
         a = np.clip(a, -b.f_max, b.f_max)  # Eqs. (2)-(3)
-        f_cos, f_sin = a[:, :self.n_osc], a[:, self.n_osc:]
+        f_cos, f_sin = a[:, : self.n_osc], a[:, self.n_osc :]
         # Eq. (1), forward Euler once per control step.
         ph = self.phases
         self.phases = ph + self.control_dt * (b.omega + f_cos * np.cos(ph) + f_sin * np.sin(ph))
@@ -319,9 +336,11 @@ class PointMassModel:
         # a finite state can still be impossible: faster than any the body reaches, or out of
         # any plausible workspace (the bounds are the MuJoCo side's, model.MAX_*)
         with np.errstate(invalid="ignore"):
-            impossible = (np.hypot(self._vx, self._vz) > MAX_SPEED) \
-                | (self._z > MAX_HEIGHT + 10.0 * self.cfg.body.body_length + self.cfg.body.r_seg) \
+            impossible = (
+                (np.hypot(self._vx, self._vz) > MAX_SPEED)
+                | (self._z > MAX_HEIGHT + 10.0 * self.cfg.body.body_length + self.cfg.body.r_seg)
                 | (np.abs(self._x) > MAX_TRAVEL)
+            )
         bad = (~finite | impossible).any(axis=1)
         if bad.any():
             raise _diverged(self.step_count - 1, np.flatnonzero(bad))
@@ -336,8 +355,10 @@ class PointMassModel:
         if not callable(policy):
             const = np.asarray(policy, dtype=float)
             if const.shape not in ((self.action_size,), (self.p, self.action_size)):
-                raise ValueError(f"constant actions must have shape ({self.action_size},) or "
-                                 f"({self.p}, {self.action_size}), got {const.shape}")
+                raise ValueError(
+                    f"constant actions must have shape ({self.action_size},) or "
+                    f"({self.p}, {self.action_size}), got {const.shape}"
+                )
             const = np.broadcast_to(const, (self.p, self.action_size)).copy()
             policy = lambda obs: const  # noqa: E731
         self.reset(phases)
@@ -399,9 +420,11 @@ class PointMassModel:
         if a.shape == (self.action_size,) and self.p == 1:
             a = a[None]
         if a.shape != (self.p, self.action_size):
-            raise ValueError(f"action must have shape ({self.p}, {self.action_size})"
-                             + (f" or ({self.action_size},)" if self.p == 1 else "")
-                             + f", got {a.shape}")
+            raise ValueError(
+                f"action must have shape ({self.p}, {self.action_size})"
+                + (f" or ({self.action_size},)" if self.p == 1 else "")
+                + f", got {a.shape}"
+            )
         if not np.all(np.isfinite(a)):
             raise ValueError("action contains non-finite values")
         return a
@@ -421,9 +444,10 @@ class PointMassModel:
     def _set_targets_and_grips(self) -> None:
         """Eq. (11) targets and the gripper rule, from the current phases and state."""
         b = self.cfg.body
-        self.targets = 0.5 * (b.theta_max - b.theta_min) * (1.0 - np.cos(self.phases[:, :self.n_rtts])) \
-            + b.theta_min  # Eq. (11)
-        wants = np.sin(self.phases[:, self.n_rtts:]) <= b.theta_grip
+        self.targets = (
+            0.5 * (b.theta_max - b.theta_min) * (1.0 - np.cos(self.phases[:, : self.n_rtts])) + b.theta_min
+        )  # Eq. (11)
+        wants = np.sin(self.phases[:, self.n_rtts :]) <= b.theta_grip
         on = self._on_substrate(self._x, self._z)
         grip = wants & (self.gripping | on) & self.contact
         onset = grip & ~self.gripping
@@ -443,8 +467,9 @@ class PointMassModel:
 
     def _angles(self, x, z, vx, vz):
         """theta_i and dtheta_i/dt of the interior segments."""
-        return self._link_angles(x[:, 1:] - x[:, :-1], z[:, 1:] - z[:, :-1],
-                                 vx[:, 1:] - vx[:, :-1], vz[:, 1:] - vz[:, :-1])
+        return self._link_angles(
+            x[:, 1:] - x[:, :-1], z[:, 1:] - z[:, :-1], vx[:, 1:] - vx[:, :-1], vz[:, 1:] - vz[:, :-1]
+        )
 
     @staticmethod
     def _link_angles(dx, dz, dvx, dvz):
@@ -585,8 +610,14 @@ def _wave_phases(cfg: CaterpillarConfig, lag: float) -> np.ndarray:
     return np.concatenate([rtts, grip])
 
 
-def stability_run(cfg: CaterpillarConfig, dt_sub: float, seconds: float = 10.0,
-                  lags=(0.5, 1.57), blowup_speed: float = 1.0e3, **kwargs) -> tuple[bool, float]:
+def stability_run(
+    cfg: CaterpillarConfig,
+    dt_sub: float,
+    seconds: float = 10.0,
+    lags=(0.5, 1.57),
+    blowup_speed: float = 1.0e3,
+    **kwargs,
+) -> tuple[bool, float]:
     """Run an open-loop travelling wave (zero action) for `seconds`.
 
     Returns (stable, the largest speed seen). Unstable = non-finite or faster than
@@ -617,8 +648,10 @@ def _stability_scan(seconds: float) -> None:
         ("condition A", config_lib.CaterpillarConfig(body=config_lib.condition_a())),
         ("condition B", config_lib.CaterpillarConfig(body=config_lib.condition_b())),
         ("ground body", config_lib.CaterpillarConfig(body=config_lib.ground_ceiling())),
-        ("ceiling body", config_lib.CaterpillarConfig(body=config_lib.ground_ceiling(),
-                                                      terrain=config_lib.Terrain(kind="ceiling"))),
+        (
+            "ceiling body",
+            config_lib.CaterpillarConfig(body=config_lib.ground_ceiling(), terrain=config_lib.Terrain(kind="ceiling")),
+        ),
     ]
     divisors = [50, 60, 70, 80, 90, 100, 200]
     for name, cfg in cases:

@@ -29,12 +29,33 @@ from sensecpg_mj.training.presets import PRESETS, get_preset
 from sensecpg_mj.training.run import RunFolder
 from sensecpg_mj.training.sweep import run_folder_done
 
-__all__ = ["Item", "plan", "status", "seconds_left", "run_plan", "stopped_runs", "parse_seeds", "FIVE_SEGMENT",
-           "MANY_SEGMENT", "BASELINES", "RESULTS"]
+__all__ = [
+    "Item",
+    "plan",
+    "status",
+    "seconds_left",
+    "run_plan",
+    "stopped_runs",
+    "parse_seeds",
+    "FIVE_SEGMENT",
+    "MANY_SEGMENT",
+    "BASELINES",
+    "RESULTS",
+]
 
 RESULTS = pathlib.Path("results")
-FIVE_SEGMENT = ("crawl-sense", "crawl-local", "crawl-kuramoto", "step-sense", "step-local", "step-kuramoto",
-                "condition-a", "condition-b", "ground", "ceiling")
+FIVE_SEGMENT = (
+    "crawl-sense",
+    "crawl-local",
+    "crawl-kuramoto",
+    "step-sense",
+    "step-local",
+    "step-kuramoto",
+    "condition-a",
+    "condition-b",
+    "ground",
+    "ceiling",
+)
 MANY_SEGMENT = ("crawl40-sense", "crawl80-sense")
 BASELINES = ("crawl-ppo", "crawl-trpo", "crawl-ddpg")  # Fig. 3's step-based RL; need the baselines extra
 
@@ -68,9 +89,13 @@ def parse_seeds(text: str) -> list[int]:
     return list(dict.fromkeys(seeds))
 
 
-def plan(seeds: Iterable[int] = (0, 1, 2), presets: Iterable[str] | None = None,
-         many_seeds: Iterable[int] = (0,), epochs_many: int | None = None,
-         baseline_seeds: Iterable[int] = (0, 1, 2)) -> list[Item]:
+def plan(
+    seeds: Iterable[int] = (0, 1, 2),
+    presets: Iterable[str] | None = None,
+    many_seeds: Iterable[int] = (0,),
+    epochs_many: int | None = None,
+    baseline_seeds: Iterable[int] = (0, 1, 2),
+) -> list[Item]:
     """The (preset, seed, epochs) items in the order they run.
 
     For each seed, the 5-segment PGPE experiments, with the RL baselines of the first
@@ -105,9 +130,14 @@ def status(item: Item, results: pathlib.Path = RESULTS) -> dict:
     run = RunFolder(item.folder(results))
     rows = run.read_metrics() if run.file("metrics.csv").exists() else []
     secs = [float(r["seconds"]) for r in rows]
-    return {"preset": item.preset, "seed": item.seed, "epochs": item.epochs, "done": len(rows),
-            "evaluated": run_folder_done(run.path, item.epochs),
-            "seconds_per_epoch": (sum(secs) / len(secs)) if secs else None}
+    return {
+        "preset": item.preset,
+        "seed": item.seed,
+        "epochs": item.epochs,
+        "done": len(rows),
+        "evaluated": run_folder_done(run.path, item.epochs),
+        "seconds_per_epoch": (sum(secs) / len(secs)) if secs else None,
+    }
 
 
 def cannot_continue(item: Item, results: pathlib.Path = RESULTS) -> bool:
@@ -156,13 +186,26 @@ def stopped_runs(items: Iterable[Item], results: pathlib.Path = RESULTS) -> list
         run = RunFolder(folder)
         config = run.read_config()
         rows = run.read_metrics() if run.file("metrics.csv").exists() else []
-        out.append({"folder": folder, "label": run_label(config), "done": len(rows), "epochs": config["epochs"],
-                    "command": resume_command(config, folder)})
+        out.append(
+            {
+                "folder": folder,
+                "label": run_label(config),
+                "done": len(rows),
+                "epochs": config["epochs"],
+                "command": resume_command(config, folder),
+            }
+        )
     return out
 
 
-def run_plan(items: list[Item], results: pathlib.Path = RESULTS, threads: int | None = None,
-             video: bool = False, progress: bool = True, log: Callable[[str], None] = print) -> None:
+def run_plan(
+    items: list[Item],
+    results: pathlib.Path = RESULTS,
+    threads: int | None = None,
+    video: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> None:
     """Train every item that is not finished (resuming it), then evaluate it."""
     from sensecpg_mj.training.evaluate import evaluate
     from sensecpg_mj.training.trainer import TrainSettings, no_checkpoint_message, train
@@ -181,20 +224,43 @@ def run_plan(items: list[Item], results: pathlib.Path = RESULTS, threads: int | 
             log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: episode {st['done']} of {item.epochs}")
             algo = item.preset.split("-", 1)[1]
             try:
-                train_baseline(BaselineSettings(algo, epochs=item.epochs, seed=item.seed, out=str(folder),
-                                                resume=(folder / MODEL_FILE).exists(), force=True),
-                               progress=progress, log=log)
+                train_baseline(
+                    BaselineSettings(
+                        algo,
+                        epochs=item.epochs,
+                        seed=item.seed,
+                        out=str(folder),
+                        resume=(folder / MODEL_FILE).exists(),
+                        force=True,
+                    ),
+                    progress=progress,
+                    log=log,
+                )
             except ImportError as e:
                 log(f"  skipped: {e}")
             continue
         if cannot_continue(item, results):  # the plan does not overwrite trained epochs
-            log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: skipped: "
-                f"{no_checkpoint_message(folder, st['done'])}")
+            log(
+                f"[{i}/{len(items)}] {item.preset} seed {item.seed}: skipped: "
+                f"{no_checkpoint_message(folder, st['done'])}"
+            )
             continue
         log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: epoch {st['done']} of {item.epochs}")
-        run = train(TrainSettings(item.preset, epochs=item.epochs, seed=item.seed, out=str(folder),
-                                  resume=(folder / "config.json").exists(), threads=threads, evaluate=False),
-                    progress=progress, log=log)
+        run = train(
+            TrainSettings(
+                item.preset,
+                epochs=item.epochs,
+                seed=item.seed,
+                out=str(folder),
+                resume=(folder / "config.json").exists(),
+                threads=threads,
+                evaluate=False,
+            ),
+            progress=progress,
+            log=log,
+        )
         report = evaluate(run, video=video)
-        log(f"  {run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
-            f"{report['gait_frequency_hz']:.3f} Hz, {report['gait_type']}")
+        log(
+            f"  {run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
+            f"{report['gait_frequency_hz']:.3f} Hz, {report['gait_type']}"
+        )

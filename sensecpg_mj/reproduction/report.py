@@ -39,8 +39,12 @@ FINAL_EPOCHS = 20  # the training reward is the mean over the last 20 epochs (Fi
 
 # (key, title, presets, ranked by): the experiments of the paper, in its order.
 GROUPS = [
-    ("methods", "Fig. 3: the methods on 5 segments, flat ground (crawl)",
-     ["crawl-sense", "crawl-local", "crawl-kuramoto", "crawl-ppo", "crawl-trpo", "crawl-ddpg"], "train_reward"),
+    (
+        "methods",
+        "Fig. 3: the methods on 5 segments, flat ground (crawl)",
+        ["crawl-sense", "crawl-local", "crawl-kuramoto", "crawl-ppo", "crawl-trpo", "crawl-ddpg"],
+        "train_reward",
+    ),
     ("many", "Figs. 4-5: 40 and 80 segments", ["crawl40-sense", "crawl80-sense"], None),
     ("step", "Figs. 6-7: the 8 cm step", ["step-sense", "step-local", "step-kuramoto"], "displacement_m"),
     ("bodies", "Fig. 8: body conditions A (weak) and B (strong)", ["condition-a", "condition-b"], None),
@@ -48,8 +52,11 @@ GROUPS = [
 ]
 # Runs that change a preset (`sensecpg train --body/--terrain`, or PGPE settings) are not
 # the paper's experiments: they get their own table, each beside the preset it changes.
-ABLATIONS = ("ablations", "Ablations: a preset with some settings changed (not the paper's experiments); "
-             "the paper's column is the unchanged experiment's")
+ABLATIONS = (
+    "ablations",
+    "Ablations: a preset with some settings changed (not the paper's experiments); "
+    "the paper's column is the unchanged experiment's",
+)
 
 
 def _groups(runs: dict) -> list:
@@ -136,26 +143,49 @@ def _stats(vals: list) -> dict | None:
 # (key in the summary, label, paper key, format)
 _ROWS = [
     ("epochs_done", "epochs trained", None, "{:.0f}"),
-    ("train_reward", f"training reward, mean of the last {FINAL_EPOCHS} epochs (m per training episode)", None,
-     "{:.3f}"),
+    (
+        "train_reward",
+        f"training reward, mean of the last {FINAL_EPOCHS} epochs (m per training episode)",
+        None,
+        "{:.3f}",
+    ),
     ("displacement_m", "distance in the 100 s evaluation episode (m)", "displacement_m", "{:.3f}"),
     ("gait_frequency_hz", "gait frequency (Hz)", "gait_frequency_hz", "{:.3f}"),
     ("body_lengths_per_cycle", "body lengths per cycle", "bl_per_cycle", "{:.4f}"),
     ("gait_type", "gait type", "gait_type", None),
-    ("deepest_penetration_m", "deepest a segment's centre sank into the substrate in that episode (mm; the contact's "
-     "give, the paper's point masses have none)", None, "{:.1f}"),
-    ("seconds_per_epoch", "mean seconds an epoch on this 2-core machine (shared at times: see the status)", None, "{:.1f}"),
+    (
+        "deepest_penetration_m",
+        "deepest a segment's centre sank into the substrate in that episode (mm; the contact's "
+        "give, the paper's point masses have none)",
+        None,
+        "{:.1f}",
+    ),
+    (
+        "seconds_per_epoch",
+        "mean seconds an epoch on this 2-core machine (shared at times: see the status)",
+        None,
+        "{:.1f}",
+    ),
     ("training_hours", "training wall time, all seeds together (h)", None, "{:.2f}"),
 ]
 _EXTRA_ROWS = {
-    "step": [("climbed_step", "climbed the 8 cm step", "climbed_step", None),
-             ("highest_step_m", "highest step climbed in the sweep (cm)", "highest_step_m", "{:.2f}"),
-             ("sweep_climbed_fraction", "share of the sweep's heights climbed (a run may fail one below its "
-              "highest)", None, "{:.2f}")],
-    "gravity": [("fell", "fell off", "fell", None),
-                ("time_on_substrate_s", "time on the substrate (s)", None, "{:.1f}")],
-    "many": [("projected_hours", "projected hours for the paper's 2000 epochs (from the measured cost)", None,
-              "{:.1f}")],
+    "step": [
+        ("climbed_step", "climbed the 8 cm step", "climbed_step", None),
+        ("highest_step_m", "highest step climbed in the sweep (cm)", "highest_step_m", "{:.2f}"),
+        (
+            "sweep_climbed_fraction",
+            "share of the sweep's heights climbed (a run may fail one below its highest)",
+            None,
+            "{:.2f}",
+        ),
+    ],
+    "gravity": [
+        ("fell", "fell off", "fell", None),
+        ("time_on_substrate_s", "time on the substrate (s)", None, "{:.1f}"),
+    ],
+    "many": [
+        ("projected_hours", "projected hours for the paper's 2000 epochs (from the measured cost)", None, "{:.1f}")
+    ],
 }
 
 
@@ -186,22 +216,37 @@ def summarize(runs: dict[str, list[RunInfo]]) -> dict:
                     rows[rkey] = {"mean": total, "std": 0.0, "n": 1, "total": True}
                 elif rkey == "projected_hours":
                     sec = _stats(_values(infos, "seconds_per_epoch"))
-                    rows[rkey] = None if sec is None else {
-                        "mean": sec["mean"] * infos[0].config["preset"]["epochs"] / 3600.0, "std": 0.0, "n": sec["n"],
-                        "projection": True}
+                    rows[rkey] = (
+                        None
+                        if sec is None
+                        else {
+                            "mean": sec["mean"] * infos[0].config["preset"]["epochs"] / 3600.0,
+                            "std": 0.0,
+                            "n": sec["n"],
+                            "projection": True,
+                        }
+                    )
                 else:
                     rows[rkey] = _stats(_values(infos, rkey))
             paper = dict(PAPER.get(base, {}))
             ctrl = infos[0].config.get("controller")
             if any(r[0] == "highest_step_m" for r in _rows(key, base)) and STEP_HIGHEST_CLIMBED_M.get(ctrl) is not None:
                 paper["highest_step_m"] = STEP_HIGHEST_CLIMBED_M[ctrl] * 100
-            g["presets"][p] = {"base": base, "rows": rows, "paper": paper, "paper_trials": PAPER_TRIALS.get(base),
-                               "seeds": [r.config["seed"] for r in infos],
-                               "epochs_planned": infos[0].config.get("epochs")}
+            g["presets"][p] = {
+                "base": base,
+                "rows": rows,
+                "paper": paper,
+                "paper_trials": PAPER_TRIALS.get(base),
+                "seeds": [r.config["seed"] for r in infos],
+                "epochs_planned": infos[0].config.get("epochs"),
+            }
         if rank_by:
             scored = [(p, v["rows"][rank_by]["mean"]) for p, v in g["presets"].items() if v["rows"].get(rank_by)]
-            g["ranking"] = {"by": rank_by, "order": [p for p, _ in sorted(scored, key=lambda t: -t[1])],
-                            "values": dict(scored)}
+            g["ranking"] = {
+                "by": rank_by,
+                "order": [p for p, _ in sorted(scored, key=lambda t: -t[1])],
+                "values": dict(scored),
+            }
         out[key] = g
     return out
 
@@ -240,8 +285,10 @@ def group_table(key: str, g: dict) -> str:
     for p, v in g["presets"].items():
         seeds = v["seeds"]
         trials = v["paper_trials"]
-        lines.append(f"| `{p}` | runs (seeds) | {trials if trials else '1 (described)'} | "
-                     f"{len(seeds)} ({', '.join(map(str, seeds))}), {v['epochs_planned']} epochs planned |")
+        lines.append(
+            f"| `{p}` | runs (seeds) | {trials if trials else '1 (described)'} | "
+            f"{len(seeds)} ({', '.join(map(str, seeds))}), {v['epochs_planned']} epochs planned |"
+        )
         for rkey, label, pkey, fmt in _rows(key, v["base"]):
             scale = {"highest_step_m": 100.0, "deepest_penetration_m": 1000.0}.get(rkey, 1.0)
             ours = _fmt(v["rows"].get(rkey), fmt, scale)
@@ -271,6 +318,7 @@ def _ensure_record(info: RunInfo) -> bool:
     if info.run.file("evaluation.npz").exists():
         return True
     from sensecpg_mj.training.evaluate import evaluate
+
     try:
         evaluate(info.run, write="record", best_sample=False)
     except Exception:  # noqa: BLE001 - a run without parameters simply gets no figures
@@ -296,18 +344,29 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
             for base in sorted({runs[p][0].base for p in presets}):
                 rr = runs_of(*([base] if base in runs else []), *(p for p in presets if runs[p][0].base == base))
                 if rr:
-                    files.append(F.learning_curves(rr, out / f"learning_curves_{key}_{base}.png",
-                                                   title=f"Ablations of {base} (not the paper's experiments)\n{note}"))
+                    files.append(
+                        F.learning_curves(
+                            rr,
+                            out / f"learning_curves_{key}_{base}.png",
+                            title=f"Ablations of {base} (not the paper's experiments)\n{note}",
+                        )
+                    )
             continue
         rr = runs_of(*presets)
         if rr:
             files.append(F.learning_curves(rr, out / f"learning_curves_{key}.png", title=f"{title}\n{note}"))
-    single = [("phases", F.phase_heatmap, ["crawl-sense", "crawl40-sense", "crawl80-sense"], 1),
-              ("pca", F.pca_trajectory, ["crawl-sense"], 1),
-              ("weights", F.weight_heatmap, ["crawl-sense", "crawl-local", "condition-a", "condition-b", "ground",
-                                             "ceiling"], 1),
-              ("weights", F.weight_heatmap, ["step-sense"], 3),
-              ("phase_differences", F.phase_differences, ["step-sense", "step-kuramoto"], 1)]
+    single = [
+        ("phases", F.phase_heatmap, ["crawl-sense", "crawl40-sense", "crawl80-sense"], 1),
+        ("pca", F.pca_trajectory, ["crawl-sense"], 1),
+        (
+            "weights",
+            F.weight_heatmap,
+            ["crawl-sense", "crawl-local", "condition-a", "condition-b", "ground", "ceiling"],
+            1,
+        ),
+        ("weights", F.weight_heatmap, ["step-sense"], 3),
+        ("phase_differences", F.phase_differences, ["step-sense", "step-kuramoto"], 1),
+    ]
     for kind, fn, presets, k in single:
         for p in presets:
             drawn = []
@@ -340,8 +399,14 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
     for base in step_presets:  # each swept ablation of a step experiment beside the experiment it changes
         changed = sweeps_of(sorted(p for p, infos in runs.items() if p != base and infos[0].base == base))
         if changed:
-            files.append(F.step_sweep({**sweeps_of([base]), **changed}, out / f"step_sweep_ablations_{base}.png",
-                                      trained_height=t.step_height, step_x=t.step_x))
+            files.append(
+                F.step_sweep(
+                    {**sweeps_of([base]), **changed},
+                    out / f"step_sweep_ablations_{base}.png",
+                    trained_height=t.step_height,
+                    step_x=t.step_x,
+                )
+            )
     return files
 
 
@@ -362,11 +427,18 @@ def learning(metrics: list[dict]) -> dict:
         hit = np.nonzero(mean >= frac * final)[0] if final > 0 else []
         return int(hit[0]) + 1 if len(hit) else None
 
-    return {"epochs": len(mean), "first_mean": float(mean[:EARLY_EPOCHS].mean()),
-            "last_mean": float(mean[-EARLY_EPOCHS:].mean()), "final": final,
-            "epoch_50": first(0.5), "epoch_95": first(0.95),
-            "best_reward": float(best.max()), "best_epoch": int(best.argmax()) + 1,
-            "minutes": float(secs.sum() / 60), "median_seconds": float(np.median(secs))}
+    return {
+        "epochs": len(mean),
+        "first_mean": float(mean[:EARLY_EPOCHS].mean()),
+        "last_mean": float(mean[-EARLY_EPOCHS:].mean()),
+        "final": final,
+        "epoch_50": first(0.5),
+        "epoch_95": first(0.95),
+        "best_reward": float(best.max()),
+        "best_epoch": int(best.argmax()) + 1,
+        "minutes": float(secs.sum() / 60),
+        "median_seconds": float(np.median(secs)),
+    }
 
 
 def _cell(v, fmt: str = "{:.3f}") -> str:
@@ -383,16 +455,21 @@ def learning_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
             d = learning(i.metrics)
             name = f"{i.preset} seed {i.config['seed']}"
             data[name] = d
-            rows.append(f"| `{i.preset}` | {i.config['seed']} | {d['epochs']} | {_cell(d['first_mean'])} | "
-                        f"{_cell(d['last_mean'])} | {_cell(d['final'])} | {_cell(d['epoch_50'], '{}')} | "
-                        f"{_cell(d['epoch_95'], '{}')} | {_cell(d['best_reward'])} ({d['best_epoch']}) | "
-                        f"{d['minutes']:.1f} | {d['median_seconds']:.2f} |")
-    head = ["**Learning, per run** (from each metrics.csv; reward = the population's mean reward of an epoch, "
-            f"m per training episode; final = mean of the last {FINAL_EPOCHS} epochs; an RL baseline's epoch "
-            "is one episode)", "",
-            f"| experiment | seed | epochs | mean, first {EARLY_EPOCHS} | mean, last {EARLY_EPOCHS} | final | "
-            "first epoch at 50 % of final | at 95 % | best sample (epoch) | minutes of epochs | median s an epoch |",
-            "|---|---|---|---|---|---|---|---|---|---|---|"]
+            rows.append(
+                f"| `{i.preset}` | {i.config['seed']} | {d['epochs']} | {_cell(d['first_mean'])} | "
+                f"{_cell(d['last_mean'])} | {_cell(d['final'])} | {_cell(d['epoch_50'], '{}')} | "
+                f"{_cell(d['epoch_95'], '{}')} | {_cell(d['best_reward'])} ({d['best_epoch']}) | "
+                f"{d['minutes']:.1f} | {d['median_seconds']:.2f} |"
+            )
+    head = [
+        "**Learning, per run** (from each metrics.csv; reward = the population's mean reward of an epoch, "
+        f"m per training episode; final = mean of the last {FINAL_EPOCHS} epochs; an RL baseline's epoch "
+        "is one episode)",
+        "",
+        f"| experiment | seed | epochs | mean, first {EARLY_EPOCHS} | mean, last {EARLY_EPOCHS} | final | "
+        "first epoch at 50 % of final | at 95 % | best sample (epoch) | minutes of epochs | median s an epoch |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     return "\n".join(head + rows) + "\n", data
 
 
@@ -407,19 +484,33 @@ def evaluation_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
     for infos in runs.values():
         for i in infos:
             r, b = i.report, (i.report.get("best_sample") or {})
-            d = {k: r.get(k) for k in ("displacement_m", "gait_frequency_hz", "body_lengths_per_cycle", "gait_type",
-                                       "climbed_step", "fell")}
+            d = {
+                k: r.get(k)
+                for k in (
+                    "displacement_m",
+                    "gait_frequency_hz",
+                    "body_lengths_per_cycle",
+                    "gait_type",
+                    "climbed_step",
+                    "fell",
+                )
+            }
             d["best_sample_displacement_m"] = b.get("displacement_m")
             data[f"{i.preset} seed {i.config['seed']}"] = d
-            rows.append(f"| `{i.preset}` | {i.config['seed']} | {_cell(d['displacement_m'])} | "
-                        f"{_cell(d['gait_frequency_hz'])} | {_cell(d['body_lengths_per_cycle'], '{:.4f}')} | "
-                        f"{d['gait_type'] or '—'} | {_yes_no(d['climbed_step'])} | {_yes_no(d['fell'])} | "
-                        f"{_cell(d['best_sample_displacement_m'])} |")
-    head = ["**Evaluation, per run** (each run's report.json: one evaluation episode of its final mu; the best "
-            "sample is the best training episode's parameters evaluated the same way)", "",
-            "| experiment | seed | distance (m) | gait frequency (Hz) | body lengths per cycle | gait type | "
-            "climbed the step | fell off | best sample's distance (m) |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            rows.append(
+                f"| `{i.preset}` | {i.config['seed']} | {_cell(d['displacement_m'])} | "
+                f"{_cell(d['gait_frequency_hz'])} | {_cell(d['body_lengths_per_cycle'], '{:.4f}')} | "
+                f"{d['gait_type'] or '—'} | {_yes_no(d['climbed_step'])} | {_yes_no(d['fell'])} | "
+                f"{_cell(d['best_sample_displacement_m'])} |"
+            )
+    head = [
+        "**Evaluation, per run** (each run's report.json: one evaluation episode of its final mu; the best "
+        "sample is the best training episode's parameters evaluated the same way)",
+        "",
+        "| experiment | seed | distance (m) | gait frequency (Hz) | body lengths per cycle | gait type | "
+        "climbed the step | fell off | best sample's distance (m) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     return "\n".join(head + rows) + "\n", data
 
 
@@ -434,16 +525,26 @@ def sweep_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
     for i in swept:
         by_h = {row["step_height_m"]: row for row in i.sweep["rows"]}
         data[f"{i.preset} seed {i.config['seed']}"] = [
-            {"step_height_m": h, "displacement_m": by_h[h]["displacement_m"],
-             "climbed_step": bool(by_h[h]["climbed_step"])} for h in heights if h in by_h]
-        cells = [("—" if h not in by_h else
-                  f"{by_h[h]['displacement_m']:.2f} {'✓' if by_h[h]['climbed_step'] else '✗'}") for h in heights]
+            {
+                "step_height_m": h,
+                "displacement_m": by_h[h]["displacement_m"],
+                "climbed_step": bool(by_h[h]["climbed_step"]),
+            }
+            for h in heights
+            if h in by_h
+        ]
+        cells = [
+            ("—" if h not in by_h else f"{by_h[h]['displacement_m']:.2f} {'✓' if by_h[h]['climbed_step'] else '✗'}")
+            for h in heights
+        ]
         rows.append(f"| `{i.preset}` | {i.config['seed']} | " + " | ".join(cells) + " |")
-    head = ["**Step sweep, per run** (Fig. 7; each run's step_sweep.json: the distance in m of one evaluation "
-            "episode of its final mu on each step height; ✓ climbed, every segment past the step's edge; ✗ not)",
-            "",
-            "| experiment | seed | " + " | ".join(f"{100 * h:.1f} cm" for h in heights) + " |",
-            "|---|---|" + "---|" * len(heights)]
+    head = [
+        "**Step sweep, per run** (Fig. 7; each run's step_sweep.json: the distance in m of one evaluation "
+        "episode of its final mu on each step height; ✓ climbed, every segment past the step's edge; ✗ not)",
+        "",
+        "| experiment | seed | " + " | ".join(f"{100 * h:.1f} cm" for h in heights) + " |",
+        "|---|---|" + "---|" * len(heights),
+    ]
     return "\n".join(head + rows) + "\n", data
 
 
@@ -452,16 +553,22 @@ def write_report(results, out, log: Callable[[str], None] = print) -> dict:
     results, out = pathlib.Path(results), pathlib.Path(out)
     runs = collect(results, log)
     if not runs:
-        raise ValueError(f"no run folders (with a config.json) under {results}; train some with "
-                         f"`sensecpg reproduce` or `sensecpg train`")
+        raise ValueError(
+            f"no run folders (with a config.json) under {results}; train some with "
+            f"`sensecpg reproduce` or `sensecpg train`"
+        )
     summary = summarize(runs)
     out.mkdir(parents=True, exist_ok=True)
     figs = figures(runs, out / "figures", log)
     tables = {key: group_table(key, g) for key, g in summary.items()}
-    md = ["# Reproduction results (generated)", "",
-          f"Written by `sensecpg report {results.as_posix()} --out {out.as_posix()}` from the run folders in "
-          f"`{results.as_posix()}/`; do not edit by hand. The account of what these numbers mean, and of every "
-          f"difference from the paper, is in REPRODUCTION.md.", ""]
+    md = [
+        "# Reproduction results (generated)",
+        "",
+        f"Written by `sensecpg report {results.as_posix()} --out {out.as_posix()}` from the run folders in "
+        f"`{results.as_posix()}/`; do not edit by hand. The account of what these numbers mean, and of every "
+        f"difference from the paper, is in REPRODUCTION.md.",
+        "",
+    ]
     for key in summary:
         md += [tables[key], ""]
     ltable, ldata = learning_table(runs)
@@ -477,9 +584,15 @@ def write_report(results, out, log: Callable[[str], None] = print) -> dict:
     if repro.exists():
         text = repro.read_text()
         for key, table in tables.items():
-            text = re.sub(rf"(<!-- report:{key} -->\n).*?(<!-- /report:{key} -->)",
-                          lambda m: m.group(1) + table + "\n" + m.group(2), text, flags=re.S)
+            text = re.sub(
+                rf"(<!-- report:{key} -->\n).*?(<!-- /report:{key} -->)",
+                lambda m, table=table: m.group(1) + table + "\n" + m.group(2),
+                text,
+                flags=re.S,
+            )
         repro.write_text(text)
-    log(f"{out / 'results.md'}: {sum(len(v) for v in runs.values())} runs of {len(runs)} experiments, "
-        f"{len(figs)} figures")
+    log(
+        f"{out / 'results.md'}: {sum(len(v) for v in runs.values())} runs of {len(runs)} experiments, "
+        f"{len(figs)} figures"
+    )
     return summary

@@ -37,21 +37,40 @@ def parse_heights(text: str) -> tuple[float, ...]:
     return heights
 
 
-def sweep_step(run: RunFolder, heights: Iterable[float] = STEP_HEIGHTS_M, seconds: float = EVAL_SECONDS,
-               log: Callable[[str], None] = lambda s: None) -> dict:
+def sweep_step(
+    run: RunFolder,
+    heights: Iterable[float] = STEP_HEIGHTS_M,
+    seconds: float = EVAL_SECONDS,
+    log: Callable[[str], None] = lambda s: None,
+) -> dict:
     """Evaluate the run's final mu on each step height; writes and returns step_sweep.json."""
     config = run.read_config()
     if config["task"]["config"]["terrain"]["kind"] != "step":
-        raise RunError(f"{run.path} was trained on {config['task']['name']!r}, not on a step: "
-                       f"the step sweep takes climb_step runs (step-sense, step-local, step-kuramoto)")
+        raise RunError(
+            f"{run.path} was trained on {config['task']['name']!r}, not on a step: "
+            f"the step sweep takes climb_step runs (step-sense, step-local, step-kuramoto)"
+        )
     rows = []
     for h in heights:
         r = evaluate(run, seconds=seconds, terrain={"step_height": float(h)}, best_sample=False, write=False)
-        rows.append({"step_height_m": float(h), "displacement_m": r["displacement_m"],
-                     "climbed_step": r["climbed_step"], "segments_past_step": r["segments_past_step"],
-                     "gait_frequency_hz": r["gait_frequency_hz"], "diverged": r["diverged"]})
+        rows.append(
+            {
+                "step_height_m": float(h),
+                "displacement_m": r["displacement_m"],
+                "climbed_step": r["climbed_step"],
+                "segments_past_step": r["segments_past_step"],
+                "gait_frequency_hz": r["gait_frequency_hz"],
+                "diverged": r["diverged"],
+            }
+        )
         log(f"{run.path}: {h * 100:.1f} cm: {r['displacement_m']:+.3f} m, climbed={r['climbed_step']}")
-    out = {"preset": config["preset"]["name"], "controller": config["controller"], "seed": config["seed"],
-           "epochs_trained": r["epochs_trained"], "seconds": seconds, "rows": rows}
+    out = {
+        "preset": config["preset"]["name"],
+        "controller": config["controller"],
+        "seed": config["seed"],
+        "epochs_trained": r["epochs_trained"],
+        "seconds": seconds,
+        "rows": rows,
+    }
     run.write_json(SWEEP_FILE, out)
     return out

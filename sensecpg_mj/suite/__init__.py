@@ -26,8 +26,13 @@ ALL_TASKS = tuple((domain, task) for domain, module in _DOMAINS.items() for task
 TASKS_BY_DOMAIN = {domain: tuple(module.SUITE) for domain, module in _DOMAINS.items()}
 
 
-def load(domain_name: str, task_name: str, task_kwargs: Mapping[str, Any] | None = None,
-         environment_kwargs: Mapping[str, Any] | None = None, visualize_reward: bool = False):
+def load(
+    domain_name: str,
+    task_name: str,
+    task_kwargs: Mapping[str, Any] | None = None,
+    environment_kwargs: Mapping[str, Any] | None = None,
+    visualize_reward: bool = False,
+):
     """An environment of the suite; unknown names get a ValueError that lists the tasks.
     The signature is dm_control.suite.load's; `visualize_reward` is accepted and set on the
     task (the caterpillar draws no reward colours)."""
@@ -35,8 +40,7 @@ def load(domain_name: str, task_name: str, task_kwargs: Mapping[str, Any] | None
         raise ValueError(f"unknown domain {domain_name!r}; the domains are: {', '.join(_DOMAINS)}")
     suite = _DOMAINS[domain_name].SUITE
     if task_name not in suite:
-        raise ValueError(f"unknown task {task_name!r} in domain {domain_name!r}; "
-                         f"the tasks are: {', '.join(suite)}")
+        raise ValueError(f"unknown task {task_name!r} in domain {domain_name!r}; the tasks are: {', '.join(suite)}")
     kwargs = dict(task_kwargs or {})
     if environment_kwargs is not None:
         kwargs["environment_kwargs"] = environment_kwargs

@@ -22,11 +22,30 @@ from dm_env import specs
 from sensecpg_mj import cpg as cpg_lib
 from sensecpg_mj.layout import Layout
 from sensecpg_mj.runtime import IO, Runtime, observation_dict
-from sensecpg_mj.task import (TASK_LENGTHS, TASK_NAMES, TASKS, SimulationDiverged, TaskSpec, body_variant,
-                              fall_penalty, task_spec)
+from sensecpg_mj.task import (
+    TASK_LENGTHS,
+    TASK_NAMES,
+    TASKS,
+    SimulationDiverged,
+    TaskSpec,
+    body_variant,
+    fall_penalty,
+    task_spec,
+)
 
-__all__ = ["SUITE", "TaskSpec", "task_spec", "Physics", "Caterpillar", "SimulationDiverged",
-           "make_environment", "fall_penalty", "TASK_NAMES", "TASK_LENGTHS", "body_variant"]
+__all__ = [
+    "SUITE",
+    "TaskSpec",
+    "task_spec",
+    "Physics",
+    "Caterpillar",
+    "SimulationDiverged",
+    "make_environment",
+    "fall_penalty",
+    "TASK_NAMES",
+    "TASK_LENGTHS",
+    "body_variant",
+]
 
 SUITE = containers.TaggedTasks()
 
@@ -90,7 +109,8 @@ class Physics(mujoco.Physics):
         return SimulationDiverged(
             f"caterpillar/{name}: the physics diverged in control step {int(round(t0 / dt))} "
             f"(t = {t0:.2f} s): {why}. The timestep ({self.model.opt.timestep} s) may be too "
-            f"large for this body; pass task_kwargs={{'sim': {{'timestep': ...}}}} with a smaller one.")
+            f"large for this body; pass task_kwargs={{'sim': {{'timestep': ...}}}} with a smaller one."
+        )
 
 
 class Caterpillar(base.Task):
@@ -103,8 +123,9 @@ class Caterpillar(base.Task):
     last reward brings the return to -10 (1 - T_on / T_episode).
     """
 
-    def __init__(self, spec: TaskSpec, random=None, initial_phase_noise: float = 0.0,
-                 initial_phases: np.ndarray | None = None):
+    def __init__(
+        self, spec: TaskSpec, random=None, initial_phase_noise: float = 0.0, initial_phases: np.ndarray | None = None
+    ):
         super().__init__(random=random)
         if not (initial_phase_noise >= 0 and math.isfinite(initial_phase_noise)):
             raise ValueError(f"initial_phase_noise must be >= 0, got {initial_phase_noise!r}")
@@ -113,8 +134,10 @@ class Caterpillar(base.Task):
             initial_phases = np.concatenate([np.full(b.n_rtts, b.rtts_phase0), np.full(b.n_segments, b.gripper_phase0)])
         initial_phases = np.asarray(initial_phases, dtype=float)
         if initial_phases.shape != (b.n_oscillators,) or not np.all(np.isfinite(initial_phases)):
-            raise ValueError(f"initial_phases must be {b.n_oscillators} finite phases (RTTS 1..{b.n_segments - 2}, "
-                             f"then grippers 0..{b.n_segments - 1}), got shape {initial_phases.shape}")
+            raise ValueError(
+                f"initial_phases must be {b.n_oscillators} finite phases (RTTS 1..{b.n_segments - 2}, "
+                f"then grippers 0..{b.n_segments - 1}), got shape {initial_phases.shape}"
+            )
         self.spec = spec
         self._noise = initial_phase_noise
         self._phases0 = initial_phases
@@ -136,13 +159,18 @@ class Caterpillar(base.Task):
     def observation_spec(self, physics):
         b = self.spec.config.body
         n = b.n_segments
-        shapes = {"mechanosensors": (self.spec.n_mechanosensors,), "phases": (b.n_oscillators,),
-                  "segment_positions": (n, 2), "gripping": (n,), "touching": (n,), "bending_angles": (b.n_rtts,)}
+        shapes = {
+            "mechanosensors": (self.spec.n_mechanosensors,),
+            "phases": (b.n_oscillators,),
+            "segment_positions": (n, 2),
+            "gripping": (n,),
+            "touching": (n,),
+            "bending_angles": (b.n_rtts,),
+        }
         if self.flat_observation:  # what dm_control's flatten_observation makes of them, in this order
             size = sum(int(np.prod(shape)) for shape in shapes.values())
             return collections.OrderedDict(observations=specs.Array((size,), np.float64, name="observations"))
-        return collections.OrderedDict(
-            (k, specs.Array(shape, np.float64, name=k)) for k, shape in shapes.items())
+        return collections.OrderedDict((k, specs.Array(shape, np.float64, name=k)) for k, shape in shapes.items())
 
     def initialize_episode(self, physics: Physics) -> None:
         if self._runtime is None or self._runtime.layout is not physics.layout:
@@ -183,27 +211,45 @@ class Caterpillar(base.Task):
         return self._step is not None and not self._runtime.alive[0] and not self._step.diverged[0]
 
 
-def make_environment(spec: TaskSpec, random=None, environment_kwargs: Mapping[str, Any] | None = None,
-                     initial_phase_noise: float = 0.0, initial_phases=None) -> control.Environment:
+def make_environment(
+    spec: TaskSpec,
+    random=None,
+    environment_kwargs: Mapping[str, Any] | None = None,
+    initial_phase_noise: float = 0.0,
+    initial_phases=None,
+) -> control.Environment:
     physics = Physics.from_spec(spec)
-    task = Caterpillar(spec, random=random, initial_phase_noise=initial_phase_noise,
-                       initial_phases=initial_phases)
+    task = Caterpillar(spec, random=random, initial_phase_noise=initial_phase_noise, initial_phases=initial_phases)
     kwargs = dict(environment_kwargs or {})
     kwargs.setdefault("legacy_step", False)  # plain mj_step: what mujoco.batch runs too
     task.flat_observation = bool(kwargs.get("flat_observation", False))
-    return control.Environment(physics, task, time_limit=spec.time_limit,
-                               control_timestep=spec.config.sim.control_dt, **kwargs)
+    return control.Environment(
+        physics, task, time_limit=spec.time_limit, control_timestep=spec.config.sim.control_dt, **kwargs
+    )
 
 
 def _factory(name: str) -> Callable[..., control.Environment]:
-    def make(time_limit: float | None = None, random=None, environment_kwargs=None, *,
-             body: Mapping[str, Any] | None = None, terrain: Mapping[str, Any] | None = None,
-             sim: Mapping[str, Any] | None = None, fall_penalty: bool | None = None,
-             initial_phase_noise: float = 0.0, initial_phases=None):
-        spec = task_spec(name, time_limit=time_limit, body=body, terrain=terrain, sim=sim,
-                         fall_penalty=fall_penalty)
-        return make_environment(spec, random=random, environment_kwargs=environment_kwargs,
-                                initial_phase_noise=initial_phase_noise, initial_phases=initial_phases)
+    def make(
+        time_limit: float | None = None,
+        random=None,
+        environment_kwargs=None,
+        *,
+        body: Mapping[str, Any] | None = None,
+        terrain: Mapping[str, Any] | None = None,
+        sim: Mapping[str, Any] | None = None,
+        fall_penalty: bool | None = None,
+        initial_phase_noise: float = 0.0,
+        initial_phases=None,
+    ):
+        spec = task_spec(name, time_limit=time_limit, body=body, terrain=terrain, sim=sim, fall_penalty=fall_penalty)
+        return make_environment(
+            spec,
+            random=random,
+            environment_kwargs=environment_kwargs,
+            initial_phase_noise=initial_phase_noise,
+            initial_phases=initial_phases,
+        )
+
     t = TASKS[name]
     make.__name__ = name
     make.__doc__ = f"{t.n_segments} segments, {t.terrain} terrain, {t.body} body, {t.episode_seconds:g} s episodes."

@@ -28,11 +28,10 @@ from sensecpg_mj.controllers import make_controller
 from sensecpg_mj.engine import Engine
 from sensecpg_mj.task import TaskSpec
 
-__all__ = ["LocalBackend", "RayBackend", "make_backend", "BACKENDS", "MISSING_RAY", "check_address",
-           "ray_init"]
+__all__ = ["LocalBackend", "RayBackend", "make_backend", "BACKENDS", "MISSING_RAY", "check_address", "ray_init"]
 
 BACKENDS = ("local", "ray")
-MISSING_RAY = "the Ray backend needs the optional extra: pip install -e \".[ray]\""
+MISSING_RAY = 'the Ray backend needs the optional extra: pip install -e ".[ray]"'
 CONNECT_TIMEOUT_S = 5.0
 WORKER_RESTARTS = 3
 
@@ -72,8 +71,10 @@ def check_address(address: str | None, timeout: float = CONNECT_TIMEOUT_S) -> No
         with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
             pass
     except OSError as e:
-        raise ConnectionError(f"cannot reach a Ray cluster at {address} ({e}); start one with `ray start --head` "
-                              f"and pass the address it prints (see docs/CLUSTER.md)") from None
+        raise ConnectionError(
+            f"cannot reach a Ray cluster at {address} ({e}); start one with `ray start --head` "
+            f"and pass the address it prints (see docs/CLUSTER.md)"
+        ) from None
 
 
 def ray_init(address: str | None = None, num_cpus: int | None = None):
@@ -116,6 +117,7 @@ def _worker_class(ray):
 
         def pid(self) -> int:
             import os
+
             return os.getpid()
 
     return PopulationWorker
@@ -126,9 +128,16 @@ class RayBackend:
 
     name = "ray"
 
-    def __init__(self, spec: TaskSpec, controller_name: str, population: int, workers: int | None = None,
-                 address: str | None = None, threads_per_worker: int = 1,
-                 log: Callable[[str], None] = lambda s: None):
+    def __init__(
+        self,
+        spec: TaskSpec,
+        controller_name: str,
+        population: int,
+        workers: int | None = None,
+        address: str | None = None,
+        threads_per_worker: int = 1,
+        log: Callable[[str], None] = lambda s: None,
+    ):
         self.ray = ray_init(address)
         if workers is None:
             workers = max(1, int(self.ray.cluster_resources().get("CPU", 1)) // threads_per_worker)
@@ -149,7 +158,7 @@ class RayBackend:
         thetas = np.asarray(thetas, dtype=float)
         out = np.empty(len(thetas))
         pending = {i: a.evaluate.remote(thetas[s]) for i, (a, s) in enumerate(zip(self.actors, self.slices))}
-        for attempt in range(WORKER_RESTARTS + 1):
+        for _attempt in range(WORKER_RESTARTS + 1):
             failed = []
             for i, ref in pending.items():
                 try:
@@ -163,8 +172,10 @@ class RayBackend:
                 self._log(f"ray worker {i} died; its slice runs again on a new worker")
                 self.actors[i] = self._new_actor(len(self.slices[i]))
                 pending[i] = self.actors[i].evaluate.remote(thetas[self.slices[i]])
-        raise RuntimeError(f"Ray workers kept dying ({WORKER_RESTARTS + 1} attempts in one epoch); "
-                           f"check the cluster's health (`ray status`)")
+        raise RuntimeError(
+            f"Ray workers kept dying ({WORKER_RESTARTS + 1} attempts in one epoch); "
+            f"check the cluster's health (`ray status`)"
+        )
 
     def close(self) -> None:
         for a in self.actors:
@@ -175,9 +186,17 @@ class RayBackend:
         self.actors = []
 
 
-def make_backend(name: str, spec: TaskSpec, controller_name: str, population: int, *, threads: int = 1,
-                 workers: int | None = None, address: str | None = None,
-                 log: Callable[[str], None] = lambda s: None):
+def make_backend(
+    name: str,
+    spec: TaskSpec,
+    controller_name: str,
+    population: int,
+    *,
+    threads: int = 1,
+    workers: int | None = None,
+    address: str | None = None,
+    log: Callable[[str], None] = lambda s: None,
+):
     if name == "local":
         if address is not None or workers is not None:
             raise ValueError("--address and --workers go with --backend ray")

@@ -51,9 +51,18 @@ def final_mu(run: RunFolder) -> tuple[np.ndarray, int | None]:
 PARAMS = ("mu", "best")
 
 
-def evaluate(run: RunFolder, seconds: float | None = None, threads: int = 1, video: bool = False,
-             theta: np.ndarray | None = None, params: str = "mu", best_sample: bool = True,
-             terrain: dict | None = None, write: bool | str = True, progress: bool = False) -> dict:
+def evaluate(
+    run: RunFolder,
+    seconds: float | None = None,
+    threads: int = 1,
+    video: bool = False,
+    theta: np.ndarray | None = None,
+    params: str = "mu",
+    best_sample: bool = True,
+    terrain: dict | None = None,
+    write: bool | str = True,
+    progress: bool = False,
+) -> dict:
     """Run the evaluation episode of the final mu and write report.json, evaluation.npz and
     mu.npz; or of best.npz with params="best", or of a given theta (report_best.json,
     report_given.json). An episode of another length than the run's evaluation writes beside
@@ -69,11 +78,17 @@ def evaluate(run: RunFolder, seconds: float | None = None, threads: int = 1, vid
     spec = evaluation_spec(config, seconds, terrain)
     suffix = "" if spec.time_limit == evaluation_spec(config).time_limit else f"_{spec.time_limit:g}s"
     controller, theta, epoch, which = _parameters(run, config, spec, params, theta)
-    summary, rec, touching = _episode(spec, controller, theta, threads,
-                                      progress=f"evaluating {spec.time_limit:g} s" if progress else None)
+    summary, rec, touching = _episode(
+        spec, controller, theta, threads, progress=f"evaluating {spec.time_limit:g} s" if progress else None
+    )
     report = {
-        "run": _portable(run.path), "preset": config["preset"]["name"], "task": spec.name,
-        "controller": config["controller"], "seed": config["seed"], "epochs_trained": epoch, "parameters": which,
+        "run": _portable(run.path),
+        "preset": config["preset"]["name"],
+        "task": spec.name,
+        "controller": config["controller"],
+        "seed": config["seed"],
+        "epochs_trained": epoch,
+        "parameters": which,
         **summary,
     }
     if best_sample and theta is not None and which == "mu" and run.file("best.npz").exists():
@@ -92,8 +107,9 @@ def evaluate(run: RunFolder, seconds: float | None = None, threads: int = 1, vid
         run.save_params("mu.npz", theta, epoch, controller.unflatten(theta))
     _save_record(run, rec, touching, theta, suffix)
     if video:
-        render_run(run, seconds=None if video is True else float(video), progress=progress,
-                   record=f"evaluation{suffix}.npz")
+        render_run(
+            run, seconds=None if video is True else float(video), progress=progress, record=f"evaluation{suffix}.npz"
+        )
     return report
 
 
@@ -115,17 +131,28 @@ def _parameters(run: RunFolder, config: dict, spec: TaskSpec, params: str, theta
         which = "best"
     theta = np.asarray(theta, dtype=float)
     if theta.shape != (controller.num_params,):
-        raise RunError(f"{run.path}: the {which} parameters have shape {theta.shape}, but the "
-                       f"{config['controller']} controller of this task takes ({controller.num_params},)")
+        raise RunError(
+            f"{run.path}: the {which} parameters have shape {theta.shape}, but the "
+            f"{config['controller']} controller of this task takes ({controller.num_params},)"
+        )
     return controller, theta, epoch, which
 
 
 def _save_record(run: RunFolder, rec: dict, touching: np.ndarray, theta: np.ndarray, suffix: str = "") -> None:
-    run.save_arrays(f"evaluation{suffix}.npz", {
-        "time": rec["time"], "phases": rec["phases"][:, 0].astype(np.float32),
-        "positions": rec["positions"][:, 0].astype(np.float32), "gripping": rec["gripping"][:, 0],
-        "touching": touching, "mechanosensors": rec["mechanosensors"][:, 0].astype(np.float32),
-        "middle_x": rec["middle_x"][:, 0], "qpos": rec["qpos"][:, 0], "theta": theta})
+    run.save_arrays(
+        f"evaluation{suffix}.npz",
+        {
+            "time": rec["time"],
+            "phases": rec["phases"][:, 0].astype(np.float32),
+            "positions": rec["positions"][:, 0].astype(np.float32),
+            "gripping": rec["gripping"][:, 0],
+            "touching": touching,
+            "mechanosensors": rec["mechanosensors"][:, 0].astype(np.float32),
+            "middle_x": rec["middle_x"][:, 0],
+            "qpos": rec["qpos"][:, 0],
+            "theta": theta,
+        },
+    )
 
 
 def _portable(path) -> str:
@@ -147,8 +174,9 @@ def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int, progre
     """One episode of theta: (summary dict, record, touching); `progress` names a bar."""
     bar = _bar(progress, spec.n_control_steps, "step")
     try:
-        rollout = Engine(spec, 1, threads=threads).run(controller.policy(theta), record=True,
-                                                        progress=None if bar is None else lambda k, n: bar.update(1))
+        rollout = Engine(spec, 1, threads=threads).run(
+            controller.policy(theta), record=True, progress=None if bar is None else lambda k, n: bar.update(1)
+        )
     finally:
         if bar is not None:
             bar.close()
@@ -158,9 +186,13 @@ def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int, progre
     freq = gait.gait_frequency(rec["phases"][:, 0], rec["time"], body.n_rtts)
     touching = rec["touching"][:, 0]
     out = {
-        "seconds": spec.time_limit, "displacement_m": disp, "episode_reward": float(rollout.returns[0]),
+        "seconds": spec.time_limit,
+        "displacement_m": disp,
+        "episode_reward": float(rollout.returns[0]),
         "diverged": bool(rollout.diverged[0]),
-        "diverged_at_s": float((rollout.diverged_at[0] + 1) * spec.config.sim.control_dt) if rollout.diverged[0] else None,
+        "diverged_at_s": float((rollout.diverged_at[0] + 1) * spec.config.sim.control_dt)
+        if rollout.diverged[0]
+        else None,
         "gait_frequency_hz": freq,
         "body_lengths_per_cycle": gait.body_lengths_per_cycle(disp, spec.time_limit, freq, body.body_length),
         "gait_type": gait.gait_type(touching, disp, body.body_length, rec["positions"][:, 0]),
@@ -180,8 +212,9 @@ def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int, progre
     if spec.fall_penalty:
         fell = bool(rollout.fell[0])
         out["fell"] = fell
-        out["time_on_substrate_s"] = float((rollout.fell_at[0] + 1) * spec.config.sim.control_dt) if fell \
-            else spec.time_limit
+        out["time_on_substrate_s"] = (
+            float((rollout.fell_at[0] + 1) * spec.config.sim.control_dt) if fell else spec.time_limit
+        )
     if not math.isfinite(out["body_lengths_per_cycle"]):
         out["body_lengths_per_cycle"] = None
     return out, rec, touching
@@ -191,14 +224,27 @@ def video_name(params: str = "mu", seconds: float | None = None, speed: float = 
     """The file that `render_run` writes into the run folder when no `out` is given:
     video.mp4 for the whole evaluation of mu at real time, and beside it a name that says
     what else it shows (video_best.mp4, video_10s.mp4, video_x4.mp4)."""
-    parts = ["video"] + ([params] if params != "mu" else []) + ([f"{seconds:g}s"] if seconds is not None else []) \
+    parts = (
+        ["video"]
+        + ([params] if params != "mu" else [])
+        + ([f"{seconds:g}s"] if seconds is not None else [])
         + ([f"x{speed:g}"] if speed != 1.0 else [])
+    )
     return "_".join(parts) + ".mp4"
 
 
-def render_run(run: RunFolder, fps: float = 30.0, width: int = 640, height: int = 360, out=None,
-               seconds: float | None = None, speed: float = 1.0, params: str = "mu", progress: bool = False,
-               record: str = "evaluation.npz"):
+def render_run(
+    run: RunFolder,
+    fps: float = 30.0,
+    width: int = 640,
+    height: int = 360,
+    out=None,
+    seconds: float | None = None,
+    speed: float = 1.0,
+    params: str = "mu",
+    progress: bool = False,
+    record: str = "evaluation.npz",
+):
     """The evaluation episode as an MP4, or its first `seconds`, at `speed` x real time: into
     `out`, or into the run folder under `video_name` (video.mp4 only for the whole episode at
     real time, so a short preview never replaces it). params="mu" renders the recorded
@@ -220,8 +266,16 @@ def render_run(run: RunFolder, fps: float = 30.0, width: int = 640, height: int 
     keep = slice(None) if seconds is None else ev["time"] <= seconds + 1e-9
     spec = evaluation_spec(config, float(ev["time"][keep][-1]))
     record = {"time": ev["time"][keep], "qpos": ev["qpos"][keep][:, None], "gripping": ev["gripping"][keep][:, None]}
-    return render_rollout(spec, record, out or run.file(video_name(params, seconds, speed)), fps=fps, width=width,
-                          height=height, speed=speed, progress=progress)
+    return render_rollout(
+        spec,
+        record,
+        out or run.file(video_name(params, seconds, speed)),
+        fps=fps,
+        width=width,
+        height=height,
+        speed=speed,
+        progress=progress,
+    )
 
 
 def _bar(desc: str | None, total: int, unit: str):
@@ -230,5 +284,12 @@ def _bar(desc: str | None, total: int, unit: str):
     import sys
 
     from tqdm import tqdm
-    return tqdm(total=total, desc=desc, unit=unit, dynamic_ncols=True, leave=False,
-                mininterval=0.5 if sys.stderr.isatty() else 30.0)
+
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit=unit,
+        dynamic_ncols=True,
+        leave=False,
+        mininterval=0.5 if sys.stderr.isatty() else 30.0,
+    )

@@ -42,13 +42,15 @@ _TABLE = [
     ("ceiling", "ceiling", "sense", 200, "Fig. 9b: the same body on the ceiling, with the fall penalty"),
 ]
 
-PRESETS = {name: Preset(name, task, controller, epochs, description)
-           for name, task, controller, epochs, description in _TABLE}
+PRESETS = {
+    name: Preset(name, task, controller, epochs, description) for name, task, controller, epochs, description in _TABLE
+}
 
 
 def get_preset(name: str) -> Preset:
     try:
         return PRESETS[name]
     except KeyError:
-        raise ValueError(f"unknown experiment {name!r}; the presets are: {', '.join(PRESETS)} "
-                         f"(`sensecpg list` describes them)") from None
+        raise ValueError(
+            f"unknown experiment {name!r}; the presets are: {', '.join(PRESETS)} (`sensecpg list` describes them)"
+        ) from None

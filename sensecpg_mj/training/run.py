@@ -1,14 +1,14 @@
 """A run folder: what a training run writes, and how it is read back.
 
-    config.json       everything needed to repeat the run
-    metrics.csv       one row per epoch
-    checkpoint.npz    the PGPE state (RNG included) and the epoch, written atomically every epoch
-    best.npz          the best parameters sampled so far, and their reward
-    mu.npz            the evaluated final mu (kept where the checkpoint is not: committed results)
-    report.json       the evaluation of the final mu (sensecpg evaluate), and of best.npz
-    step_sweep.json   step-trained runs: the step-height sweep of Fig. 7 (sensecpg sweep-step)
-    evaluation.npz    the evaluation episode, for figures and videos
-    video.mp4         the evaluation episode as a video (--video, sensecpg render)
+config.json       everything needed to repeat the run
+metrics.csv       one row per epoch
+checkpoint.npz    the PGPE state (RNG included) and the epoch, written atomically every epoch
+best.npz          the best parameters sampled so far, and their reward
+mu.npz            the evaluated final mu (kept where the checkpoint is not: committed results)
+report.json       the evaluation of the final mu (sensecpg evaluate), and of best.npz
+step_sweep.json   step-trained runs: the step-height sweep of Fig. 7 (sensecpg sweep-step)
+evaluation.npz    the evaluation episode, for figures and videos
+video.mp4         the evaluation episode as a video (--video, sensecpg render)
 """
 
 from __future__ import annotations
@@ -22,12 +22,29 @@ from typing import Any, Iterable
 
 import numpy as np
 
-__all__ = ["RunFolder", "RunError", "METRIC_FIELDS", "RUN_FILES", "json_safe", "check_writable", "superseded",
-           "iter_runs"]
+__all__ = [
+    "RunFolder",
+    "RunError",
+    "METRIC_FIELDS",
+    "RUN_FILES",
+    "json_safe",
+    "check_writable",
+    "superseded",
+    "iter_runs",
+]
 
 METRIC_FIELDS = ["epoch", "mean", "max", "best", "sigma_mean", "seconds", "diverged"]
-RUN_FILES = ["config.json", "metrics.csv", "checkpoint.npz", "best.npz", "mu.npz", "report.json",
-             "step_sweep.json", "evaluation.npz", "video.mp4"]
+RUN_FILES = [
+    "config.json",
+    "metrics.csv",
+    "checkpoint.npz",
+    "best.npz",
+    "mu.npz",
+    "report.json",
+    "step_sweep.json",
+    "evaluation.npz",
+    "video.mp4",
+]
 
 
 class RunError(RuntimeError):
@@ -114,11 +131,14 @@ class RunFolder:
         if not isinstance(config, dict) or "task" not in config:
             raise RunError(f"{self.file('config.json')} holds no task; it was not written by `sensecpg train`")
         from sensecpg_mj.task import TaskSpec
+
         try:
             TaskSpec.from_dict(config["task"])
         except (ValueError, TypeError, KeyError) as e:
-            raise RunError(f"{self.file('config.json')} does not describe a task this version can build ({e}); "
-                           f"restore it (for a committed run: `git checkout` the file) or train the run again") from None
+            raise RunError(
+                f"{self.file('config.json')} does not describe a task this version can build ({e}); "
+                f"restore it (for a committed run: `git checkout` the file) or train the run again"
+            ) from None
         return config
 
     def clear(self) -> None:
@@ -141,6 +161,7 @@ class RunFolder:
                 w.writeheader()
                 for r in rows:
                     w.writerow(r)
+
         _atomic_write(self.file("metrics.csv"), write)
 
     def read_metrics(self) -> list[dict]:
@@ -152,8 +173,10 @@ class RunFolder:
         with open(path, newline="") as f:
             reader = csv.DictReader(f)
             if reader.fieldnames is None:
-                raise RunError(f"{path} is empty (not even its header): restore it (for a committed run: `git "
-                               f"checkout` the file) or start the run over with --force")
+                raise RunError(
+                    f"{path} is empty (not even its header): restore it (for a committed run: `git "
+                    f"checkout` the file) or start the run over with --force"
+                )
             if list(reader.fieldnames) != METRIC_FIELDS:
                 raise RunError(f"{path} has the columns {reader.fieldnames}, not the trainer's {METRIC_FIELDS}")
             rows = []
@@ -163,11 +186,15 @@ class RunFolder:
                         raise ValueError("a cut or incomplete line")
                     rows.append({k: (int(v) if k in ("epoch", "diverged") else float(v)) for k, v in row.items()})
                 except ValueError as e:
-                    raise RunError(f"{path}, line {line}, is corrupt ({e}): restore the file (for a committed run: "
-                                   f"`git checkout` it) or start the run over with --force") from None
+                    raise RunError(
+                        f"{path}, line {line}, is corrupt ({e}): restore the file (for a committed run: "
+                        f"`git checkout` it) or start the run over with --force"
+                    ) from None
                 if rows[-1]["epoch"] != len(rows):
-                    raise RunError(f"{path}, line {line}, holds epoch {rows[-1]['epoch']} where epoch {len(rows)} "
-                                   f"belongs: the file is not the trainer's")
+                    raise RunError(
+                        f"{path}, line {line}, holds epoch {rows[-1]['epoch']} where epoch {len(rows)} "
+                        f"belongs: the file is not the trainer's"
+                    )
         return rows
 
     def truncate_metrics(self, epochs: int) -> None:
@@ -176,15 +203,18 @@ class RunFolder:
         self._write_metrics([r for r in self.read_metrics() if r["epoch"] <= epochs])
 
     # -- checkpoints -------------------------------------------------------------------
-    def save_checkpoint(self, pgpe_state: dict, epoch: int, best_theta: np.ndarray | None,
-                        best_reward: float) -> None:
+    def save_checkpoint(self, pgpe_state: dict, epoch: int, best_theta: np.ndarray | None, best_reward: float) -> None:
         arrays = {k: v for k, v in pgpe_state.items() if isinstance(v, np.ndarray)}
         scalars = {k: v for k, v in pgpe_state.items() if not isinstance(v, np.ndarray) and k != "eps"}
         arrays["eps"] = np.zeros(0) if pgpe_state.get("eps") is None else pgpe_state["eps"]
-        payload = {**{f"pgpe_{k}": v for k, v in arrays.items()},
-                   "pgpe_scalars": np.array(json.dumps(scalars)), "pgpe_has_eps": np.array(pgpe_state.get("eps") is not None),
-                   "epoch": np.array(epoch), "best_reward": np.array(best_reward),
-                   "best_theta": np.zeros(0) if best_theta is None else best_theta}
+        payload = {
+            **{f"pgpe_{k}": v for k, v in arrays.items()},
+            "pgpe_scalars": np.array(json.dumps(scalars)),
+            "pgpe_has_eps": np.array(pgpe_state.get("eps") is not None),
+            "epoch": np.array(epoch),
+            "best_reward": np.array(best_reward),
+            "best_theta": np.zeros(0) if best_theta is None else best_theta,
+        }
         _atomic_write(self.file("checkpoint.npz"), lambda tmp: _savez(tmp, payload))
 
     def load_checkpoint(self) -> dict[str, Any]:
@@ -194,14 +224,21 @@ class RunFolder:
         try:
             with np.load(path, allow_pickle=False) as z:
                 scalars = json.loads(str(z["pgpe_scalars"]))
-                state = {k[5:]: z[k].copy() for k in z.files if k.startswith("pgpe_") and k not in
-                         ("pgpe_scalars", "pgpe_has_eps")}
+                state = {
+                    k[5:]: z[k].copy()
+                    for k in z.files
+                    if k.startswith("pgpe_") and k not in ("pgpe_scalars", "pgpe_has_eps")
+                }
                 state.update(scalars)
                 if not bool(z["pgpe_has_eps"]):
                     state["eps"] = None
                 best = z["best_theta"].copy()
-                return {"pgpe": state, "epoch": int(z["epoch"]), "best_reward": float(z["best_reward"]),
-                        "best_theta": best if best.size else None}
+                return {
+                    "pgpe": state,
+                    "epoch": int(z["epoch"]),
+                    "best_reward": float(z["best_reward"]),
+                    "best_theta": best if best.size else None,
+                }
         except (OSError, ValueError, KeyError, json.JSONDecodeError) as e:
             raise RunError(f"{path} is corrupt ({type(e).__name__}: {e}); start again with --force") from None
 
@@ -209,10 +246,15 @@ class RunFolder:
         """best.npz: the best parameter sample seen in training, with its reward and epoch."""
         self.save_params("best.npz", theta, epoch, parts, reward=reward)
 
-    def save_params(self, name: str, theta: np.ndarray, epoch: int | None, parts: dict[str, np.ndarray],
-                    **scalars: float) -> None:
-        payload = {"theta": np.asarray(theta, dtype=float), "epoch": np.array(-1 if epoch is None else epoch),
-                   **{k: np.array(v) for k, v in scalars.items()}, **{f"part_{k}": v for k, v in parts.items()}}
+    def save_params(
+        self, name: str, theta: np.ndarray, epoch: int | None, parts: dict[str, np.ndarray], **scalars: float
+    ) -> None:
+        payload = {
+            "theta": np.asarray(theta, dtype=float),
+            "epoch": np.array(-1 if epoch is None else epoch),
+            **{k: np.array(v) for k, v in scalars.items()},
+            **{f"part_{k}": v for k, v in parts.items()},
+        }
         _atomic_write(self.file(name), lambda tmp: _savez(tmp, payload))
 
     def load_params(self, name: str) -> tuple[np.ndarray, int | None]:
@@ -265,6 +307,7 @@ def superseded(config: dict) -> bool:
     was trained on physics or sensors that have changed since, so its committed numbers
     are not those that today's model gives its parameters."""
     from sensecpg_mj import PHYSICS_VERSION
+
     recorded = config.get("versions", {}).get("sensecpg_mj", "0")
     return _version(recorded) < _version(PHYSICS_VERSION)
 
@@ -278,3 +321,51 @@ def iter_runs(paths: Iterable[str | os.PathLike]) -> list[RunFolder]:
         else:
             out.extend(RunFolder(c.parent) for c in sorted(p.rglob("config.json")))
     return out
+
+
+def prepare_folder(run: RunFolder, *, resume: bool, force: bool, extra: tuple[str, ...] = ()) -> None:
+    """The checks every trainer makes of its folder before it writes anything: it can be
+    written; with `resume` it holds a run; without, it holds none (a run's files, or the
+    trainer's `extra` ones), unless `force`, which the trainer then clears."""
+    check_writable(run.path)
+    if resume:
+        if not run.exists():
+            raise RunError(f"--resume: {run.path} holds no run to resume")
+        return
+    if (run.exists() or any(run.file(f).exists() for f in extra)) and not force:
+        raise RunError(f"{run.path} already holds a run; continue it with --resume, or overwrite it with --force")
+
+
+def versions(**extra: str) -> dict[str, str]:
+    """The versions a run records: this package's (whose physics it ran, `superseded`),
+    MuJoCo's, NumPy's and Python's, and a trainer's `extra` libraries."""
+    import platform
+
+    import mujoco
+
+    from sensecpg_mj import __version__
+
+    return {
+        "sensecpg_mj": __version__,
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        **extra,
+    }
+
+
+def summary_line(run: RunFolder, report: dict) -> str:
+    """One line on an evaluation: what the body did, or when its physics diverged."""
+    import math
+
+    if report.get("diverged"):
+        return (
+            f"{run.path}: the evaluation episode diverged at t = {report['diverged_at_s']:g} s of "
+            f"{report['seconds']:g} s (report.json says so; its displacement is null)"
+        )
+    freq = report["gait_frequency_hz"]
+    return (
+        f"{run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
+        + (f"{freq:.3f} Hz, " if freq is not None and math.isfinite(freq) else "")
+        + f"{report['gait_type']}"
+    )

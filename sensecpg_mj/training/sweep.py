@@ -53,9 +53,20 @@ def run_folder_done(folder, epochs: int, evaluated: bool = True) -> bool:
     return done and (run.file("report.json").exists() or not evaluated)
 
 
-def run_sweep(items: list[SweepItem], out, *, backend: str = "local", address: str | None = None,
-              workers: int = 1, parallel: int | None = None, threads: int | None = None, evaluate: bool = True,
-              progress: bool = True, log: Callable[[str], None] = print, **settings) -> list[RunFolder]:
+def run_sweep(
+    items: list[SweepItem],
+    out,
+    *,
+    backend: str = "local",
+    address: str | None = None,
+    workers: int = 1,
+    parallel: int | None = None,
+    threads: int | None = None,
+    evaluate: bool = True,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+    **settings,
+) -> list[RunFolder]:
     """Train every item (resuming, skipping the finished); returns the run folders."""
     from sensecpg_mj.training import trainer
     from sensecpg_mj.training.evaluate import evaluate as evaluate_run
@@ -67,15 +78,30 @@ def run_sweep(items: list[SweepItem], out, *, backend: str = "local", address: s
 
     def one(item: SweepItem, quiet: bool) -> RunFolder:
         folder = item.folder(out)
-        run = trainer.train(TrainSettings(item.preset, epochs=item.epochs, seed=item.seed, out=str(folder),
-                                          resume=(folder / "config.json").exists(), threads=threads,
-                                          evaluate=False, backend=backend, address=address,
-                                          workers=workers if backend == "ray" else None, **settings),
-                            progress=progress and not quiet, log=log, stop=stop)
+        run = trainer.train(
+            TrainSettings(
+                item.preset,
+                epochs=item.epochs,
+                seed=item.seed,
+                out=str(folder),
+                resume=(folder / "config.json").exists(),
+                threads=threads,
+                evaluate=False,
+                backend=backend,
+                address=address,
+                workers=workers if backend == "ray" else None,
+                **settings,
+            ),
+            progress=progress and not quiet,
+            log=log,
+            stop=stop,
+        )
         if evaluate:
             r = evaluate_run(run)
-            log(f"{run.path}: {r['displacement_m']:+.3f} m in {r['seconds']:g} s, "
-                f"{r['gait_frequency_hz']:.3f} Hz, {r['gait_type']}")
+            log(
+                f"{run.path}: {r['displacement_m']:+.3f} m in {r['seconds']:g} s, "
+                f"{r['gait_frequency_hz']:.3f} Hz, {r['gait_type']}"
+            )
         return run
 
     if backend == "local":
@@ -85,6 +111,7 @@ def run_sweep(items: list[SweepItem], out, *, backend: str = "local", address: s
     if backend != "ray":
         raise ValueError(f"unknown backend {backend!r}; choose local or ray")
     from sensecpg_mj.training.backends import ray_init
+
     ray = ray_init(address)
     cpus = int(ray.cluster_resources().get("CPU", 1))
     at_once = max(1, min(len(todo) or 1, cpus // max(1, workers), parallel or len(todo) or 1))

@@ -12,25 +12,33 @@ import dataclasses
 import math
 import os
 import pathlib
-import platform
 import threading
 import time
 from typing import Callable
 
-import mujoco
 import numpy as np
 
-from sensecpg_mj import __version__
 from sensecpg_mj.controllers import make_controller
 from sensecpg_mj import pgpe as pgpe_lib
 from sensecpg_mj.pgpe import PGPE
 from sensecpg_mj.task import TASK_LENGTHS, TaskSpec, task_spec
 from sensecpg_mj.training.backends import BACKENDS, make_backend
 from sensecpg_mj.training.presets import Preset, get_preset
-from sensecpg_mj.training.run import RunError, RunFolder, check_writable
+from sensecpg_mj.training.run import RunError, RunFolder, prepare_folder, summary_line, versions
 
-__all__ = ["TrainSettings", "train", "Interrupted", "AllDiverged", "default_out", "build", "run_label", "resume_command",
-           "check_settings", "memory_needed", "SETTING_RANGES"]
+__all__ = [
+    "TrainSettings",
+    "train",
+    "Interrupted",
+    "AllDiverged",
+    "default_out",
+    "build",
+    "run_label",
+    "resume_command",
+    "check_settings",
+    "memory_needed",
+    "SETTING_RANGES",
+]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -38,8 +46,9 @@ class Interrupted(KeyboardInterrupt):
 
     def __init__(self, run: RunFolder, epoch: int, command: str = "train", resume: str | None = None):
         resume = resume or f"sensecpg {command} ... --out {run.path} --resume"
-        super().__init__(f"interrupted after epoch {epoch}; the checkpoint in {run.path} is saved: continue with "
-                         f"`{resume}`")
+        super().__init__(
+            f"interrupted after epoch {epoch}; the checkpoint in {run.path} is saved: continue with `{resume}`"
+        )
         self.run, self.epoch = run, epoch
 
 
@@ -98,8 +107,13 @@ def check_settings(s: "TrainSettings") -> None:
         v = getattr(s, name)
         if v is None:
             continue
-        bad = isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-            or (v <= lo if lo_open else v < lo) or v > hi
+        bad = (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or not math.isfinite(v)
+            or (v <= lo if lo_open else v < lo)
+            or v > hi
+        )
         if bad:
             flag = "--" + name.replace("_", "-")
             raise ValueError(f"{flag} {v!r} is out of range: allowed {'(' if lo_open else '['}{lo:g}, {hi:g}]")
@@ -109,6 +123,7 @@ def memory_needed(spec: TaskSpec, population: int, num_params: int) -> int:
     """Bytes that an epoch of `population` episodes holds at once: one MjData per copy (its
     arena and buffer) and PGPE's samples (the perturbations and the population's parameters)."""
     import mujoco as mj
+
     model = mj.MjModel.from_xml_string(spec.xml())
     per_copy = int(model.narena) + int(model.nbuffer)
     return population * per_copy + 3 * population * num_params * 8
@@ -127,14 +142,23 @@ def default_out(experiment: str, seed: int) -> pathlib.Path:
 
 def _config(s: TrainSettings, preset: Preset, spec: TaskSpec, epochs: int) -> dict:
     return {
-        "preset": preset.to_dict(), "task": spec.to_dict(), "controller": preset.controller,
-        "epochs": epochs, "seed": s.seed,
+        "preset": preset.to_dict(),
+        "task": spec.to_dict(),
+        "controller": preset.controller,
+        "epochs": epochs,
+        "seed": s.seed,
         "eval_seconds": float(s.eval_seconds if s.eval_seconds is not None else preset.eval_seconds),
-        "pgpe": {"pairs": s.pairs, "sigma_init": s.sigma_init, "mu_lr": s.mu_lr, "sigma_lr": s.sigma_lr,
-                 "baseline_gamma": s.baseline_gamma, "ranking": s.ranking, "optimizer": s.optimizer},
+        "pgpe": {
+            "pairs": s.pairs,
+            "sigma_init": s.sigma_init,
+            "mu_lr": s.mu_lr,
+            "sigma_lr": s.sigma_lr,
+            "baseline_gamma": s.baseline_gamma,
+            "ranking": s.ranking,
+            "optimizer": s.optimizer,
+        },
         **({"overrides": overrides(s)} if overrides(s) else {}),
-        "versions": {"sensecpg_mj": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
-                     "python": platform.python_version()},
+        "versions": versions(),
     }
 
 
@@ -152,11 +176,13 @@ def _check_overrides(s: TrainSettings, spec: TaskSpec, base: TaskSpec) -> None:
             if getattr(getattr(base.config, part), key) == value:
                 raise ValueError(f"--{part} {key}={value} is {s.experiment}'s own value: nothing would change")
             if part == "terrain" and key.startswith("step_") and spec.config.terrain.kind != "step":
-                raise ValueError(f"--terrain {key}: {s.experiment} has no step "
-                                 f"(its terrain is {spec.config.terrain.kind!r})")
+                raise ValueError(
+                    f"--terrain {key}: {s.experiment} has no step (its terrain is {spec.config.terrain.kind!r})"
+                )
     if s.fall_penalty is not None and s.fall_penalty == base.fall_penalty:
-        raise ValueError(f"--fall-penalty {'on' if s.fall_penalty else 'off'} is {s.experiment}'s own setting: "
-                         f"nothing would change")
+        raise ValueError(
+            f"--fall-penalty {'on' if s.fall_penalty else 'off'} is {s.experiment}'s own setting: nothing would change"
+        )
 
 
 def _changes(config: dict) -> tuple[dict, dict, float | None, float | None]:
@@ -185,8 +211,11 @@ def run_label(config: dict) -> str:
     setting in (parentheses): PGPE's settings, the training episode's length and the
     evaluation's. Runs with the same label are seeds of one experiment."""
     overrides, pgpe, episode, evaluation = _changes(config)
-    changed = [f"{k}={v if isinstance(v, str) else repr(v)}"  # seg_damping=full, m_seg=0.03
-               for part in overrides.values() for k, v in sorted(part.items())]
+    changed = [
+        f"{k}={v if isinstance(v, str) else repr(v)}"  # seg_damping=full, m_seg=0.03
+        for part in overrides.values()
+        for k, v in sorted(part.items())
+    ]
     label = config["preset"]["name"] + (f" [{', '.join(changed)}]" if changed else "")
     other = [f"{k}={v}" for k, v in pgpe.items()]
     if episode is not None:
@@ -200,12 +229,20 @@ def resume_command(config: dict, folder: str | os.PathLike) -> str:
     """The `sensecpg train` command that continues the run of `config` in `folder`: the
     preset, seed and planned epochs, and every change of `_changes` (--resume requires
     them to agree). Raises ValueError for a setting the command line cannot give."""
+
     def value(v):
         return str(v).lower() if isinstance(v, bool) else (v if isinstance(v, str) else repr(v))
 
     overrides, pgpe, episode, evaluation = _changes(config)
-    words = ["sensecpg", "train", config["preset"]["name"], "--seed", str(config["seed"]),
-             "--epochs", str(config["epochs"])]
+    words = [
+        "sensecpg",
+        "train",
+        config["preset"]["name"],
+        "--seed",
+        str(config["seed"]),
+        "--epochs",
+        str(config["epochs"]),
+    ]
     for part in ("body", "terrain"):
         words += [w for k, v in sorted(overrides.get(part, {}).items()) for w in (f"--{part}", f"{k}={value(v)}")]
     if "fall_penalty" in overrides.get("task", {}):
@@ -229,29 +266,79 @@ def build(config: dict):
     spec = TaskSpec.from_dict(config["task"])
     controller = make_controller(config["controller"], spec)
     p = config["pgpe"]
-    pgpe = PGPE(controller.num_params, pairs=p["pairs"], sigma_init=p["sigma_init"], mu_lr=p["mu_lr"],
-                sigma_lr=p["sigma_lr"], baseline_gamma=p["baseline_gamma"], seed=config["seed"],
-                ranking=p["ranking"], optimizer=p["optimizer"])
+    pgpe = PGPE(
+        controller.num_params,
+        pairs=p["pairs"],
+        sigma_init=p["sigma_init"],
+        mu_lr=p["mu_lr"],
+        sigma_lr=p["sigma_lr"],
+        baseline_gamma=p["baseline_gamma"],
+        seed=config["seed"],
+        ranking=p["ranking"],
+        optimizer=p["optimizer"],
+    )
     return spec, controller, pgpe
 
 
 def no_checkpoint_message(path, done: int) -> str:
     """Why a run with `done` trained epochs and no checkpoint.npz cannot be resumed, and what to do."""
-    return (f"{path} holds {done} trained epochs but no checkpoint.npz, so they cannot be continued "
-            f"(PGPE's sigma and random state are kept only there); train a new run into another --out, or "
-            f"start this one over with --force, which replaces its metrics, best sample and report")
+    return (
+        f"{path} holds {done} trained epochs but no checkpoint.npz, so they cannot be continued "
+        f"(PGPE's sigma and random state are kept only there); train a new run into another --out, or "
+        f"start this one over with --force, which replaces its metrics, best sample and report"
+    )
 
 
-def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = print,
-          stop: threading.Event | None = None) -> RunFolder:
+def train(
+    s: TrainSettings, progress: bool = True, log: Callable[[str], None] = print, stop: threading.Event | None = None
+) -> RunFolder:
     """Train one run; returns its folder. Raises ValueError or RunError on bad input
     (before anything is written), and Interrupted on Ctrl-C, or before the next epoch
     once `stop` is set (a sweep's way to stop the runs in its threads), after saving."""
+    preset, spec, run, config = _checked(s)
+    config, state = _open(s, run, config)
+    spec, controller, pgpe = build(config)
+    # the backend starts before anything is written, so a missing extra or an unreachable
+    # cluster leaves the folder as it was
+    backend = make_backend(
+        s.backend,
+        spec,
+        config["controller"],
+        pgpe.population,
+        threads=s.threads or os.cpu_count() or 1,
+        workers=s.workers,
+        address=s.address,
+        log=log,
+    )
+    if s.force and not s.resume:
+        run.clear()
+    start, best = 0, (None, -math.inf)
+    if state is not None:
+        pgpe.load_state_dict(state["pgpe"])
+        start, best = state["epoch"], (state["best_theta"], state["best_reward"])
+        log(f"resuming {run.path} at epoch {start} of {config['epochs']}")
+    if s.resume:
+        run.truncate_metrics(start)
+    run.write_config(config)
+    try:
+        _epochs(run, config, spec, controller, pgpe, backend, start, best, progress, stop)
+    finally:
+        backend.close()
+    if s.evaluate:
+        from sensecpg_mj.training.evaluate import evaluate
+
+        video = (s.video_seconds if s.video_seconds is not None else True) if s.video else False
+        report = evaluate(run, seconds=s.eval_seconds, threads=1, video=video, progress=progress)
+        log(summary_line(run, report))
+    return run
+
+
+def _checked(s: TrainSettings):
+    """(preset, spec, run folder, config) of the settings, every one checked before
+    anything is written."""
     preset = get_preset(s.experiment)
-    for name in ("pairs",):
-        v = getattr(s, name)
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ValueError(f"--{name} must be a positive integer, got {v!r}")
+    if isinstance(s.pairs, bool) or not isinstance(s.pairs, int) or s.pairs < 1:
+        raise ValueError(f"--pairs must be a positive integer, got {s.pairs!r}")
     if s.epochs is not None and (isinstance(s.epochs, bool) or not isinstance(s.epochs, int) or s.epochs < 1):
         raise ValueError(f"--epochs must be a positive integer, got {s.epochs!r}")
     if s.threads is not None and s.threads < 1:
@@ -260,61 +347,56 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
         raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {s.backend!r}")
     check_settings(s)
     epochs = preset.epochs if s.epochs is None else s.epochs
-    spec = task_spec(preset.task, time_limit=s.episode_seconds, body=s.body, terrain=s.terrain,
-                     fall_penalty=s.fall_penalty)
+    spec = task_spec(
+        preset.task, time_limit=s.episode_seconds, body=s.body, terrain=s.terrain, fall_penalty=s.fall_penalty
+    )
     _check_overrides(s, spec, task_spec(preset.task))
     run = RunFolder(s.out or default_out(s.experiment, s.seed))
     config = _config(s, preset, spec, epochs)
     controller = make_controller(preset.controller, spec)  # validates the controller before anything is written
     need, have = memory_needed(spec, 2 * s.pairs, controller.num_params), _physical_memory()
     if have is not None and need > have:
-        raise ValueError(f"--pairs {s.pairs}: an epoch of {2 * s.pairs} episodes would need about {need / 2**30:,.1f} GiB "
-                         f"of memory, and this machine has {have / 2**30:,.1f} GiB; use fewer pairs (the paper's 10 "
-                         f"need {memory_needed(spec, 20, controller.num_params) / 2**30:.2f} GiB)")
-    check_writable(run.path)
-    if s.resume:
-        if not run.exists():
-            raise RunError(f"--resume: {run.path} holds no run to resume")
-        old = run.read_config()
-        mismatch = [k for k in _IDENTITY if _jsonish(_resolved(k, old.get(k))) != _jsonish(config[k])]
-        if mismatch:
-            raise RunError(f"--resume: the run in {run.path} was trained with other settings ({', '.join(mismatch)} "
-                           f"differ); resume it with the same ones, or start a new run with --force")
-        # a run stopped before its first epoch finished has no checkpoint yet: start it over;
-        # one with trained epochs and no checkpoint cannot continue them (PGPE's sigma and
-        # random state are only in the checkpoint), and starting over would overwrite them
-        state = run.load_checkpoint() if run.file("checkpoint.npz").exists() else None
-        done = len(run.read_metrics())
-        if state is None and done:
-            raise RunError(f"--resume: {no_checkpoint_message(run.path, done)}")
-        if state is not None:
-            _check_resumable(run, state["epoch"], done, old["epochs"])
-        old["epochs"] = max(epochs, old["epochs"])
-        old["task"] = config["task"]  # the same physics, now with its numerics written out
-        config = old
-    elif run.exists() or run.file("checkpoint.npz").exists():
-        if not s.force:
-            raise RunError(f"{run.path} already holds a run; continue it with --resume, or overwrite it with --force")
-        state = None
-    else:
-        state = None
-    spec, controller, pgpe = build(config)
-    # the backend starts before anything is written, so a missing extra or an unreachable
-    # cluster leaves the folder as it was
-    backend = make_backend(s.backend, spec, config["controller"], pgpe.population,
-                           threads=s.threads or os.cpu_count() or 1, workers=s.workers, address=s.address, log=log)
-    if s.force and not s.resume:
-        run.clear()
-    epochs = config["epochs"]
-    start, best_theta, best_reward = 0, None, -math.inf
+        raise ValueError(
+            f"--pairs {s.pairs}: an epoch of {2 * s.pairs} episodes would need about {need / 2**30:,.1f} GiB "
+            f"of memory, and this machine has {have / 2**30:,.1f} GiB; use fewer pairs (the paper's 10 "
+            f"need {memory_needed(spec, 20, controller.num_params) / 2**30:.2f} GiB)"
+        )
+    return preset, spec, run, config
+
+
+def _open(s: TrainSettings, run: RunFolder, config: dict) -> tuple[dict, dict | None]:
+    """(config, checkpoint state or None) of the run to train: a new one, or with --resume
+    the one in the folder, whose settings, metrics and checkpoint must agree."""
+    prepare_folder(run, resume=s.resume, force=s.force, extra=("checkpoint.npz",))
+    if not s.resume:
+        return config, None
+    old = run.read_config()
+    mismatch = [k for k in _IDENTITY if _jsonish(_resolved(k, old.get(k))) != _jsonish(config[k])]
+    if mismatch:
+        raise RunError(
+            f"--resume: the run in {run.path} was trained with other settings ({', '.join(mismatch)} "
+            f"differ); resume it with the same ones, or start a new run with --force"
+        )
+    # a run stopped before its first epoch finished has no checkpoint yet: start it over;
+    # one with trained epochs and no checkpoint cannot continue them (PGPE's sigma and
+    # random state are only in the checkpoint), and starting over would overwrite them
+    state = run.load_checkpoint() if run.file("checkpoint.npz").exists() else None
+    done = len(run.read_metrics())
+    if state is None and done:
+        raise RunError(f"--resume: {no_checkpoint_message(run.path, done)}")
     if state is not None:
-        pgpe.load_state_dict(state["pgpe"])
-        start, best_theta, best_reward = state["epoch"], state["best_theta"], state["best_reward"]
-        log(f"resuming {run.path} at epoch {start} of {epochs}")
-    if s.resume:
-        run.truncate_metrics(start)
-    run.write_config(config)
-    bar = _progress(progress, start, epochs, preset.name)
+        _check_resumable(run, state["epoch"], done, old["epochs"])
+    old["epochs"] = max(config["epochs"], old["epochs"])
+    old["task"] = config["task"]  # the same physics, now with its numerics written out
+    return old, state
+
+
+def _epochs(run, config, spec, controller, pgpe, backend, start, best, progress, stop) -> None:
+    """PGPE's epochs from `start` to the planned ones: each epoch's metrics row, best
+    sample and checkpoint."""
+    epochs = config["epochs"]
+    best_theta, best_reward = best
+    bar = _progress(progress, start, epochs, config["preset"]["name"])
     epoch = start
     try:
         for epoch in range(start + 1, epochs + 1):
@@ -325,25 +407,48 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
             rewards, diverged = _finite(backend.evaluate(thetas))
             if diverged == len(rewards):
                 nan = float("nan")  # the epoch is counted in the metrics; PGPE is not told
-                run.append_metrics({"epoch": epoch, "mean": nan, "max": nan, "best": best_reward, "sigma_mean": nan,
-                                    "seconds": time.perf_counter() - t0, "diverged": diverged})
+                run.append_metrics(
+                    {
+                        "epoch": epoch,
+                        "mean": nan,
+                        "max": nan,
+                        "best": best_reward,
+                        "sigma_mean": nan,
+                        "seconds": time.perf_counter() - t0,
+                        "diverged": diverged,
+                    }
+                )
                 raise AllDiverged(
                     f"every one of epoch {epoch}'s {diverged} episodes diverged (the physics blew up, or a body left "
                     f"any plausible state), so PGPE has nothing to learn from: the body is too stiff or too light for "
                     f"its timestep ({spec.config.timestep} s); change the --body override, or train it with a smaller "
-                    f"timestep. {run.path} keeps the epochs before, and this one's row in metrics.csv.")
+                    f"timestep. {run.path} keeps the epochs before, and this one's row in metrics.csv."
+                )
             summary = pgpe.tell(rewards)
             k = int(np.argmax(rewards))
             if rewards[k] > best_reward:
                 best_reward, best_theta = float(rewards[k]), thetas[k].copy()
                 run.save_best(best_theta, best_reward, epoch, controller.unflatten(best_theta))
-            run.append_metrics({"epoch": epoch, "mean": summary["mean"], "max": summary["max"], "best": best_reward,
-                                "sigma_mean": summary["sigma_mean"], "seconds": time.perf_counter() - t0,
-                                "diverged": diverged})
+            run.append_metrics(
+                {
+                    "epoch": epoch,
+                    "mean": summary["mean"],
+                    "max": summary["max"],
+                    "best": best_reward,
+                    "sigma_mean": summary["sigma_mean"],
+                    "seconds": time.perf_counter() - t0,
+                    "diverged": diverged,
+                }
+            )
             run.save_checkpoint(pgpe.state_dict(), epoch, best_theta, best_reward)
             if bar is not None:
-                bar.set_postfix(mean=f"{summary['mean']:.3f}", max=f"{summary['max']:.3f}", best=f"{best_reward:.3f}",
-                                sigma=f"{summary['sigma_mean']:.3f}", refresh=False)
+                bar.set_postfix(
+                    mean=f"{summary['mean']:.3f}",
+                    max=f"{summary['max']:.3f}",
+                    best=f"{best_reward:.3f}",
+                    sigma=f"{summary['sigma_mean']:.3f}",
+                    refresh=False,
+                )
                 bar.update(1)
     except KeyboardInterrupt:
         try:
@@ -354,13 +459,6 @@ def train(s: TrainSettings, progress: bool = True, log: Callable[[str], None] = 
     finally:
         if bar is not None:
             bar.close()
-        backend.close()
-    if s.evaluate:
-        from sensecpg_mj.training.evaluate import evaluate
-        video = (s.video_seconds if s.video_seconds is not None else True) if s.video else False
-        report = evaluate(run, seconds=s.eval_seconds, threads=1, video=video, progress=progress)
-        log(summary_line(run, report))
-    return run
 
 
 def _check_resumable(run: RunFolder, epoch: int, rows: int, planned: int) -> None:
@@ -369,26 +467,20 @@ def _check_resumable(run: RunFolder, epoch: int, rows: int, planned: int) -> Non
     and its checkpoint has one row more, whose epoch is dropped and trained again), E at
     most the planned epochs. Anything else is refused, so no history is dropped silently."""
     if not 0 <= epoch <= planned:
-        raise RunError(f"--resume: {run.file('checkpoint.npz')} is at epoch {epoch}, outside the run's planned "
-                       f"1..{planned}: the checkpoint was not written by this run; restore it or start over with --force")
+        raise RunError(
+            f"--resume: {run.file('checkpoint.npz')} is at epoch {epoch}, outside the run's planned "
+            f"1..{planned}: the checkpoint was not written by this run; restore it or start over with --force"
+        )
     if rows not in (epoch, epoch + 1):
-        raise RunError(f"--resume: {run.file('metrics.csv')} holds {rows} epochs but the checkpoint is at epoch "
-                       f"{epoch}: they disagree, and resuming would lose or repeat history; restore metrics.csv (for "
-                       f"a committed run: `git checkout` it) or start the run over with --force")
+        raise RunError(
+            f"--resume: {run.file('metrics.csv')} holds {rows} epochs but the checkpoint is at epoch "
+            f"{epoch}: they disagree, and resuming would lose or repeat history; restore metrics.csv (for "
+            f"a committed run: `git checkout` it) or start the run over with --force"
+        )
 
 
 class AllDiverged(RunError):
     """Every episode of an epoch diverged: the physics of this body fails at this timestep."""
-
-
-def summary_line(run: RunFolder, report: dict) -> str:
-    """One line on an evaluation: what the body did, or when its physics diverged."""
-    if report.get("diverged"):
-        return (f"{run.path}: the evaluation episode diverged at t = {report['diverged_at_s']:g} s of "
-                f"{report['seconds']:g} s (report.json says so; its displacement is null)")
-    freq = report["gait_frequency_hz"]
-    return (f"{run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
-            + (f"{freq:.3f} Hz, " if freq is not None and math.isfinite(freq) else "") + f"{report['gait_type']}")
 
 
 def _finite(returns: np.ndarray) -> tuple[np.ndarray, int]:
@@ -415,6 +507,7 @@ def _resolved(key: str, value):
 
 def _jsonish(x):
     import json
+
     return json.loads(json.dumps(x, sort_keys=True))
 
 
@@ -424,6 +517,13 @@ def _progress(enabled: bool, start: int, total: int, name: str):
     import sys
 
     from tqdm import tqdm
+
     # in a log file (a background run) a line every 30 s, on a terminal a live bar
-    return tqdm(total=total, initial=start, desc=name, unit="epoch", dynamic_ncols=True,
-                mininterval=0.5 if sys.stderr.isatty() else 30.0)
+    return tqdm(
+        total=total,
+        initial=start,
+        desc=name,
+        unit="epoch",
+        dynamic_ncols=True,
+        mininterval=0.5 if sys.stderr.isatty() else 30.0,
+    )
