@@ -25,10 +25,13 @@ because the machine is shared and noisy. The last line of the output is JSON.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import math
 import os
+import pathlib
 import platform
+import sys
 import time
 
 import mujoco
@@ -245,12 +248,7 @@ def measure(
     result = {
         "bench": rows,
         "sim": sim or {},
-        "machine": {
-            "cpus": os.cpu_count(),
-            "python": platform.python_version(),
-            "mujoco": mujoco.__version__,
-            "platform": platform.platform(),
-        },
+        "machine": _machine_facts(),
     }
     ns = [r["segments"] for r in rows]
     if len(ns) >= 2:
@@ -298,6 +296,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
+        "--json-out",
+        metavar="PATH",
+        help="also write the JSON result to PATH "
+        "(docs/measurements/bench.json feeds docs/performance.md: python -m sensecpg_mj.performance)",
+    )
+    parser.add_argument(
         "--training",
         type=int,
         metavar="EPOCHS",
@@ -339,20 +343,36 @@ def main(argv: list[str] | None = None) -> int:
         if v is not None and not v > 0:
             parser.error(f"--{name.replace('_', '-')} must be positive")
     if args.training:
-        print(_strict_json(training_epochs(args.training, args.threads, args.seed)))
-        return 0
-    result = measure(
-        segments,
-        args.population,
-        args.threads,
-        args.repeat,
-        args.physics_seconds,
-        args.batch_seconds,
-        args.seed,
-        sim=sim,
-    )
-    print(_strict_json(result))
+        result = training_epochs(args.training, args.threads, args.seed)
+        result["machine"] = _machine_facts()
+    else:
+        result = measure(
+            segments,
+            args.population,
+            args.threads,
+            args.repeat,
+            args.physics_seconds,
+            args.batch_seconds,
+            args.seed,
+            sim=sim,
+        )
+    result["date"] = datetime.date.today().isoformat()
+    result["command"] = " ".join(["python -m sensecpg_mj.bench", *(argv if argv is not None else sys.argv[1:])])
+    line = _strict_json(result)
+    print(line)
+    if args.json_out:
+        pathlib.Path(args.json_out).parent.mkdir(parents=True, exist_ok=True)
+        pathlib.Path(args.json_out).write_text(line + "\n")
     return 0
+
+
+def _machine_facts() -> dict:
+    return {
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "platform": platform.platform(),
+    }
 
 
 if __name__ == "__main__":

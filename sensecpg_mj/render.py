@@ -198,7 +198,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     out = args.out or f"videos/{args.task}_wave.mp4"
     path = render_rollout(spec, rollout.record, out, fps=args.fps, width=args.width, height=args.height)
-    print(f"{path}: {args.seconds:g} s of {args.task}, middle segment moved {rollout.returns[0]:+.3f} m")
+    if rollout.fell[0]:
+        what = f"the body fell off at t = {(rollout.fell_at[0] + 1) * spec.config.sim.control_dt:.2f} s"
+    elif rollout.diverged[0]:
+        what = f"the physics diverged at t = {(rollout.diverged_at[0] + 1) * spec.config.sim.control_dt:.2f} s"
+    else:
+        what = f"middle segment moved {rollout.returns[0]:+.3f} m"
+    print(f"{path}: {args.seconds:g} s of {args.task}, {what}")
     return 0
 
 

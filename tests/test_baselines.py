@@ -73,6 +73,7 @@ def test_ddpg_has_the_papers_critic_and_noise():
     env.close()
 
 
+@pytest.mark.slow
 def test_a_short_run_writes_the_run_folder_and_resumes(tmp_path):
     out = tmp_path / "crawl-ppo" / "seed0"
     s = dict(episode_seconds=0.5, out=str(out), checkpoint_every=1)

@@ -152,6 +152,7 @@ def test_a_body_pushed_through_the_ground_is_a_divergence_in_engine_and_suite():
             assert 0.0 < z.min() < spec.config.body.r_seg  # pressed into the contact, not through it
 
 
+@pytest.mark.slow
 def test_the_contact_failure_pgpe_found_in_condition_b_is_caught_and_gone_with_the_stiff_contacts():
     """A condition-B sample that PGPE found (epoch 56, seed 0) under the torque reading of
     k_RTTS (3 N m/rad), with 1 ms steps and 5 ms contacts: it drives segments through the

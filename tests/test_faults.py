@@ -45,6 +45,7 @@ def test_a_run_whose_episodes_all_diverge_stops_with_an_error(tmp_path, capsys):
     _strict(out / "config.json")
 
 
+@pytest.mark.slow
 def test_a_diverged_evaluation_is_reported_in_valid_json(tmp_path):
     from sensecpg_mj.training.evaluate import evaluate
 
@@ -75,6 +76,7 @@ def test_a_physically_impossible_state_is_a_divergence_in_every_engine():
         PointMassModel(spec.config, 1).run(np.zeros(16), 200)
 
 
+@pytest.mark.slow
 def test_sigterm_stops_within_the_epoch(tmp_path):
     """An epoch of 1000 s episodes takes minutes; SIGTERM stops it at the next control step
     (exit 130), drops the partial epoch and leaves a run that --resume continues."""
@@ -153,6 +155,7 @@ def test_resume_refuses_a_checkpoint_from_elsewhere(tmp_path, capsys):
     assert "epoch 50" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_short_evaluation_or_video_does_not_replace_the_canonical_files(tmp_path):
     rc, out = _train(tmp_path, name="ev")
     assert rc == 0
@@ -214,6 +217,7 @@ def test_settings_out_of_range_are_refused_with_the_range(tmp_path, capsys, flag
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_a_runs_files_have_the_usual_mode(tmp_path):
     rc, out = _train(tmp_path)
     assert rc == 0

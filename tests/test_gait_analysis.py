@@ -102,6 +102,7 @@ def test_flight_is_the_time_in_the_air_before_the_last_touch(touching):
         assert f == 0.0
 
 
+@pytest.mark.slow
 def test_the_simulated_wave_is_measured():
     """The frequency is omega's, and the gait type MuJoCo's touches give is the one the
     paper's point-mass model's touches give for the same wave."""

@@ -155,3 +155,19 @@ def test_bad_input():
 
 def test_centered_ranks():
     np.testing.assert_array_equal(centered_ranks(np.array([3.0, -1.0, 10.0])), [0.0, -0.5, 0.5])
+
+
+def test_the_papers_slow_baseline_shrinks_sigma_without_information():
+    """Rewards that climb but do not depend on the parameters: with the paper's gamma = 0.01
+    the baseline lags, and sigma drifts down far more than with the authors' later 0.99
+    (docs/DECISIONS.md, "The baseline's smoothing factor")."""
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parent.parent / "train" / "baseline_gamma.py"
+    spec = importlib.util.spec_from_file_location("baseline_gamma", path)
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    slow = np.mean([study.sigma_after(0.01, 100, s)[-1] for s in range(3)])
+    fast = np.mean([study.sigma_after(0.99, 100, s)[-1] for s in range(3)])
+    assert slow < 0.5 * fast and fast > 1.0

@@ -69,6 +69,7 @@ def test_an_unreachable_address_is_a_clear_error_without_a_hang(tmp_path, capsys
     assert "--backend ray" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_ray_init_keeps_the_sigterm_handler():
     """ray.init installs its own SIGTERM handler (a bare exit); ray_init puts back the
     one that was there, so `kill PID` still stops a Ray training like Ctrl-C."""
@@ -93,6 +94,7 @@ def local_ray():
     ray.shutdown()
 
 
+@pytest.mark.slow
 def test_a_ray_run_has_the_metrics_of_a_local_run(local_ray, tmp_path):
     local = train(
         TrainSettings("crawl-sense", epochs=3, out=str(tmp_path / "local"), threads=2, **SMALL), progress=False
@@ -111,6 +113,7 @@ def test_a_ray_run_has_the_metrics_of_a_local_run(local_ray, tmp_path):
     assert _metrics(mixed.path) == _metrics(ref.path)
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_epoch_is_replaced_and_the_epoch_gives_the_same_rewards(local_ray):
     spec = task_spec("crawl", time_limit=30.0)
     thetas = np.random.default_rng(0).normal(scale=0.5, size=(8, 224))
@@ -129,6 +132,7 @@ def test_a_worker_killed_mid_epoch_is_replaced_and_the_epoch_gives_the_same_rewa
     backend.close()
 
 
+@pytest.mark.slow
 def test_a_sweep_on_ray_gives_the_runs_of_a_local_sweep(local_ray, tmp_path, capsys):
     from sensecpg_mj.training.sweep import run_sweep, sweep_items
 
@@ -165,6 +169,7 @@ def test_a_sweep_on_ray_gives_the_runs_of_a_local_sweep(local_ray, tmp_path, cap
     assert "2 runs, 2 already finished" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_the_scaling_measurements_and_the_projection(local_ray):
     from sensecpg_mj import scaling
 
@@ -183,6 +188,7 @@ def test_the_scaling_measurements_and_the_projection(local_ray):
     assert pr["wall_hours"] == pytest.approx(pr["core_hours"] / 32) and pr["projection"]
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_on_ray_stops_its_running_runs(local_ray, tmp_path, monkeypatch):
     """Ctrl-C (here: one run's thread raising it) stops the other runs of a Ray sweep
     before their next epoch, with what they finished saved, instead of waiting for them."""

@@ -224,6 +224,7 @@ def test_positive_target_arches_the_body_away_from_the_substrate_in_the_air():
     assert m.bending_angles()[0, 0] == pytest.approx(expected, abs=2e-3)
 
 
+@pytest.mark.slow
 def test_negative_target_warps_the_body_in_the_air():
     m = _bend(0.0, free=True, seconds=0.7)  # target Theta_min < 0
     b = m.cfg.body
@@ -232,6 +233,7 @@ def test_negative_target_warps_the_body_in_the_air():
     assert m.bending_angles()[0, 0] == pytest.approx(expected, abs=2e-3)
 
 
+@pytest.mark.slow
 def test_bending_on_the_ground_lifts_the_middle_and_warping_the_ends():
     r = C.BodyConfig().r_seg
     m = _bend(math.pi, free=False)
@@ -295,6 +297,7 @@ def test_dynamic_friction_matches_analytic(viscous):
 
 
 # -- ceiling -----------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_ceiling_body_starts_gripping_and_hangs_on():
     """Gripper phases 3 pi / 2: the body starts gripping. With zero action the grips
     release at phi = 2 pi + pi / 4 (t = 0.75 s) and it falls; slowing the oscillators
@@ -366,6 +369,7 @@ def test_step_lets_a_high_mass_pass():
 
 
 # -- numerics -------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_default_substep_is_converged():
     """An open-loop wave for 0.5 s: the default dt_sub and half of it agree to 20 um."""
     cfg = make_cfg()
@@ -443,6 +447,7 @@ def test_divergence_raises_floating_point_error():
     assert 0 <= err.value.step == m.step_count - 1
 
 
+@pytest.mark.slow
 def test_grip_z_spring_variant_lets_a_held_mass_rise():
     import math
     from sensecpg_mj.config import BodyConfig, CaterpillarConfig

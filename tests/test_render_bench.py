@@ -120,3 +120,19 @@ def test_training_benchmark_times_whole_epochs():
     for row in out["training"]:
         assert row["epoch_s"] >= row["rollout_s"] > 0 and row["floor_s"] > 0
     assert 0 <= out["pgpe_share"] < 1 and 0 <= out["bookkeeping_share"] < 1
+
+
+def test_the_performance_page_is_generated_from_the_benchmarks_json(tmp_path, capsys):
+    from sensecpg_mj import performance
+
+    out = tmp_path / "docs" / "measurements" / "bench.json"
+    args = ["--segments", "5,6", "--population", "2", "--threads", "1", "--repeat", "1"]
+    args += ["--batch-seconds", "0.3", "--physics-seconds", "0.3", "--json-out", str(out)]
+    assert bench.main(args) == 0
+    data = json.loads(out.read_text())
+    assert data["date"] and data["command"].startswith("python -m sensecpg_mj.bench") and data["machine"]["cpus"]
+    assert performance.main(["--root", str(tmp_path)]) == 0
+    page = (tmp_path / "docs" / "performance.md").read_text()
+    assert data["date"] in page and "| 5 |" in page and "| 6 |" in page and "N^" in page
+    with pytest.raises(SystemExit):  # nothing measured yet: a clear error
+        performance.main(["--root", str(tmp_path / "empty")])

@@ -315,6 +315,7 @@ def _as_paper_setting(run_path):
     path.write_text(json.dumps(cfg))
 
 
+@pytest.mark.slow
 def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
     results = tmp_path / "results"
     for seed in (0, 1):
@@ -460,6 +461,7 @@ def _committed_runs(every: bool = ALL_RESULTS):
     return [r.relative_to(REPO).as_posix() for r in runs]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not _committed_runs(), reason="no committed 5-segment results of today's physics yet")
 @pytest.mark.parametrize("committed", _committed_runs() or ["none"])
 def test_a_committed_best_npz_evaluates_to_the_number_in_its_report(committed, tmp_path):

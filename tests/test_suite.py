@@ -215,6 +215,7 @@ def test_load_takes_dm_controls_arguments():
     assert env.task.visualize_reward
 
 
+@pytest.mark.slow
 def test_headless_rendering_works_whatever_was_imported_first():
     """With no display and MUJOCO_GL unset, dm_control (imported first) picks GLFW, which
     cannot render here; importing sensecpg_mj switches it, and MuJoCo's, to EGL."""

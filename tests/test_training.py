@@ -36,6 +36,7 @@ def _grew_severalfold(mean):
     return np.mean(mean[-5:]) > 3 * max(np.mean(mean[:5]), 0.01)
 
 
+@pytest.mark.slow
 def test_learning_on_a_small_budget(tmp_path):
     """25 epochs of 5-s episodes: the population's mean reward grows severalfold."""
     run, mean = _small_budget(tmp_path)
@@ -43,6 +44,7 @@ def test_learning_on_a_small_budget(tmp_path):
     assert float(metrics(run.path)[-1]["best"]) > 0.1
 
 
+@pytest.mark.slow
 def test_the_same_budget_without_updates_does_not_learn(tmp_path):
     """The null control of the test above: with Eqs. (9)-(10)'s learning rates at 0, mu and sigma
     stay where they start and the same samples' mean reward must not pass the same criterion
@@ -125,6 +127,7 @@ def test_resume_without_a_checkpoint_refuses_and_keeps_the_trained_epochs(tmp_pa
     assert [r["epoch"] for r in metrics(out)] == ["1", "2", "3"]
 
 
+@pytest.mark.slow
 def test_run_folder_contents_report_and_figures(tmp_path):
     out = tmp_path / "run"
     assert (
@@ -470,6 +473,7 @@ def test_a_config_saved_before_the_numerics_were_written_out_keeps_its_old_physi
     assert trainer._resolved("task", {"not": "a task"}) == {"not": "a task"}
 
 
+@pytest.mark.slow
 def test_sigterm_stops_a_training_like_ctrl_c_and_resume_continues(tmp_path):
     """`kill PID` (SIGTERM, what a scheduler sends) on a real process: exit code 130, the
     epochs done are kept, and --resume finishes the run."""

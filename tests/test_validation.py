@@ -5,6 +5,10 @@ import pytest
 
 from sensecpg_mj import validate
 
+# The comparisons with the reference model, whose NumPy sub-steps take about 4 s of one core
+# a simulated second: the slow tier (`pytest -m "not slow"` leaves them out).
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize(
     "check",
@@ -156,3 +160,28 @@ def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
     r = validate.sensors("crawl", 0.5, sim={"hold_clearance": None})
     assert not r["ok"]
     assert r["worst"]["F_gz"] > 5 * validate.SENSOR_BOUNDS["F_gz"]
+
+
+# -- the closed-loop gate ------------------------------------------------------------------------
+NEW_RUNS = REPO / "results-v0.2"
+
+
+@pytest.mark.parametrize("run", ["crawl-sense/seed0", "crawl-kuramoto/seed0", "condition-b/seed0"])
+def test_the_closed_loop_gate_passes_on_controllers_of_the_fixed_model(run):
+    """Trained controllers, each model reading its own sensors, from the gate's starts: the
+    mean displacements, the grip duties and every sensor channel's statistics agree."""
+    folder = NEW_RUNS / run
+    if not (folder / "mu.npz").exists():
+        pytest.skip(f"{folder} is not trained yet")
+    r = validate.closed_loop_compare(folder, seconds=10.0, starts=4)
+    assert r["ok"], r
+
+
+def test_the_closed_loop_gate_catches_the_hold_fighting_the_contact():
+    """The negative control: with the hold anchored where the segment is (sensecpg-mj 0.1),
+    the gate fails on the same controller."""
+    folder = NEW_RUNS / "crawl-sense" / "seed0"
+    if not (folder / "mu.npz").exists():
+        pytest.skip(f"{folder} is not trained yet")
+    r = validate.closed_loop_compare(folder, seconds=10.0, starts=4, sim={"hold_clearance": None})
+    assert not r["sensors_ok"] and not r["ok"], r

@@ -253,6 +253,8 @@ def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[st
     env = make_env(s.task, seed=s.seed, task_kwargs=task_kwargs)
     steps_per_episode = spec.n_control_steps
 
+    if s.resume and not (run.exists() and run.file(MODEL_FILE).exists()):
+        raise RunError(f"--resume: {run.path} holds no {s.algo} checkpoint ({MODEL_FILE}) to resume")
     prepare_folder(run, resume=s.resume, force=s.force, extra=(MODEL_FILE,))
     if s.resume:
         if not run.file(MODEL_FILE).exists():

@@ -92,17 +92,23 @@ def json_safe(x):
 
 
 def check_writable(path: pathlib.Path) -> None:
-    """Raise RunError, saying what to do, unless `path` is (or can be made) a folder that
-    this process can write files in."""
+    """Raise RunError, saying what to do, unless `path` is a folder, or can be made one,
+    in which this process can write files. Nothing is created: the nearest folder that
+    exists is tried with a temporary file."""
+    path = pathlib.Path(path)
     if path.exists() and not path.is_dir():
         raise RunError(f"{path} is a file, not a folder: give --out a folder (it is created if missing)")
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise RunError(f"{probe} is a file, so {path} cannot be a folder: give --out another place")
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".write-test.", dir=path)
+        fd, tmp = tempfile.mkstemp(prefix=".write-test.", dir=probe)
         os.close(fd)
         os.unlink(tmp)
     except OSError as e:
-        raise RunError(f"cannot write in {path} ({e.strerror or e}): give --out a folder you can write to") from None
+        raise RunError(f"cannot write in {probe} ({e.strerror or e}): give --out a folder you can write to") from None
 
 
 class RunFolder:
