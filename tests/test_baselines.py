@@ -63,11 +63,20 @@ def test_ddpg_has_the_papers_critic_and_noise():
     env = make_env("crawl", seed=0)
     model = sb3._make_model("ddpg", env, seed=0)
     q = model.critic.q_networks[0]
-    assert (q.inp.in_features, q.inp.out_features) == (13, sb3.HIDDEN)
-    assert q.hidden.in_features == sb3.HIDDEN + 16
+    # the paper: the 13 sensors feed a 7-unit layer, whose output and the 16 actions feed the next
+    assert (q.inp.in_features, q.inp.out_features) == (13, 7)
+    assert q.hidden.in_features == 7 + 16
     assert model.critic.qf0 is q and len(model.critic.q_networks) == 1
     assert model.buffer_size == 100_000 and model.learning_starts == 10_000 and model.gamma == 0.99
-    assert model.action_noise._theta == 0.15 and np.all(model.action_noise._sigma == 0.4)
+    # the noise is an Ornstein-Uhlenbeck process of theta 0.15 and sigma 0.4 (dt = 0.01 s, the
+    # control step): estimated from a long sample of it, not read from its attributes
+    noise = model.action_noise
+    noise.reset()
+    x = np.array([noise()[0] for _ in range(40_000)])
+    dt, step = 0.01, np.diff(x)
+    theta = -np.dot(step, x[:-1] - x[:-1].mean()) / np.dot(x[:-1] - x[:-1].mean(), x[:-1] - x[:-1].mean()) / dt
+    sigma = np.std(step + theta * dt * x[:-1]) / np.sqrt(dt)
+    assert theta == pytest.approx(0.15, rel=0.5) and sigma == pytest.approx(0.4, rel=0.05)
     # the actor is exactly tanh(W F + b)
     assert [type(m).__name__ for m in model.actor.mu] == ["Linear", "Tanh"]
     env.close()

@@ -114,8 +114,7 @@ def test_a_held_grip_survives_leaving_the_contact_band():
     c.observe(io)
     c.apply(io, np.zeros((1, 16)))
     assert c.gripping.all(), "a held segment keeps its grip while its phase says grip"
-    c.apply(io, np.tile(np.r_[np.zeros(8), np.zeros(3), -np.ones(5)], (1, 1)) * 0)  # phases move on
-    c.phases[0, 3:] = 0.5 * math.pi  # sin = 1 > 0: release
+    c.phases[0, 3:] = 0.5 * math.pi - cfg.body.omega * cfg.sim.control_dt  # the next step lands on sin = 1
     c.apply(io, np.zeros((1, 16)))
     assert not c.gripping.any()
 

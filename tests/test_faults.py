@@ -233,3 +233,15 @@ def test_sweep_step_takes_fig_7s_heights_by_default(tmp_path, capsys):
     imported once made it fail); a folder without runs is a clear error."""
     assert cli.main(["sweep-step", str(tmp_path)]) == cli.EXIT_USAGE
     assert "no run folders" in capsys.readouterr().err
+
+
+def test_help_does_not_import_the_suite_or_torch():
+    """`sensecpg --help` answers without importing the dm_control suite, torch or Ray."""
+    code = (
+        "import sys\nfrom sensecpg_mj import cli\n"
+        "try:\n    cli.main(['train', '--help'])\nexcept SystemExit:\n    pass\n"
+        "heavy = [m for m in sys.modules if m.startswith(('dm_control.suite', 'torch', 'ray', 'sensecpg_mj.suite'))]\n"
+        "print('HEAVY', heavy)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert "HEAVY []" in out.stdout, out.stdout[-500:] + out.stderr[-500:]
