@@ -19,6 +19,7 @@ from typing import Any, Literal, Mapping
 
 __all__ = [
     "BodyConfig",
+    "RTTS_SENSORS",
     "SEG_DAMPING",
     "Terrain",
     "SimOptions",
@@ -74,6 +75,7 @@ def _check_range(
 
 # What the intersegment damper c_seg acts on (BodyConfig.seg_damping).
 SEG_DAMPING = ("axial", "full")
+RTTS_SENSORS = ("torque", "force")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,6 +117,11 @@ class BodyConfig:
     Kelvin-Voigt element; the default), or "full", the whole relative velocity of the
     two segments, as the authors' code does, which also damps the turning of the link
     (docs/DECISIONS.md, "The intersegment element")."""
+    rtts_sensor: str = "torque"
+    """What T_s of Eq. (12) reads: "torque", the RTTS torque k_RTTS (theta_tar - theta),
+    N m, as the equations define it (the default), or "force", that torque over the
+    lever arm 2 r_seg, N, the scale the authors' code reports (docs/DECISIONS.md,
+    "The RTTS sensor is the torque")."""
     eta_viscosity: float = 1.0
     """Viscous friction coefficient on a touching, non-gripping segment, kg s^-1.
 
@@ -164,6 +171,10 @@ class BodyConfig:
         _check_range(self, "theta_grip", -1.0, 1.0)
         _check_range(self, "theta_max", -math.pi, math.pi)
         _check_range(self, "theta_min", -math.pi, self.theta_max)
+        if self.rtts_sensor not in RTTS_SENSORS:
+            raise ValueError(
+                f"BodyConfig.rtts_sensor must be one of {', '.join(map(repr, RTTS_SENSORS))}, got {self.rtts_sensor!r}"
+            )
         if self.seg_damping not in SEG_DAMPING:
             raise ValueError(
                 f"BodyConfig.seg_damping must be one of {', '.join(map(repr, SEG_DAMPING))}, got {self.seg_damping!r}"
@@ -189,6 +200,11 @@ class BodyConfig:
     def middle(self) -> int:
         """Index of the middle segment, whose x displacement is the reward."""
         return self.n_segments // 2
+
+    @property
+    def rtts_sensor_scale(self) -> float:
+        """Factor from the RTTS torque to the T_s reading: 1, or 1 / (2 r_seg) for "force"."""
+        return 1.0 if self.rtts_sensor == "torque" else 1.0 / (2.0 * self.r_seg)
 
     @property
     def body_length(self) -> float:

@@ -130,6 +130,7 @@ class CPG:
         self._seg_bodies = layout.segment_body
         self._bend_qpos = _index(layout.bend_qpos)
         self._rtts_act = _index(layout.rtts_actuator)
+        self._rtts_scale = cfg.body.rtts_sensor_scale
         self._dx = _index(layout.damper_x)
         self._grip_eq = _index(layout.grip_eq)
         self._hold_eq = _index(layout.hold_eq)
@@ -228,7 +229,7 @@ class CPG:
         # Eq. (12), with the hamper flag last when the task has one
         ms = np.empty((self.p, self._n_sensors))
         nr, n = self.n_rtts, self.n
-        ms[:, :nr] = torque
+        np.multiply(torque, self._rtts_scale, out=ms[:, :nr])  # N m, or N (rtts_sensor)
         gx, gz = ms[:, nr : nr + n], ms[:, nr + n : nr + 2 * n]
         np.add(fx, io.actuator_force[:, self._dx], out=gx)
         gx *= self.gripping

@@ -221,3 +221,28 @@ def test_no_friction_acts_on_a_gripping_segment():
     np.testing.assert_allclose(f[3:8], -push / 5, rtol=2e-3)
     moved = lay.segment_positions(d.qpos[None])[0, :, 0] - x0
     np.testing.assert_allclose(moved, push / 5 / cfg.body.k_grip, rtol=0.02)
+
+
+def test_the_force_reading_of_the_rtts_sensor_divides_the_torque_by_two_r_seg():
+    """rtts_sensor="force" (the ablation) reads T_s as the torque over the lever arm 2 r_seg,
+    in both the MuJoCo model and the reference; the grip sensors do not change."""
+    from sensecpg_mj.reference import PointMassModel
+
+    phases = np.concatenate([np.full(3, 1.0), np.zeros(5)])
+    readings = {}
+    for sensor in config.RTTS_SENSORS:
+        cfg, m, d, lay, c = setup(CaterpillarConfig(body=BodyConfig(rtts_sensor=sensor)))
+        io = IO.from_data(d)
+        c.reset(io, phases)
+        mujoco.mj_forward(m, d)  # the actuator forces of the new targets, as Runtime.reset does
+        ref = PointMassModel(cfg, 1)
+        ref.reset(phases[None])
+        readings[sensor] = (c.observe(io).mechanosensors[0].copy(), ref.observe()["mechanosensors"][0])
+    two_r = 2 * BodyConfig().r_seg
+    for engine in (0, 1):
+        torque, force = readings["torque"][engine], readings["force"][engine]
+        assert np.abs(torque[:3]).max() > 1e-3  # the targets are off the rest angle
+        np.testing.assert_allclose(force[:3], torque[:3] / two_r, rtol=1e-12)
+        np.testing.assert_array_equal(force[3:], torque[3:])
+    with pytest.raises(ValueError, match="rtts_sensor must be one of 'torque', 'force'"):
+        BodyConfig(rtts_sensor="newton")

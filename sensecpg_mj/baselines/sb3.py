@@ -235,12 +235,7 @@ def _hyperparameters(model, algo: str) -> dict:
 
 def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[str], None] = print) -> RunFolder:
     """Train one baseline run; returns its folder (the same format as PGPE's)."""
-    if s.algo not in ALGOS:
-        raise ValueError(f"unknown baseline {s.algo!r}; choose one of {', '.join(ALGOS)}")
-    if isinstance(s.epochs, bool) or not isinstance(s.epochs, int) or s.epochs < 1:
-        raise ValueError(f"--epochs must be a positive integer, got {s.epochs!r}")
-    if s.checkpoint_every < 1:
-        raise ValueError(f"--checkpoint-every must be a positive integer, got {s.checkpoint_every!r}")
+    _check_settings(s)
     _imports()
     import torch
 
@@ -248,138 +243,153 @@ def train_baseline(s: BaselineSettings, progress: bool = True, log: Callable[[st
     spec = task_spec(s.task, time_limit=s.episode_seconds)
     controller = make_controller("tanh-linear", spec)
     run = RunFolder(s.out or default_out(s.algo, s.seed, s.task))
-    name = f"{s.task}-{s.algo}"
     task_kwargs = {"time_limit": spec.time_limit} if s.episode_seconds is not None else None
     env = make_env(s.task, seed=s.seed, task_kwargs=task_kwargs)
-    steps_per_episode = spec.n_control_steps
+    try:
+        config, model, done, best = _open(s, run, env, spec, log)
+        run.write_config(config)
+        episodes = _learn(s, run, model, controller, spec, config["epochs"], done, best, progress)
+    finally:
+        env.close()
+    w, b = policy_theta(model, s.algo)
+    theta = controller.flatten({"W": w, "b": b})
+    run.save_params("mu.npz", theta, episodes, controller.unflatten(theta))
+    if s.evaluate:
+        from sensecpg_mj.training.evaluate import evaluate
 
+        log(summary_line(run, evaluate(run, threads=1)))
+    return run
+
+
+def _check_settings(s: BaselineSettings) -> None:
+    if s.algo not in ALGOS:
+        raise ValueError(f"unknown baseline {s.algo!r}; choose one of {', '.join(ALGOS)}")
+    if isinstance(s.epochs, bool) or not isinstance(s.epochs, int) or s.epochs < 1:
+        raise ValueError(f"--epochs must be a positive integer, got {s.epochs!r}")
+    if s.checkpoint_every < 1:
+        raise ValueError(f"--checkpoint-every must be a positive integer, got {s.checkpoint_every!r}")
+
+
+def _open(s: BaselineSettings, run: RunFolder, env, spec, log) -> tuple[dict, object, int, float]:
+    """(config, model, episodes done, best return) of the run to train: a new one, or with
+    --resume the one in the folder, which must be a run of the same algorithm and task."""
     if s.resume and not (run.exists() and run.file(MODEL_FILE).exists()):
         raise RunError(f"--resume: {run.path} holds no {s.algo} checkpoint ({MODEL_FILE}) to resume")
     prepare_folder(run, resume=s.resume, force=s.force, extra=(MODEL_FILE,))
-    if s.resume:
-        if not run.file(MODEL_FILE).exists():
-            raise RunError(f"--resume: {run.path} holds no {s.algo} checkpoint ({MODEL_FILE}) to resume")
-        config = run.read_config()
-        if config.get("baseline", {}).get("algo") != s.algo or config["task"]["name"] != s.task:
-            raise RunError(f"--resume: the run in {run.path} is not a {name} run; start a new one with --force")
-        try:
-            state = json.loads(run.file(STATE_FILE).read_text())
-            model = _load_model(s.algo, run.file(MODEL_FILE), env)
-            if s.algo == "ddpg" and run.file(BUFFER_FILE).exists():
-                model.load_replay_buffer(run.file(BUFFER_FILE))
-        except (OSError, ValueError, KeyError, json.JSONDecodeError, RuntimeError) as e:
-            raise RunError(
-                f"--resume: the checkpoint in {run.path} is corrupt ({type(e).__name__}: {e}); start again with --force"
-            ) from None
-        done, best = int(state["episodes"]), float(state["best"])
-        run.truncate_metrics(done)
-        config["epochs"] = max(s.epochs, config["epochs"])
-        log(f"resuming {run.path} at episode {done} of {config['epochs']}")
-    else:
+    if not s.resume:
         run.clear()
         for f in (MODEL_FILE, BUFFER_FILE, STATE_FILE):
             run.file(f).unlink(missing_ok=True)
         model = _make_model(s.algo, env, s.seed)
-        done, best = 0, -math.inf
-        import stable_baselines3
+        return _new_config(s, spec, model), model, 0, -math.inf
+    config = run.read_config()
+    if config.get("baseline", {}).get("algo") != s.algo or config["task"]["name"] != s.task:
+        raise RunError(f"--resume: the run in {run.path} is not a {s.task}-{s.algo} run; start a new one with --force")
+    try:
+        state = json.loads(run.file(STATE_FILE).read_text())
+        model = _load_model(s.algo, run.file(MODEL_FILE), env)
+        if s.algo == "ddpg" and run.file(BUFFER_FILE).exists():
+            model.load_replay_buffer(run.file(BUFFER_FILE))
+        done, best = int(state["episodes"]), float(state["best"])
+    except (OSError, ValueError, KeyError, TypeError, json.JSONDecodeError, RuntimeError) as e:
+        raise RunError(
+            f"--resume: the checkpoint in {run.path} is corrupt ({type(e).__name__}: {e}); start again with --force"
+        ) from None
+    run.truncate_metrics(done)
+    config["epochs"] = max(s.epochs, config["epochs"])
+    log(f"resuming {run.path} at episode {done} of {config['epochs']}")
+    return config, model, done, best
 
-        config = {
-            "preset": {
-                "name": name,
-                "task": s.task,
-                "controller": "tanh-linear",
-                "epochs": s.epochs,
-                "description": f"Fig. 3: {s.algo.upper()} (step-based RL baseline), one 50 s episode an epoch",
-                "eval_seconds": EVAL_SECONDS,
-            },
-            "task": spec.to_dict(),
+
+def _new_config(s: BaselineSettings, spec, model) -> dict:
+    """config.json of a new baseline run: the preset-like row, the task, and every hyperparameter."""
+    import stable_baselines3
+    import torch
+
+    return {
+        "preset": {
+            "name": f"{s.task}-{s.algo}",
+            "task": s.task,
             "controller": "tanh-linear",
             "epochs": s.epochs,
-            "seed": s.seed,
-            "baseline": {
-                "algo": s.algo,
-                "library": "stable-baselines3" + (" + sb3-contrib" if s.algo == "trpo" else ""),
-                "steps_per_epoch": steps_per_episode,
-                **_hyperparameters(model, s.algo),
-            },
-            "versions": versions(stable_baselines3=stable_baselines3.__version__, torch=torch.__version__),
-        }
-    run.write_config(config)
-    epochs = config["epochs"]
+            "description": f"Fig. 3: {s.algo.upper()} (step-based RL baseline), one 50 s episode an epoch",
+            "eval_seconds": EVAL_SECONDS,
+        },
+        "task": spec.to_dict(),
+        "controller": "tanh-linear",
+        "epochs": s.epochs,
+        "seed": s.seed,
+        "baseline": {
+            "algo": s.algo,
+            "library": "stable-baselines3" + (" + sb3-contrib" if s.algo == "trpo" else ""),
+            "steps_per_epoch": spec.n_control_steps,
+            **_hyperparameters(model, s.algo),
+        },
+        "versions": versions(stable_baselines3=stable_baselines3.__version__, torch=torch.__version__),
+    }
 
+
+def _learn(s: BaselineSettings, run: RunFolder, model, controller, spec, epochs, done, best, progress) -> int:
+    """Train from episode `done` to `epochs`, logging and checkpointing each episode; the
+    episodes done. Ctrl-C (or SIGTERM) stops with the last checkpoint kept."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=epochs, initial=done, desc=name, unit="episode", dynamic_ncols=True)
-
-    def checkpoint(model, episodes, best):
-        model.save(run.file(MODEL_FILE))
-        if s.algo == "ddpg":
-            model.save_replay_buffer(run.file(BUFFER_FILE))
-        run.write_json(STATE_FILE, {"episodes": episodes, "best": best})
+        bar = tqdm(total=epochs, initial=done, desc=f"{s.task}-{s.algo}", unit="episode", dynamic_ncols=True)
 
     class Episodes(BaseCallback):
+        """One metrics row per finished episode; best.npz and the checkpoint as they come."""
+
         def __init__(self):
             super().__init__()
             self.done, self.best, self.t0 = done, best, time.perf_counter()
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
-                if "episode" not in info:
-                    continue
-                self.done += 1
-                ret = float(info["episode"]["r"])
-                w, b = policy_theta(self.model, s.algo)
-                theta = controller.flatten({"W": w, "b": b})
-                if ret > self.best:
-                    self.best = ret
-                    run.save_best(theta, ret, self.done, controller.unflatten(theta))
-                now = time.perf_counter()
-                run.append_metrics(
-                    {
-                        "epoch": self.done,
-                        "mean": ret,
-                        "max": ret,
-                        "best": self.best,
-                        "sigma_mean": _noise_scale(self.model, s.algo),
-                        "seconds": now - self.t0,
-                        "diverged": 0,
-                    }
-                )
-                self.t0 = now
-                if self.done % s.checkpoint_every == 0 or self.done >= epochs:
-                    checkpoint(self.model, self.done, self.best)
-                if bar is not None:
-                    bar.set_postfix(reward=f"{ret:.3f}", best=f"{self.best:.3f}", refresh=False)
-                    bar.update(1)
-                if self.done >= epochs:
-                    return False
+                if "episode" in info:
+                    self._episode(float(info["episode"]["r"]))
+                    if self.done >= epochs:
+                        return False
             return True
+
+        def _episode(self, ret: float) -> None:
+            self.done += 1
+            w, b = policy_theta(self.model, s.algo)
+            theta = controller.flatten({"W": w, "b": b})
+            if ret > self.best:
+                self.best = ret
+                run.save_best(theta, ret, self.done, controller.unflatten(theta))
+            now = time.perf_counter()
+            row = {"epoch": self.done, "mean": ret, "max": ret, "best": self.best}
+            row.update(sigma_mean=_noise_scale(self.model, s.algo), seconds=now - self.t0, diverged=0)
+            run.append_metrics(row)
+            self.t0 = now
+            if self.done % s.checkpoint_every == 0 or self.done >= epochs:
+                _checkpoint(s.algo, run, self.model, self.done, self.best)
+            if bar is not None:
+                bar.set_postfix(reward=f"{ret:.3f}", best=f"{self.best:.3f}", refresh=False)
+                bar.update(1)
 
     cb = Episodes()
     try:
         if done < epochs:
-            model.learn(
-                total_timesteps=(epochs - done) * steps_per_episode + 1, callback=cb, reset_num_timesteps=not s.resume
-            )
+            steps = (epochs - done) * spec.n_control_steps + 1
+            model.learn(total_timesteps=steps, callback=cb, reset_num_timesteps=not s.resume)
     except KeyboardInterrupt:
-        if bar is not None:
-            bar.close()
         from sensecpg_mj.training.trainer import Interrupted
 
         raise Interrupted(run, cb.done, command="baseline") from None
     finally:
-        env.close()
-    if bar is not None:
-        bar.close()
-    w, b = policy_theta(model, s.algo)
-    theta = controller.flatten({"W": w, "b": b})
-    run.save_params("mu.npz", theta, cb.done, controller.unflatten(theta))
-    if s.evaluate:
-        from sensecpg_mj.training.evaluate import evaluate
+        if bar is not None:
+            bar.close()
+    return cb.done
 
-        log(summary_line(run, evaluate(run, threads=1)))
-    return run
+
+def _checkpoint(algo: str, run: RunFolder, model, episodes: int, best: float) -> None:
+    model.save(run.file(MODEL_FILE))
+    if algo == "ddpg":
+        model.save_replay_buffer(run.file(BUFFER_FILE))
+    run.write_json(STATE_FILE, {"episodes": episodes, "best": best})

@@ -304,7 +304,8 @@ class PointMassModel:
         on = self._on_substrate(self._x, self._z)
         _, _, fgx, fgz, _ = self._forces(self._x, self._z, self._vx, self._vz, on & ~self.gripping)
         theta, _ = self._angles(self._x, self._z, self._vx, self._vz)
-        torque = self.cfg.body.k_rtts * (self.targets - theta)
+        b = self.cfg.body
+        torque = b.k_rtts * (self.targets - theta) * b.rtts_sensor_scale  # N m, or N (rtts_sensor)
         hampered = self.hampered()
         parts = [torque, fgx, fgz]  # Eq. (12)
         if self.hamper_sensor:
