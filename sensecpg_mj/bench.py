@@ -272,7 +272,7 @@ def _strict_json(x) -> str:
     return json.dumps(json_safe(x), allow_nan=False)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m sensecpg_mj.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -315,6 +315,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="FIELD=VALUE",
         help="override a SimOptions field, e.g. --sim solver=CG (repeatable)",
     )
+    return parser
+
+
+def _parse(argv: list[str] | None):
+    """(args, the SimOptions overrides, the N list), each checked; bad input exits 2."""
+    parser = _parser()
     args = parser.parse_args(argv)
     sim = {}
     for item in args.sim:
@@ -342,6 +348,11 @@ def main(argv: list[str] | None = None) -> int:
         v = getattr(args, name)
         if v is not None and not v > 0:
             parser.error(f"--{name.replace('_', '-')} must be positive")
+    return args, sim, segments
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, sim, segments = _parse(argv)
     if args.training:
         result = training_epochs(args.training, args.threads, args.seed)
         result["machine"] = _machine_facts()

@@ -86,7 +86,6 @@ def _list_parser(sub, d) -> None:
 
 
 def _train_parser(sub, d) -> None:
-    from sensecpg_mj.training.backends import BACKENDS
     from sensecpg_mj.training.presets import PRESETS
     from sensecpg_mj.task import EVAL_SECONDS
 
@@ -128,6 +127,12 @@ def _train_parser(sub, d) -> None:
         help=f"length of the final evaluation episode (default: the preset's, {EVAL_SECONDS:g} s)",
     )
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+    _ablation_arguments(t)
+    _backend_arguments(t, d)
+    _pgpe_arguments(t, d)
+
+
+def _ablation_arguments(t) -> None:
     o = t.add_argument_group(
         "ablations: change the preset's body, terrain or fall penalty (the run is labelled with the "
         "change, and the report keeps it out of the paper's tables)"
@@ -161,6 +166,11 @@ def _train_parser(sub, d) -> None:
         help="on: a fall (no segment on the substrate) ends the episode with the paper's penalty, "
         "-10 (1 - T_on / T_episode); the ceiling has it, the ground not (docs/DECISIONS.md)",
     )
+
+
+def _backend_arguments(t, d) -> None:
+    from sensecpg_mj.training.backends import BACKENDS
+
     b = t.add_argument_group("where the episodes run (same results on either; docs/CLUSTER.md)")
     b.add_argument(
         "--backend",
@@ -177,6 +187,9 @@ def _train_parser(sub, d) -> None:
         type=_positive_int,
         help="Ray workers, each with an engine for one slice of the population (default: one per CPU)",
     )
+
+
+def _pgpe_arguments(t, d) -> None:
     g = t.add_argument_group("PGPE (defaults: the paper's update, Eqs. 9-10)")
     g.add_argument(
         "--sigma-init", type=_positive_float, default=d.sigma_init, help=f"initial sigma (default {d.sigma_init})"

@@ -132,7 +132,7 @@ def _strict_json(x) -> str:
     return json.dumps(json_safe(x), allow_nan=False)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m sensecpg_mj.stability",
         description=__doc__,
@@ -161,6 +161,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="measure accuracy against the finest timestep instead (default timesteps 0.002,0.001,0.0005,0.00025)",
     )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
     if args.accuracy and args.timesteps == parser.get_default("timesteps"):
         args.timesteps = "0.002,0.001,0.0005,0.00025"
@@ -173,19 +178,29 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         parser.error(str(e))
     if args.accuracy:
-        out = []
-        print(
-            f"{'body':<12} {'timestep':>9}  displacement in 10 s (m) of the waves with lags {list(WAVE_LAGS)}"
-            f"  | relative error"
-        )
-        for name in bodies:
-            acc = accuracy(BODIES[name], timesteps, threads=args.threads)
-            acc["body"] = name
-            out.append(acc)
-            for row in acc["rows"]:
-                print(f"{name:<12} {row['timestep']:>9.5f}  {row['returns']}  | {row['rel_error']}", flush=True)
-        print(_strict_json({"accuracy": out}))
-        return 0
+        return _main_accuracy(args, bodies, timesteps)
+    return _main_stability(parser, args, bodies, timesteps)
+
+
+def _main_accuracy(args, bodies: list[str], timesteps: list[float]) -> int:
+    """--accuracy: each body's wave returns at each timestep, against the finest."""
+    out = []
+    print(
+        f"{'body':<12} {'timestep':>9}  displacement in 10 s (m) of the waves with lags {list(WAVE_LAGS)}"
+        f"  | relative error"
+    )
+    for name in bodies:
+        acc = accuracy(BODIES[name], timesteps, threads=args.threads)
+        acc["body"] = name
+        out.append(acc)
+        for row in acc["rows"]:
+            print(f"{name:<12} {row['timestep']:>9.5f}  {row['returns']}  | {row['rel_error']}", flush=True)
+    print(_strict_json({"accuracy": out}))
+    return 0
+
+
+def _main_stability(parser, args, bodies: list[str], timesteps: list[float]) -> int:
+    """The stability table: divergence, shortest link and deepest contact per body and timestep."""
     results = []
     print(
         f"{'body':<12} {'N':>3} {'timestep':>9} {'contact':>8} {'diverged':>9} {'first (s)':>9} "

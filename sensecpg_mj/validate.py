@@ -791,7 +791,10 @@ def _strict_json(x) -> str:
     return json.dumps(json_safe(x), allow_nan=False)
 
 
-def main(argv: list[str] | None = None) -> int:
+GATE_FIELDS = ("run", "controller", "task", "mujoco_m", "reference_m", "ratio", "sensors_ok", "grips_ok", "ok")
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m sensecpg_mj.validate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -830,61 +833,21 @@ def main(argv: list[str] | None = None) -> int:
         "the link (the paper's Kelvin-Voigt element) or on the full relative velocity (the "
         "authors' code); default: each body's own (axial unless a run set it)",
     )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
     if not args.seconds > 0:
         parser.error("--seconds must be positive")
     if args.pitfalls and args.damping is not None:
         parser.error("--damping applies to the gait comparisons and --run, not to --pitfalls")
     if args.closed_loop is not None:
-        from sensecpg_mj.training.run import RunError
-
         seconds = args.seconds if args.seconds != parser.get_default("seconds") else CLOSED_LOOP_SECONDS
-        try:
-            rows = closed_loop_gate(args.closed_loop or CLOSED_LOOP_RUNS, seconds)
-        except (RunError, ValueError, FileNotFoundError) as e:
-            parser.error(str(e))
-        print(
-            _strict_json(
-                [
-                    {
-                        k: r[k]
-                        for k in (
-                            "run",
-                            "controller",
-                            "task",
-                            "mujoco_m",
-                            "reference_m",
-                            "ratio",
-                            "sensors_ok",
-                            "grips_ok",
-                            "ok",
-                        )
-                    }
-                    for r in rows
-                ]
-            )
-        )
-        return 0 if all(r["ok"] for r in rows) else 1
+        return _main_gate(parser, args.closed_loop or CLOSED_LOOP_RUNS, seconds)
     if args.run:
-        from sensecpg_mj.training.run import RunError
-
-        try:
-            r = closed_loop(args.run, args.params, args.seconds, args.damping)
-        except (RunError, ValueError, FileNotFoundError) as e:
-            parser.error(str(e))
-        for name in ("mujoco", "reference"):
-            m = r[name]
-            print(
-                f"{name:<10} displacement {m['displacement_m']:+.3f} m in {args.seconds:g} s, highest rise "
-                f"{m['highest_rise_m']:.3f} m, turned over {100 * m['turned_over_fraction']:.1f} % of the time, "
-                f"in flight {100 * m['flight_fraction']:.1f} %, "
-                f"{m['gait_type']}; highest rise per segment, tail to head: "
-                + " ".join(f"{z:.3f}" for z in m["highest_rise_per_segment_m"])
-                + " m"
-            )
-        if args.json:
-            print(_strict_json(r))
-        return 0
+        return _main_run(parser, args)
     if args.pitfalls:
         rows = pitfalls(args.seconds)
         if args.json:
@@ -894,6 +857,41 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(_strict_json(results))
     return 0 if all(r["ok"] for r in results) else 1
+
+
+def _main_gate(parser: argparse.ArgumentParser, runs, seconds: float) -> int:
+    """--closed-loop: the table, then the JSON line; exit 1 unless every row passes."""
+    from sensecpg_mj.training.run import RunError
+
+    try:
+        rows = closed_loop_gate(runs, seconds)
+    except (RunError, ValueError, FileNotFoundError) as e:
+        parser.error(str(e))
+    print(_strict_json([{k: r[k] for k in GATE_FIELDS} for r in rows]))
+    return 0 if all(r["ok"] for r in rows) else 1
+
+
+def _main_run(parser: argparse.ArgumentParser, args) -> int:
+    """--run: one trained controller closed loop in both models, a line each."""
+    from sensecpg_mj.training.run import RunError
+
+    try:
+        r = closed_loop(args.run, args.params, args.seconds, args.damping)
+    except (RunError, ValueError, FileNotFoundError) as e:
+        parser.error(str(e))
+    for name in ("mujoco", "reference"):
+        m = r[name]
+        print(
+            f"{name:<10} displacement {m['displacement_m']:+.3f} m in {args.seconds:g} s, highest rise "
+            f"{m['highest_rise_m']:.3f} m, turned over {100 * m['turned_over_fraction']:.1f} % of the time, "
+            f"in flight {100 * m['flight_fraction']:.1f} %, "
+            f"{m['gait_type']}; highest rise per segment, tail to head: "
+            + " ".join(f"{z:.3f}" for z in m["highest_rise_per_segment_m"])
+            + " m"
+        )
+    if args.json:
+        print(_strict_json(r))
+    return 0
 
 
 if __name__ == "__main__":

@@ -327,46 +327,52 @@ def _ensure_record(info: RunInfo) -> bool:
 
 
 def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[str], None]) -> list[pathlib.Path]:
-    from sensecpg_mj.analysis import figures as F
-    from sensecpg_mj.config import Terrain
-
+    """Every figure of the report: learning curves, the best runs' figures, the step sweeps."""
     out.mkdir(parents=True, exist_ok=True)
-    files: list[pathlib.Path] = []
+    files = _learning_figures(runs, out)
+    files += _best_run_figures(runs, out, log)
+    _run_folder_figures(runs, log)
+    return files + _sweep_figures(runs, out)
+
+
+def _learning_figures(runs: dict[str, list[RunInfo]], out: pathlib.Path) -> list[pathlib.Path]:
+    """One learning-curve figure per group of experiments, and one per changed preset for the
+    ablations, each beside the experiment it changes (on one axis the crawl curves, about
+    2.5 m an episode, vanish under condition A's 30 m)."""
+    from sensecpg_mj.analysis import figures as F
 
     def runs_of(*presets):
         return [i.run for p in presets for i in runs.get(p, []) if i.metrics]
 
+    files: list[pathlib.Path] = []
     note = f"smoothed over {F.SMOOTH_EPOCHS} epochs; band: ± std over seeds"
     for key, title, presets, _ in _groups(runs):
-        if key == ABLATIONS[0]:
-            # one figure per changed preset, each ablation beside the experiment it changes
-            # (on one axis the crawl curves, about 2.5 m an episode, vanish under condition A's 30 m)
-            for base in sorted({runs[p][0].base for p in presets}):
-                rr = runs_of(*([base] if base in runs else []), *(p for p in presets if runs[p][0].base == base))
-                if rr:
-                    files.append(
-                        F.learning_curves(
-                            rr,
-                            out / f"learning_curves_{key}_{base}.png",
-                            title=f"Ablations of {base} (not the paper's experiments)\n{note}",
-                        )
-                    )
+        if key != ABLATIONS[0]:
+            rr = runs_of(*presets)
+            if rr:
+                files.append(F.learning_curves(rr, out / f"learning_curves_{key}.png", title=f"{title}\n{note}"))
             continue
-        rr = runs_of(*presets)
-        if rr:
-            files.append(F.learning_curves(rr, out / f"learning_curves_{key}.png", title=f"{title}\n{note}"))
+        for base in sorted({runs[p][0].base for p in presets}):
+            rr = runs_of(*([base] if base in runs else []), *(p for p in presets if runs[p][0].base == base))
+            if rr:
+                title = f"Ablations of {base} (not the paper's experiments)\n{note}"
+                files.append(F.learning_curves(rr, out / f"learning_curves_{key}_{base}.png", title=title))
+    return files
+
+
+def _best_run_figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log) -> list[pathlib.Path]:
+    """Phase heatmaps, PCA, weight matrices and phase differences of each preset's best seeds."""
+    from sensecpg_mj.analysis import figures as F
+
+    weights = ["crawl-sense", "crawl-local", "condition-a", "condition-b", "ground", "ceiling"]
     single = [
         ("phases", F.phase_heatmap, ["crawl-sense", "crawl40-sense", "crawl80-sense"], 1),
         ("pca", F.pca_trajectory, ["crawl-sense"], 1),
-        (
-            "weights",
-            F.weight_heatmap,
-            ["crawl-sense", "crawl-local", "condition-a", "condition-b", "ground", "ceiling"],
-            1,
-        ),
+        ("weights", F.weight_heatmap, weights, 1),
         ("weights", F.weight_heatmap, ["step-sense"], 3),
         ("phase_differences", F.phase_differences, ["step-sense", "step-kuramoto"], 1),
     ]
+    files: list[pathlib.Path] = []
     for kind, fn, presets, k in single:
         for p in presets:
             drawn = []
@@ -379,13 +385,27 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
                     old.unlink()
                     log(f"  removed {old} (no longer among the best {k} of {p})")
             files += drawn
-    # each run folder gets its own figures (seeds 0 to 2 commit theirs; later seeds' are drawn
-    # here on a clean clone, a fresh evaluation each: minutes, so each one is logged)
+    return files
+
+
+def _run_folder_figures(runs: dict[str, list[RunInfo]], log) -> None:
+    """Each run folder's own figures (seeds 0 to 2 commit theirs; later seeds' are drawn here
+    on a clean clone, a fresh evaluation each: minutes, so each one is logged)."""
+    from sensecpg_mj.analysis import figures as F
+
     missing = [i for infos in runs.values() for i in infos if not i.run.file("figures").exists()]
     for n, info in enumerate(missing, 1):
         if _ensure_record(info):
             F.plot_runs([info.run.path], info.run.file("figures"))
             log(f"  {info.run.file('figures')}/ ({n} of {len(missing)} run folders without figures)")
+
+
+def _sweep_figures(runs: dict[str, list[RunInfo]], out: pathlib.Path) -> list[pathlib.Path]:
+    """Fig. 7, the paper's three methods on the step sweep; and each swept ablation of a step
+    experiment beside the experiment it changes."""
+    from sensecpg_mj.analysis import figures as F
+    from sensecpg_mj.config import Terrain
+
     t = Terrain(kind="step")
     step_presets = ("step-sense", "step-local", "step-kuramoto")
 
@@ -393,20 +413,16 @@ def figures(runs: dict[str, list[RunInfo]], out: pathlib.Path, log: Callable[[st
         found = {p: [i.sweep for i in runs.get(p, []) if i.sweep] for p in labels}
         return {p: sw for p, sw in found.items() if sw}
 
-    sweeps = sweeps_of(step_presets)  # Fig. 7: the paper's three methods
+    files: list[pathlib.Path] = []
+    sweeps = sweeps_of(step_presets)
     if sweeps:
         files.append(F.step_sweep(sweeps, out / "step_sweep.png", trained_height=t.step_height, step_x=t.step_x))
-    for base in step_presets:  # each swept ablation of a step experiment beside the experiment it changes
+    for base in step_presets:
         changed = sweeps_of(sorted(p for p, infos in runs.items() if p != base and infos[0].base == base))
         if changed:
-            files.append(
-                F.step_sweep(
-                    {**sweeps_of([base]), **changed},
-                    out / f"step_sweep_ablations_{base}.png",
-                    trained_height=t.step_height,
-                    step_x=t.step_x,
-                )
-            )
+            path = out / f"step_sweep_ablations_{base}.png"
+            sw = {**sweeps_of([base]), **changed}
+            files.append(F.step_sweep(sw, path, trained_height=t.step_height, step_x=t.step_x))
     return files
 
 
