@@ -90,8 +90,9 @@
     <geom name="mark39" class="visual" type="box" pos="-0.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
     <geom name="mark40" class="visual" type="box" pos="0 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
     <geom name="step" class="visual" type="box" pos="10.385 0 0.04" size="10 0.5 0.04" material="substrate" />
-    <geom name="step_contact" class="substrate_contact" type="box" pos="10.3501 0 0.0572" size="10 1 0.0572" condim="1" priority="1" friction="0 0 0" />
-    <geom name="step_top_contact" class="substrate_contact" type="box" pos="10.3501 0 0.11465" size="10 1 0.00025" />
+    <geom name="step_contact" class="substrate_contact" type="box" pos="10.3501 0 0.05695" size="10 1 0.05695" condim="1" priority="1" friction="0 0 0" />
+    <geom name="step_edge_contact" class="substrate_contact" type="box" pos="0.351547213595 0 0.113505572809" quat="0.973248989468 0 -0.229752920547 0" size="0.00111803398875 1 0.001" />
+    <geom name="step_top_contact" class="substrate_contact" type="box" pos="10.3521 0 0.1144" size="10 1 0.0005" />
     <body name="anchor0" mocap="true" pos="100 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>

@@ -42,7 +42,7 @@ def _headless_rendering() -> None:
 
 _headless_rendering()
 
-__version__ = "0.2.0"
+__version__ = "0.2.1"
 
 PHYSICS_VERSION = "0.2.0"
 """The first version whose physics and sensors today's code runs (CHANGELOG.md). A run
@@ -50,3 +50,8 @@ recorded by an earlier version was trained on a model since changed (in 0.2.0: t
 gripper's z hold, which fought the contact, and the body conditions' k_RTTS units), so
 evaluating it today does not give its report: it is superseded
 (`sensecpg_mj.training.run.superseded`)."""
+
+TERRAIN_PHYSICS_VERSION = {"step": "0.2.1"}
+"""Where a later version changed the physics of one terrain only, the first version that
+runs it as today (0.2.1: the step's edge lets a centre within eps_hampered of the top over,
+as Eq. (14) does); other terrains keep `PHYSICS_VERSION`."""

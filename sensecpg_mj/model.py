@@ -82,9 +82,12 @@ _POINT_INERTIA = 1.0e-9
 SUBSTRATE_RGBA = "0.55 0.35 0.18 1"  # brown, as in the paper's figures
 SUBSTRATE_RGB2 = "0.47 0.29 0.14"  # the substrate's second checker brown: 5 cm squares show motion
 MARK_RGBA = "0.93 0.88 0.75 1"  # distance marks across the substrate: every 0.5 m, wider every metre
-STEP_SLAB = 5.0e-4
-"""m: the step's frictional top is a slab this thick over its frictionless block, so the
-top 0.5 mm of the face rubs, where the paper would not even block (1 mm below the top)."""
+STEP_RAMP = 2.0e-3
+"""m: how far past step_x the step's edge ramp rises, by eps_hampered, to the top. The paper
+blocks a centre at the face only while Eq. (14) holds (z <= h + r_seg - eps_hampered); a
+centre within eps_hampered below the top goes on over the edge. The frictionless face ends
+eps_hampered below the top, and this ramp, with the top's friction, lifts such a centre onto
+the top (docs/DECISIONS.md, "The step in centre space")."""
 DRAWN_RADIUS = 0.75
 """Drawn segment spheres have this fraction of r_seg, so the links between them show."""
 SEGMENT_RGBA = (0.62, 0.85, 0.45, 1.0)
@@ -306,11 +309,18 @@ def _add_options(root: ET.Element, cfg: CaterpillarConfig) -> None:
 def _add_defaults(root: ET.Element, cfg: CaterpillarConfig) -> None:
     """The default classes: visual and contact geoms, the bend and link joints, the x
     dampers, and the gripper's two equalities."""
-    b, s = cfg.body, cfg.sim
-    r, rho, mu = b.r_seg, s.contact_radius, b.eta_dynamic
+    default = ET.SubElement(root, "default")
+    _default_geoms(default, cfg)
+    _default_joints(default, cfg)
+    _default_gripper(default, cfg)
+
+
+def _default_geoms(default: ET.Element, cfg: CaterpillarConfig) -> None:
+    """Visual geoms, and the segments' and the substrate's contact geoms."""
+    s = cfg.sim
+    mu = cfg.body.eta_dynamic
     solref = _v(cfg.contact_timeconst, s.contact_dampratio)
     solimp = _v(s.contact_impedance, s.contact_impedance, 0.001, 0.5, 2)
-    default = ET.SubElement(root, "default")
     d_vis = ET.SubElement(default, "default", {"class": "visual"})
     ET.SubElement(d_vis, "geom", contype="0", conaffinity="0", group="0", mass="0")
     d_col = ET.SubElement(default, "default", {"class": "segment_contact"})
@@ -318,7 +328,7 @@ def _add_defaults(root: ET.Element, cfg: CaterpillarConfig) -> None:
         d_col,
         "geom",
         type="sphere",
-        size=_f(rho),
+        size=_f(s.contact_radius),
         contype="1",
         conaffinity="0",
         condim="3",
@@ -342,6 +352,11 @@ def _add_defaults(root: ET.Element, cfg: CaterpillarConfig) -> None:
         group="3",
         rgba="0.9 0.6 0.3 0.3",
     )
+
+
+def _default_joints(default: ET.Element, cfg: CaterpillarConfig) -> None:
+    """The bend hinges (k_TS, c_TS) and the link slides (k_seg, c_seg), with their limits."""
+    b, s = cfg.body, cfg.sim
     d_bend = ET.SubElement(default, "default", {"class": "bend"})
     # Hard limits (MuJoCo's stiffest stable solref): they stop the stiff RTTS of some
     # bodies from folding a hinge or pushing a segment through its neighbour.
@@ -369,10 +384,15 @@ def _add_defaults(root: ET.Element, cfg: CaterpillarConfig) -> None:
         damping=_f(b.c_seg),
         springref="0",
         limited="true",
-        range=_v(-(1.0 - s.min_link_fraction) * 2 * r, 1e3),
+        range=_v(-(1.0 - s.min_link_fraction) * 2 * b.r_seg, 1e3),
         solreflimit=limit_ref,
         solimplimit=limit_imp,
     )
+
+
+def _default_gripper(default: ET.Element, cfg: CaterpillarConfig) -> None:
+    """The x dampers (c_grip, eta_viscosity) and the grip and hold equalities."""
+    b, s = cfg.body, cfg.sim
     damper_max = max(b.c_grip, b.eta_viscosity, 1e-9)
     d_damp = ET.SubElement(default, "default", {"class": "damper"})
     ET.SubElement(d_damp, "damper", kv="1", ctrlrange=_v(0, damper_max))
@@ -428,40 +448,58 @@ def _add_worldbody(root: ET.Element, cfg: CaterpillarConfig) -> dict[int, list[t
     """The substrate, the grippers' mocap anchors and the hinge chain rooted at the middle
     segment. Returns, per link k, the hinges (with the sign of their axis) whose angles sum
     to the world angle of link (k, k+1), for the full damper's tendons."""
-    b, s = cfg.body, cfg.sim
-    n, m, r = b.n_segments, b.middle, b.r_seg
-    nm = Names(n)
-    sign = substrate_sign(cfg)
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(
         world, "light", name="sun", pos=_v(0, -1, 3), dir=_v(0, 0.3, -1), directional="true", diffuse="0.8 0.8 0.8"
     )
     ET.SubElement(world, "site", name="origin", pos="0 0 0", size="0.001", group="4")
-    _add_substrate(world, cfg, s.contact_radius)
-
+    _add_substrate(world, cfg, cfg.sim.contact_radius)
     pos0 = initial_positions(cfg)
+    _add_anchors(world, cfg, pos0)
+    return _add_chain(world, cfg, pos0[cfg.body.middle])
+
+
+def _add_anchors(world: ET.Element, cfg: CaterpillarConfig, pos0: list[tuple[float, float]]) -> None:
+    """Each gripper's two mocap anchors: the x spring's and the z hold's."""
+    nm = Names(cfg.body.n_segments)
+    sign = substrate_sign(cfg)
     for i, (x, z) in enumerate(pos0):
         # The x spring's anchor: at the segment for a connect or weld, HOLD_LENGTH ahead of it
         # for the tendon (the default).
-        ahead = HOLD_LENGTH if s.grip_constraint == "tendon" else 0.0
+        ahead = HOLD_LENGTH if cfg.sim.grip_constraint == "tendon" else 0.0
         anc = ET.SubElement(world, "body", name=nm.anchor(i), mocap="true", pos=_v(x + ahead, 0, z))
         ET.SubElement(anc, "site", name=nm.anchor(i), size="0.002", group="4")
         # The z hold's anchor, HOLD_LENGTH beyond the segment on the substrate's side.
         hold = ET.SubElement(world, "body", name=nm.hold(i), mocap="true", pos=_v(x, 0, z - sign * HOLD_LENGTH))
         ET.SubElement(hold, "site", name=nm.hold(i), size="0.002", group="4")
 
-    # The chain. Hinge axes: rotation about +y tilts a body's x axis down (-z);
-    # front links point +x and back links -x, so the axes differ in sign to make a
-    # positive angle arch the body away from the substrate.
-    front_axis = _v(0, sign, 0)
-    back_axis = _v(0, -sign, 0)
-    xm, zm = pos0[m]
-    root_body = ET.SubElement(world, "body", name=nm.segment(m), pos=_v(xm, 0, zm))
+
+def _add_chain(world: ET.Element, cfg: CaterpillarConfig, middle: tuple[float, float]):
+    """The middle segment on its root joints and cameras, then the two half-chains. Returns
+    the turns of each link (see `_add_worldbody`)."""
+    b = cfg.body
+    n, m = b.n_segments, b.middle
+    nm = Names(n)
+    sign = substrate_sign(cfg)
+    # Hinge axes: rotation about +y tilts a body's x axis down (-z); front links point +x
+    # and back links -x, so the axes differ in sign to make a positive angle arch the body
+    # away from the substrate.
+    root_body = ET.SubElement(world, "body", name=nm.segment(m), pos=_v(middle[0], 0, middle[1]))
     ET.SubElement(root_body, "joint", name="root_x", type="slide", axis="1 0 0")
     ET.SubElement(root_body, "joint", name="root_z", type="slide", axis="0 0 1")
-    ET.SubElement(root_body, "joint", name="root_pitch", type="hinge", axis=front_axis)
+    ET.SubElement(root_body, "joint", name="root_pitch", type="hinge", axis=_v(0, sign, 0))
     _segment_contents(root_body, cfg, m)
-    cam_dist = max(0.6, 1.1 * b.body_length)
+    _add_cameras(root_body, cfg, sign)
+    # turns[k]: the hinges whose angles sum to the world angle of link (k, k+1), each with
+    # the y component of its axis (rotations about parallel axes add).
+    turns: dict[int, list[tuple[str, float]]] = {m - 1: [("root_pitch", sign)]}
+    _add_half_chain(root_body, cfg, range(m + 1, n), +1, turns)  # towards the head
+    _add_half_chain(root_body, cfg, range(m - 1, -1, -1), -1, turns)  # towards the tail
+    return turns
+
+
+def _add_cameras(root_body: ET.Element, cfg: CaterpillarConfig, sign: float) -> None:
+    cam_dist = max(0.6, 1.1 * cfg.body.body_length)
     ET.SubElement(
         root_body,
         "camera",
@@ -479,57 +517,42 @@ def _add_worldbody(root: ET.Element, cfg: CaterpillarConfig) -> dict[int, list[t
         xyaxes=_v(1, 0, 0, 0, 0.15 * sign, 1),
     )
 
-    # turns[k]: the hinges whose angles sum to the world angle of link (k, k+1), each with
-    # the y component of its axis (rotations about parallel axes add).
-    turns: dict[int, list[tuple[str, float]]] = {m - 1: [("root_pitch", sign)]}
+
+def _add_half_chain(
+    root_body: ET.Element, cfg: CaterpillarConfig, segments: range, way: int, turns: dict[int, list[tuple[str, float]]]
+) -> None:
+    """Segments `segments`, each a child of the one before, from the middle towards the head
+    (way +1: bend i-1 and link i-1 in segment i) or the tail (way -1: bend i+1 and link i
+    in segment i; the tail's first segment turns with the root). Adds each link's turns."""
+    r = cfg.body.r_seg
+    m = cfg.body.middle
+    nm = Names(cfg.body.n_segments)
+    sign = substrate_sign(cfg)
+    axis = _v(0, way * sign, 0)
     path = [("root_pitch", sign)]
     parent = root_body
-    for i in range(m + 1, n):  # towards the head
-        path = path + [(nm.bend(i - 1), sign)]
-        turns[i - 1] = path
-        body = ET.SubElement(parent, "body", name=nm.segment(i), pos=_v(2 * r, 0, 0))
-        ET.SubElement(
-            body, "joint", {"name": nm.bend(i - 1), "class": "bend", "pos": _v(-2 * r, 0, 0), "axis": front_axis}
-        )
-        ET.SubElement(body, "joint", {"name": nm.link(i - 1), "class": "link"})
-        ET.SubElement(
-            body,
-            "geom",
-            {
-                "class": "visual",
-                "type": "capsule",
-                "fromto": _v(-2 * r, 0, 0, 0, 0, 0),
-                "size": _f(0.25 * r),
-                "material": "link",
-            },
-        )
-        _segment_contents(body, cfg, i)
-        parent = body
-    parent = root_body
-    path = [("root_pitch", sign)]
-    for i in range(m - 1, -1, -1):  # towards the tail
-        body = ET.SubElement(parent, "body", name=nm.segment(i), pos=_v(-2 * r, 0, 0))
-        if i < m - 1:
-            path = path + [(nm.bend(i + 1), -sign)]
+    for i in segments:
+        if way > 0:
+            bend, link, link_axis = i - 1, i - 1, None
+            path = path + [(nm.bend(bend), sign)]
+            turns[i - 1] = path
+        else:
+            bend, link, link_axis = (i + 1 if i < m - 1 else None), i, "-1 0 0"
+        body = ET.SubElement(parent, "body", name=nm.segment(i), pos=_v(way * 2 * r, 0, 0))
+        if way < 0 and bend is not None:
+            path = path + [(nm.bend(bend), -sign)]
             turns[i] = path
-            ET.SubElement(
-                body, "joint", {"name": nm.bend(i + 1), "class": "bend", "pos": _v(2 * r, 0, 0), "axis": back_axis}
-            )
-        ET.SubElement(body, "joint", {"name": nm.link(i), "class": "link", "axis": "-1 0 0"})
+        if bend is not None:
+            joint = {"name": nm.bend(bend), "class": "bend", "pos": _v(-way * 2 * r, 0, 0), "axis": axis}
+            ET.SubElement(body, "joint", joint)
         ET.SubElement(
-            body,
-            "geom",
-            {
-                "class": "visual",
-                "type": "capsule",
-                "fromto": _v(0, 0, 0, 2 * r, 0, 0),
-                "size": _f(0.25 * r),
-                "material": "link",
-            },
+            body, "joint", {"name": nm.link(link), "class": "link", **({"axis": link_axis} if link_axis else {})}
         )
+        fromto = _v(-2 * r, 0, 0, 0, 0, 0) if way > 0 else _v(0, 0, 0, 2 * r, 0, 0)
+        capsule = {"class": "visual", "type": "capsule", "fromto": fromto, "size": _f(0.25 * r), "material": "link"}
+        ET.SubElement(body, "geom", capsule)
         _segment_contents(body, cfg, i)
         parent = body
-    return turns
 
 
 def _add_tendons(root: ET.Element, cfg: CaterpillarConfig, turns: dict[int, list[tuple[str, float]]]) -> None:
@@ -674,120 +697,72 @@ def _segment_contents(body: ET.Element, cfg: CaterpillarConfig, i: int) -> None:
 def _add_substrate(world: ET.Element, cfg: CaterpillarConfig, rho: float) -> None:
     """The visible substrate and its collision surface, offset by r_seg - rho."""
     b, t = cfg.body, cfg.terrain
-    r = b.r_seg
     extent = max(20.0, 4 * b.body_length)
-    off = r - rho
+    off = b.r_seg - rho
     if t.kind == "ceiling":
-        zc = t.ceiling_height
-        ET.SubElement(
-            world,
-            "geom",
-            {
-                "name": "ceiling",
-                "class": "visual",
-                "type": "box",
-                "pos": _v(0, 0, zc + 0.01),
-                "size": _v(extent, 0.5, 0.01),
-                "material": "substrate",
-            },
-        )
-        ET.SubElement(
-            world,
-            "geom",
-            {
-                "name": "ceiling_contact",
-                "class": "substrate_contact",
-                "type": "plane",
-                "pos": _v(0, 0, zc - off),
-                "quat": "0 1 0 0",
-                "size": _v(extent, 1, 0.1),
-            },
-        )
-        _add_marks(world, extent, zc - 0.0005)
-        # the underside faces away from the sun: light it from below
-        ET.SubElement(
-            world,
-            "light",
-            name="below",
-            pos=_v(0, -1, zc - 3),
-            dir=_v(0, 0.3, 1),
-            directional="true",
-            diffuse="0.6 0.6 0.6",
-        )
+        _add_ceiling(world, t.ceiling_height, extent, off)
         return
-    ET.SubElement(
-        world,
-        "geom",
-        {
-            "name": "ground",
-            "class": "visual",
-            "type": "plane",
-            "pos": "0 0 0",
-            "size": _v(extent, 0.5, 0.1),
-            "material": "substrate",
-        },
-    )
-    ET.SubElement(
-        world,
-        "geom",
-        {
-            "name": "ground_contact",
-            "class": "substrate_contact",
-            "type": "plane",
-            "pos": _v(0, 0, off),
-            "size": _v(extent, 1, 0.1),
-        },
-    )
-    _add_marks(world, extent, 0.0005, below=t.step_x + r if t.kind == "step" else None)
+    ground = {"name": "ground", "class": "visual", "type": "plane", "pos": "0 0 0"}
+    ET.SubElement(world, "geom", {**ground, "size": _v(extent, 0.5, 0.1), "material": "substrate"})
+    contact = {"name": "ground_contact", "class": "substrate_contact", "type": "plane", "pos": _v(0, 0, off)}
+    ET.SubElement(world, "geom", {**contact, "size": _v(extent, 1, 0.1)})
+    _add_marks(world, extent, 0.0005, below=t.step_x + b.r_seg if t.kind == "step" else None)
     if t.kind == "step":
-        h, xs = t.step_height, t.step_x
-        half = extent / 2
-        # Drawn with its top at step_height and its face r_seg ahead of step_x, where
-        # a drawn ball whose centre is blocked at step_x touches it.
-        ET.SubElement(
-            world,
-            "geom",
-            {
-                "name": "step",
-                "class": "visual",
-                "type": "box",
-                "pos": _v(xs + r + half, 0, h / 2),
-                "size": _v(half, 0.5, h / 2),
-                "material": "substrate",
-            },
-        )
-        # In centre space: a centre is blocked at x = step_x below h + r_seg, as the
-        # paper's height-map rule h(x) does; the collision sphere's radius is added. The
-        # paper's face only stops forward motion, so the block is frictionless (condim 1,
-        # and priority over the segments' friction); segments on the top rest on a thin
-        # slab that has the substrate's friction, over the block's recessed top.
-        top = h + off
-        slab = STEP_SLAB
-        ET.SubElement(
-            world,
-            "geom",
-            {
-                "name": "step_contact",
-                "class": "substrate_contact",
-                "type": "box",
-                "pos": _v(xs + rho + half, 0, (top - slab) / 2),
-                "size": _v(half, 1, (top - slab) / 2),
-                "condim": "1",
-                "priority": "1",
-                "friction": "0 0 0",
-            },
-        )
-        ET.SubElement(
-            world,
-            "geom",
-            {
-                "name": "step_top_contact",
-                "class": "substrate_contact",
-                "type": "box",
-                "pos": _v(xs + rho + half, 0, top - slab / 2),
-                "size": _v(half, 1, slab / 2),
-            },
-        )
+        _add_step(world, cfg, extent, rho, off)
+
+
+def _add_ceiling(world: ET.Element, zc: float, extent: float, off: float) -> None:
+    """The ceiling at height zc: a drawn slab, its downward-facing contact plane, marks, and
+    a light from below."""
+    slab = {"name": "ceiling", "class": "visual", "type": "box", "pos": _v(0, 0, zc + 0.01)}
+    ET.SubElement(world, "geom", {**slab, "size": _v(extent, 0.5, 0.01), "material": "substrate"})
+    plane = {"name": "ceiling_contact", "class": "substrate_contact", "type": "plane", "pos": _v(0, 0, zc - off)}
+    ET.SubElement(world, "geom", {**plane, "quat": "0 1 0 0", "size": _v(extent, 1, 0.1)})
+    _add_marks(world, extent, zc - 0.0005)
+    # the underside faces away from the sun: light it from below
+    ET.SubElement(
+        world,
+        "light",
+        name="below",
+        pos=_v(0, -1, zc - 3),
+        dir=_v(0, 0.3, 1),
+        directional="true",
+        diffuse="0.6 0.6 0.6",
+    )
+
+
+def _add_step(world: ET.Element, cfg: CaterpillarConfig, extent: float, rho: float, off: float) -> None:
+    """The step of Figs. 6 and 7: drawn, and in collision a frictionless face block up to
+    eps_hampered below the top, the edge ramp and the top slab."""
+    t, r = cfg.terrain, cfg.body.r_seg
+    h, xs, eps = t.step_height, t.step_x, t.eps_hampered
+    half = extent / 2
+    # Drawn with its top at step_height and its face r_seg ahead of step_x, where
+    # a drawn ball whose centre is blocked at step_x touches it.
+    drawn = {"name": "step", "class": "visual", "type": "box", "pos": _v(xs + r + half, 0, h / 2)}
+    ET.SubElement(world, "geom", {**drawn, "size": _v(half, 0.5, h / 2), "material": "substrate"})
+    # In centre space (the collision sphere's radius rho added): a centre is blocked at
+    # x = step_x while z < h + r_seg - eps_hampered, Eq. (14)'s condition, as the reference
+    # does. The paper's face only stops forward motion, so the block is frictionless
+    # (condim 1, and priority over the segments' friction). Above it the edge ramp rises
+    # by eps_hampered over STEP_RAMP to the top, a slab with the substrate's friction.
+    top, face = h + off, xs + rho
+    low = top - eps
+    block = {"name": "step_contact", "class": "substrate_contact", "type": "box"}
+    block.update(pos=_v(face + half, 0, low / 2), size=_v(half, 1, low / 2))
+    ET.SubElement(world, "geom", {**block, "condim": "1", "priority": "1", "friction": "0 0 0"})
+    # the ramp: a box whose top face runs from (face, low) to (face + STEP_RAMP, top),
+    # turned about y; its thickness (2 eps) lies below that line, behind the face
+    slope = math.atan2(eps, STEP_RAMP)
+    length, thick = math.hypot(eps, STEP_RAMP), eps
+    cx = face + 0.5 * STEP_RAMP + thick * math.sin(slope)
+    cz = low + 0.5 * eps - thick * math.cos(slope)
+    ramp = {"name": "step_edge_contact", "class": "substrate_contact", "type": "box", "pos": _v(cx, 0, cz)}
+    quat = _v(math.cos(-slope / 2), 0, math.sin(-slope / 2), 0)
+    ET.SubElement(world, "geom", {**ramp, "quat": quat, "size": _v(length / 2, 1, thick)})
+    top_slab = {"name": "step_top_contact", "class": "substrate_contact", "type": "box"}
+    top_slab.update(pos=_v(face + STEP_RAMP + half, 0, top - eps / 2), size=_v(half, 1, eps / 2))
+    ET.SubElement(world, "geom", top_slab)
 
 
 def _add_marks(world: ET.Element, extent: float, z: float, below: float | None = None) -> None:

@@ -340,3 +340,28 @@ def test_the_steps_face_only_blocks_and_its_top_rubs():
     mujoco.mj_forward(m, d)
     mujoco.mj_step(m, d, int(round(0.5 / m.opt.timestep)))
     assert abs(d.qpos[0] + x0 - (t.step_x + 0.1)) < 2e-3, "the top does not hold by friction"
+
+
+@pytest.mark.parametrize("below_top, climbs", [(0.5e-3, True), (1.5e-3, False)])
+def test_the_step_blocks_a_centre_only_where_eq_14_holds(below_top, climbs):
+    """The paper blocks a centre at the face while z <= h + r_seg - eps_hampered (Eq. 14):
+    a segment pushed forward 0.5 mm below the top's resting height goes on over the edge,
+    onto the top, as the reference's does; 1.5 mm below, the face stops it."""
+    from sensecpg_mj.config import Terrain
+
+    cfg = CaterpillarConfig(terrain=Terrain(kind="step"))
+    t, r = cfg.terrain, cfg.body.r_seg
+    m = mujoco.MjModel.from_xml_string(model.segment_probe_xml(cfg))
+    d = mujoco.MjData(m)
+    x0, z0 = 0.0, r
+    rest = t.step_height + r  # the centre's height resting on the top
+    d.qpos[:2] = [t.step_x - 1e-4 - x0, rest - below_top - z0]
+    d.xfrc_applied[1, 0] = 0.05  # about 1.7 m g, forward
+    mujoco.mj_forward(m, d)
+    mujoco.mj_step(m, d, int(round(0.1 / m.opt.timestep)))
+    x, z = d.qpos[0] + x0, d.qpos[1] + z0
+    if climbs:
+        assert x > t.step_x + 0.01, "the edge stopped a centre that Eq. (14) lets pass"
+        assert z == pytest.approx(rest, abs=5e-4), "it is not on the top"
+    else:
+        assert x <= t.step_x + 1e-3, "the face did not block"

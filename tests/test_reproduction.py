@@ -632,3 +632,17 @@ def test_runs_recorded_before_the_physics_version_are_superseded():
     assert not superseded({"versions": {"sensecpg_mj": "0.10.1"}})
     old = [p for p in (REPO / "results").glob("*/seed*/config.json")]
     assert old and all(superseded(json.loads(p.read_text())) for p in old)
+
+
+def test_a_step_run_recorded_before_the_steps_edge_fix_is_superseded_and_a_flat_one_not():
+    """0.2.1 changed only the step's edge: a 0.2.0 run on the step is superseded, one on
+    flat ground or the ceiling is not."""
+
+    def config(version, kind):
+        return {"versions": {"sensecpg_mj": version}, "task": {"config": {"terrain": {"kind": kind}}}}
+
+    assert superseded(config("0.2.0", "step"))
+    assert not superseded(config("0.2.1", "step"))
+    assert not superseded(config("0.2.0", "flat"))
+    assert not superseded(config("0.2.0", "ceiling"))
+    assert superseded(config("0.1.0", "flat"))

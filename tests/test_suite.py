@@ -196,12 +196,15 @@ def test_the_step_blocks_the_head_and_raises_the_hamper_flag(wave):
     if on_top.any():
         assert not flag[on_top].any()
     # on the flat ground before the step the head of this wave sinks more than eps_hampered
-    # only in the control step of a landing (MuJoCo's soft contact; 1.2 mm at most here), so
-    # the flag, which the paper's hard contact never raises there, fires in few steps
-    # (trained gaits that press harder raise it more: docs/DECISIONS.md, "The hamper flag")
+    # only in the control step of a landing (MuJoCo's soft contact), so the flag, which the
+    # paper's hard contact never raises there, fires in few steps (trained gaits that press
+    # harder raise it more: docs/DECISIONS.md, "The hamper flag"). The hardest landing is at
+    # 5.3 s, when the head, pulled back off the top as in the reference, falls 8 cm to the
+    # ground: 2.9 mm deep for a control step
     flat = head[:, 0] < t.step_x - 0.02
     assert flat.sum() > 100 and flag[flat].mean() < 0.01
-    assert (0.035 - head[flat, 1]).max() < 1.5 * t.eps_hampered  # r_seg = 0.035, as above
+    sink = 0.035 - head[flat, 1]  # r_seg = 0.035, as above
+    assert sink.max() < 4 * t.eps_hampered and (sink > t.eps_hampered).sum() <= 3
 
 
 def test_a_flat_observation_is_what_its_spec_says():

@@ -185,3 +185,32 @@ def test_the_closed_loop_gate_catches_the_hold_fighting_the_contact():
         pytest.skip(f"{folder} is not trained yet")
     r = validate.closed_loop_compare(folder, seconds=10.0, starts=4, sim={"hold_clearance": None})
     assert not r["sensors_ok"] and not r["ok"], r
+
+
+def test_the_open_loop_wave_meets_the_step_alike_in_both_models(wave):
+    """The default travelling wave on the step: the head is stopped at the face, reaches the
+    top over the edge between 2 and 5 s, is pulled back off it, and presses on the face
+    again. Both models follow that path: every segment within 1 cm in 95 % of the control
+    steps (the soft contact's landings and the reference's instant ones part the bodies by up
+    to 2 cm for a few steps of a fast swing; the median is 0.7 mm), the head above 10 cm
+    over the same steps within 5, and the middle segment's displacement within RATIO_BOUNDS.
+    (Before 0.2.1 MuJoCo blocked a centre up to the top's height, and its head went on over
+    the top: 0.51 m against the reference's 0.36 m.)"""
+    from sensecpg_mj.engine import Engine
+    from sensecpg_mj.reference import PointMassModel
+    from sensecpg_mj.task import task_spec
+
+    spec = task_spec("climb_step", time_limit=10.0)
+    phases = wave(spec.config.body)
+    mj = Engine(spec, 1, 1).run(np.zeros(spec.action_size), phases=phases, record=True)
+    ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
+    pos_mj, pos_ref = mj.record["positions"][:, 0], ref["positions"][:, 0]
+    t = spec.config.terrain
+    assert pos_ref[:, -1, 0].max() > t.step_x and pos_ref[:, -1, 1].max() > t.step_height  # once on the top
+    assert pos_ref[:, -1, 0].max() < t.step_x + 0.05  # and back off it
+    apart = np.abs(pos_mj - pos_ref).max(axis=(1, 2))
+    assert np.percentile(apart, 95) < 0.01
+    high_mj, high_ref = (np.flatnonzero(p[:, -1, 1] > 0.1) for p in (pos_mj, pos_ref))
+    assert abs(len(high_mj) - len(high_ref)) <= 5 and abs(high_mj[-1] - high_ref[-1]) <= 5
+    dx_mj, dx_ref = float(mj.returns[0]), float(ref["middle_x"][-1, 0] - ref["middle_x"][0, 0])
+    assert validate.RATIO_BOUNDS[0] <= dx_mj / dx_ref <= validate.RATIO_BOUNDS[1]

@@ -312,10 +312,12 @@ def superseded(config: dict) -> bool:
     """Whether a run's config was written by a sensecpg_mj older than `PHYSICS_VERSION`: it
     was trained on physics or sensors that have changed since, so its committed numbers
     are not those that today's model gives its parameters."""
-    from sensecpg_mj import PHYSICS_VERSION
+    from sensecpg_mj import PHYSICS_VERSION, TERRAIN_PHYSICS_VERSION
 
     recorded = config.get("versions", {}).get("sensecpg_mj", "0")
-    return _version(recorded) < _version(PHYSICS_VERSION)
+    task = config.get("task") if isinstance(config.get("task"), dict) else {}
+    terrain = ((task.get("config") or {}).get("terrain") or {}).get("kind")
+    return _version(recorded) < _version(TERRAIN_PHYSICS_VERSION.get(terrain, PHYSICS_VERSION))
 
 
 def iter_runs(paths: Iterable[str | os.PathLike]) -> list[RunFolder]:
