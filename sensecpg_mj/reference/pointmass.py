@@ -61,6 +61,9 @@ after each sub-step. The acceleration is recomputed from the state at the start 
 every control step, because the targets and grips change there (and callers may
 write the state).
 
+`compiled=True` runs the sub-steps in a Numba kernel (`reference.compiled`) that repeats
+`_forces` and `_integrate` element by element, bit for bit the same states.
+
 Decisions where the paper is unclear
 ------------------------------------
 * Sub-steps. The paper's dt = 0.01 s is unstable: the explicit treatment of the
@@ -166,6 +169,7 @@ class PointMassModel:
         viscous: bool = True,
         hamper_sensor: bool = False,
         grip_z: str = "frozen",
+        compiled: bool = False,
     ):
         if not isinstance(cfg, CaterpillarConfig):
             raise ValueError(f"cfg must be a CaterpillarConfig, got {type(cfg).__name__}")
@@ -179,6 +183,14 @@ class PointMassModel:
         if damping not in SEG_DAMPING:
             raise ValueError(f"damping must be one of {', '.join(map(repr, SEG_DAMPING))}, got {damping!r}")
         self.viscous = _as_bool("viscous", viscous)
+        self.compiled = _as_bool("compiled", compiled)
+        """Run the sub-steps in the Numba kernel (`reference.compiled`), the same equations
+        to the last bit; False runs them in NumPy, the readable definition."""
+        if self.compiled:
+            from sensecpg_mj.reference import compiled as compiled_lib
+
+            if not compiled_lib.available():
+                raise ValueError(compiled_lib.MISSING)
         self.hamper_sensor = _as_bool("hamper_sensor", hamper_sensor)
         control_dt = cfg.sim.control_dt
         if dt_sub is None:
@@ -551,6 +563,9 @@ class PointMassModel:
 
     def _integrate(self) -> None:
         """Velocity Verlet over one control step, with the constraints after each sub-step."""
+        if self.compiled:
+            self._integrate_compiled()
+            return
         b, t = self.cfg.body, self.cfg.terrain
         dt = self.dt_sub
         half_dt2 = 0.5 * dt * dt
@@ -601,6 +616,43 @@ class PointMassModel:
         self._vx[...] = vx
         self._vz[...] = vz
         self._ax, self._az = ax, az
+
+    def _integrate_compiled(self) -> None:
+        """`_integrate` in the Numba kernel, in place on the state arrays."""
+        from sensecpg_mj.reference import compiled as C
+
+        b, t = self.cfg.body, self.cfg.terrain
+        par = np.zeros(C.N_PAR)
+        par[C.K_SEG], par[C.C_SEG], par[C.R_SEG] = b.k_seg, b.c_seg, b.r_seg
+        par[C.K_TS], par[C.C_TS], par[C.K_RTTS] = b.k_ts, b.c_ts, b.k_rtts
+        par[C.GRAVITY] = b.m_seg * b.g * self.gravity_scale
+        par[C.K_GRIP], par[C.C_GRIP] = b.k_grip, b.c_grip
+        par[C.ETA_DYNAMIC], par[C.ETA_STATIC], par[C.ETA_VISCOSITY] = b.eta_dynamic, b.eta_static, b.eta_viscosity
+        par[C.MASS], par[C.STEP_X], par[C.STEP_HEIGHT] = b.m_seg, t.step_x, t.step_height
+        par[C.FACE_BLOCK_Z] = b.r_seg + t.step_height - t.eps_hampered
+        par[C.FACE_GAP], par[C.STATIC_SPEED], par[C.DT] = _FACE_GAP, STATIC_SPEED, self.dt_sub
+        flags = np.zeros(C.N_FLAGS, dtype=np.bool_)
+        flags[C.AXIAL], flags[C.CEILING] = self.damping == "axial", self.ceiling
+        flags[C.FROZEN], flags[C.CONTACT] = self.grip_z == "frozen", self.contact
+        flags[C.ON_STEP], flags[C.VISCOUS] = self.on_step, self.viscous
+        self._ax = np.ascontiguousarray(self._ax, dtype=float)
+        self._az = np.ascontiguousarray(self._az, dtype=float)
+        C.integrate(
+            self._x,
+            self._z,
+            self._vx,
+            self._vz,
+            self._ax,
+            self._az,
+            np.ascontiguousarray(self.x_grip, dtype=float),
+            np.ascontiguousarray(self.z_grip, dtype=float),
+            np.ascontiguousarray(self.gripping),
+            np.ascontiguousarray(self.targets, dtype=float),
+            self._external_force,
+            par,
+            flags,
+            self.n_substeps,
+        )
 
 
 # -- stability measurement -----------------------------------------------------------------
