@@ -169,9 +169,17 @@ def _ablation_arguments(t) -> None:
 
 
 def _backend_arguments(t, d) -> None:
+    from sensecpg_mj.engine import PHYSICS
     from sensecpg_mj.training.backends import BACKENDS
 
     b = t.add_argument_group("where the episodes run (same results on either; docs/CLUSTER.md)")
+    b.add_argument(
+        "--physics",
+        choices=PHYSICS,
+        default=d.physics,
+        help="the engine: mujoco (the model of record, default) or pointmass, the paper's own point-mass "
+        "model compiled with Numba (extra: .[fast]); the final evaluation reports both",
+    )
     b.add_argument(
         "--backend",
         choices=BACKENDS,
@@ -532,6 +540,7 @@ def _train(args) -> int:
         episode_seconds=args.episode_seconds,
         eval_seconds=args.eval_seconds,
         backend=args.backend,
+        physics=args.physics,
         address=args.address,
         workers=args.workers,
         body=body or None,

@@ -38,7 +38,11 @@ from sensecpg_mj.layout import Layout
 from sensecpg_mj.runtime import IO, Runtime, observation_dict
 from sensecpg_mj.task import TaskSpec, task_spec
 
-__all__ = ["Engine", "Rollout", "Policy", "per_copy", "constant_policy"]
+__all__ = ["Engine", "Rollout", "Policy", "per_copy", "constant_policy", "PHYSICS", "make_engine"]
+
+PHYSICS = ("mujoco", "pointmass")
+"""The engines a population can run on: MuJoCo (the model of record) or the paper's own
+point-mass model, compiled (`sensecpg_mj.pointmass_engine`)."""
 
 Policy = Callable[[cpg_lib.Observation], np.ndarray]
 
@@ -366,3 +370,15 @@ class _InputRecorder:
 
     def result(self) -> dict[str, np.ndarray]:
         return {k: v[: self.n] for k, v in self.data.items()}
+
+
+def make_engine(spec: Union[TaskSpec, str], population: int, threads: int | None = None, physics: str = "mujoco"):
+    """The population engine of `physics` (`PHYSICS`): `Engine` on MuJoCo, or
+    `PointMassEngine` on the compiled point-mass model (one core)."""
+    if physics == "mujoco":
+        return Engine(spec, population, threads=threads)
+    if physics == "pointmass":
+        from sensecpg_mj.pointmass_engine import PointMassEngine
+
+        return PointMassEngine(spec, population, threads=threads)
+    raise ValueError(f"--physics must be one of {', '.join(PHYSICS)}, got {physics!r}")

@@ -333,7 +333,15 @@ class PointMassModel:
         }
 
     def step(self, action) -> None:
-        """One control step with `action` = [f_cos of every oscillator, f_sin of every oscillator]."""
+        """One control step with `action` = [f_cos of every oscillator, f_sin of every oscillator];
+        SimulationDiverged if a copy's state becomes non-finite or impossible."""
+        bad = self.advance(action)
+        if bad.any():
+            raise _diverged(self.step_count - 1, np.flatnonzero(bad))
+
+    def advance(self, action) -> np.ndarray:
+        """`step` without the raise: returns (P,) True where a copy's state became non-finite
+        or impossible in this step (the caller freezes or drops those copies)."""
         a = self._check_action(action)
         b = self.cfg.body
         a = np.clip(a, -b.f_max, b.f_max)  # Eqs. (2)-(3)
@@ -354,9 +362,7 @@ class PointMassModel:
                 | (self._z > MAX_HEIGHT + 10.0 * self.cfg.body.body_length + self.cfg.body.r_seg)
                 | (np.abs(self._x) > MAX_TRAVEL)
             )
-        bad = (~finite | impossible).any(axis=1)
-        if bad.any():
-            raise _diverged(self.step_count - 1, np.flatnonzero(bad))
+        return (~finite | impossible).any(axis=1)
 
     def run(self, policy: Callable[[dict], np.ndarray] | np.ndarray, n_steps: int, phases=None) -> dict:
         """Reset, then run `n_steps` control steps, recording k = 0..n_steps.

@@ -25,7 +25,7 @@ from typing import Callable
 import numpy as np
 
 from sensecpg_mj.controllers import make_controller
-from sensecpg_mj.engine import Engine
+from sensecpg_mj.engine import make_engine
 from sensecpg_mj.task import TaskSpec
 
 __all__ = ["LocalBackend", "RayBackend", "make_backend", "BACKENDS", "MISSING_RAY", "check_address", "ray_init"]
@@ -41,9 +41,9 @@ class LocalBackend:
 
     name = "local"
 
-    def __init__(self, spec: TaskSpec, controller_name: str, population: int, threads: int):
+    def __init__(self, spec: TaskSpec, controller_name: str, population: int, threads: int, physics: str = "mujoco"):
         self.controller = make_controller(controller_name, spec)
-        self.engine = Engine(spec, population, threads=threads)
+        self.engine = make_engine(spec, population, threads=threads, physics=physics)
         self.workers = 1
 
     def evaluate(self, thetas: np.ndarray) -> np.ndarray:
@@ -107,10 +107,10 @@ def _worker_class(ray):
     class PopulationWorker:
         """An engine for one slice of the population."""
 
-        def __init__(self, spec: dict, controller_name: str, size: int, threads: int):
+        def __init__(self, spec: dict, controller_name: str, size: int, threads: int, physics: str = "mujoco"):
             spec = TaskSpec.from_dict(spec)
             self.controller = make_controller(controller_name, spec)
-            self.engine = Engine(spec, size, threads=threads)
+            self.engine = make_engine(spec, size, threads=threads, physics=physics)
 
         def evaluate(self, thetas: np.ndarray) -> np.ndarray:
             return self.engine.run(self.controller.policy(thetas)).returns
@@ -137,6 +137,7 @@ class RayBackend:
         address: str | None = None,
         threads_per_worker: int = 1,
         log: Callable[[str], None] = lambda s: None,
+        physics: str = "mujoco",
     ):
         self.ray = ray_init(address)
         if workers is None:
@@ -147,12 +148,13 @@ class RayBackend:
         self.slices = np.array_split(np.arange(population), self.workers)
         self._args = (spec.to_dict(), controller_name)
         self._threads = threads_per_worker
+        self._physics = physics
         self._cls = _worker_class(self.ray)
         self.actors = [self._new_actor(len(s)) for s in self.slices]
         self._log = log
 
     def _new_actor(self, size: int):
-        return self._cls.options(num_cpus=self._threads).remote(*self._args, size, self._threads)
+        return self._cls.options(num_cpus=self._threads).remote(*self._args, size, self._threads, self._physics)
 
     def evaluate(self, thetas: np.ndarray) -> np.ndarray:
         thetas = np.asarray(thetas, dtype=float)
@@ -196,11 +198,12 @@ def make_backend(
     workers: int | None = None,
     address: str | None = None,
     log: Callable[[str], None] = lambda s: None,
+    physics: str = "mujoco",
 ):
     if name == "local":
         if address is not None or workers is not None:
             raise ValueError("--address and --workers go with --backend ray")
-        return LocalBackend(spec, controller_name, population, threads)
+        return LocalBackend(spec, controller_name, population, threads, physics=physics)
     if name == "ray":
-        return RayBackend(spec, controller_name, population, workers=workers, address=address, log=log)
+        return RayBackend(spec, controller_name, population, workers=workers, address=address, log=log, physics=physics)
     raise ValueError(f"unknown backend {name!r}; choose one of {', '.join(BACKENDS)}")

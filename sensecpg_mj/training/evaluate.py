@@ -18,7 +18,7 @@ import numpy as np
 
 from sensecpg_mj import model as model_lib
 from sensecpg_mj import gait
-from sensecpg_mj.engine import Engine
+from sensecpg_mj.engine import make_engine
 from sensecpg_mj.task import TaskSpec
 from sensecpg_mj.training.run import RunError, RunFolder
 
@@ -91,6 +91,11 @@ def evaluate(
         "parameters": which,
         **summary,
     }
+    if config.get("physics", "mujoco") != "mujoco":
+        # trained on the point-mass engine: the report is MuJoCo's, the model of record, and
+        # the same episode on the engine it trained on sits beside it
+        report["physics"] = config["physics"]
+        report[config["physics"]] = _episode(spec, controller, theta, threads, physics=config["physics"])[0]
     if best_sample and theta is not None and which == "mu" and run.file("best.npz").exists():
         best, best_epoch = run.load_params("best.npz")
         report["best_sample"] = {"epoch": best_epoch, **_episode(spec, controller, best, threads)[0]}
@@ -170,11 +175,14 @@ def _deepest(depth: np.ndarray) -> float | None:
     return max(0.0, float(depth.max())) if np.isfinite(depth).all() else None
 
 
-def _episode(spec: TaskSpec, controller, theta: np.ndarray, threads: int, progress: str | None = None):
-    """One episode of theta: (summary dict, record, touching); `progress` names a bar."""
+def _episode(
+    spec: TaskSpec, controller, theta: np.ndarray, threads: int, progress: str | None = None, physics: str = "mujoco"
+):
+    """One episode of theta on `physics`' engine: (summary dict, record, touching);
+    `progress` names a bar."""
     bar = _bar(progress, spec.n_control_steps, "step")
     try:
-        rollout = Engine(spec, 1, threads=threads).run(
+        rollout = make_engine(spec, 1, threads=threads, physics=physics).run(
             controller.policy(theta), record=True, progress=None if bar is None else lambda k, n: bar.update(1)
         )
     finally:

@@ -19,6 +19,7 @@ from typing import Callable
 import numpy as np
 
 from sensecpg_mj.controllers import make_controller
+from sensecpg_mj.engine import PHYSICS
 from sensecpg_mj import pgpe as pgpe_lib
 from sensecpg_mj.pgpe import PGPE
 from sensecpg_mj.task import TASK_LENGTHS, TaskSpec, task_spec
@@ -77,6 +78,8 @@ class TrainSettings:
     episode_seconds: float | None = None
     eval_seconds: float | None = None
     backend: str = "local"
+    physics: str = "mujoco"
+    """The engine the episodes run on (`engine.PHYSICS`): MuJoCo, or the compiled point-mass model."""
     address: str | None = None
     workers: int | None = None
     body: dict | None = None
@@ -147,6 +150,7 @@ def _config(s: TrainSettings, preset: Preset, spec: TaskSpec, epochs: int) -> di
         "controller": preset.controller,
         "epochs": epochs,
         "seed": s.seed,
+        "physics": s.physics,
         "eval_seconds": float(s.eval_seconds if s.eval_seconds is not None else preset.eval_seconds),
         "pgpe": {
             "pairs": s.pairs,
@@ -254,11 +258,13 @@ def resume_command(config: dict, folder: str | os.PathLike) -> str:
         words += ["--episode-seconds", value(episode)]
     if evaluation is not None:
         words += ["--eval-seconds", value(evaluation)]
+    if config.get("physics", "mujoco") != "mujoco":
+        words += ["--physics", config["physics"]]
     return " ".join(words + ["--out", pathlib.Path(folder).as_posix(), "--resume"])
 
 
 # Fields that must agree for --resume to continue a run; `epochs` may grow.
-_IDENTITY = ("preset", "task", "controller", "seed", "pgpe")
+_IDENTITY = ("preset", "task", "controller", "seed", "pgpe", "physics")
 
 
 def build(config: dict):
@@ -309,6 +315,7 @@ def train(
         workers=s.workers,
         address=s.address,
         log=log,
+        physics=config["physics"],
     )
     if s.force and not s.resume:
         run.clear()
@@ -345,6 +352,8 @@ def _checked(s: TrainSettings):
         raise ValueError(f"--threads must be a positive integer, got {s.threads!r}")
     if s.backend not in BACKENDS:
         raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {s.backend!r}")
+    if s.physics not in PHYSICS:
+        raise ValueError(f"--physics must be one of {', '.join(PHYSICS)}, got {s.physics!r}")
     check_settings(s)
     epochs = preset.epochs if s.epochs is None else s.epochs
     spec = task_spec(
@@ -387,6 +396,7 @@ def _open(s: TrainSettings, run: RunFolder, config: dict) -> tuple[dict, dict | 
     if state is not None:
         _check_resumable(run, state["epoch"], done, old["epochs"])
     old["epochs"] = max(config["epochs"], old["epochs"])
+    old.setdefault("physics", config["physics"])  # a run saved before --physics ran on MuJoCo
     old["task"] = config["task"]  # the same physics, now with its numerics written out
     return old, state
 
@@ -497,6 +507,8 @@ def _finite(returns: np.ndarray) -> tuple[np.ndarray, int]:
 def _resolved(key: str, value):
     """A saved config's task with today's resolution of its None numerics (a run saved
     before they were written out), so that it compares with a new one."""
+    if key == "physics" and value is None:  # a run saved before the point-mass engine: MuJoCo
+        return "mujoco"
     if key == "task" and isinstance(value, dict):
         try:
             return TaskSpec.from_dict(value).to_dict()
