@@ -40,6 +40,7 @@ import numpy as np
 
 from sensecpg_mj import waves
 from sensecpg_mj.engine import Engine
+from sensecpg_mj.reference import compiled
 from sensecpg_mj.task import task_spec
 
 __all__ = ["measure", "main", "DEFAULT_SEGMENTS"]
@@ -204,6 +205,42 @@ def training_epochs(epochs: int = 3, threads: int = 2, seed: int = 0, log=print,
     }
 
 
+def pointmass_speed(n: int, seconds: float, population: int, repeat: int, seed: int = 0) -> dict:
+    """Simulated seconds per wall second on one core of the compiled point-mass engine, in
+    the batch runs' feedback gait (the waves with random linear feedback), the fastest of
+    `repeat` episodes of the whole population."""
+    from sensecpg_mj.pointmass_engine import PointMassEngine
+
+    spec = task_spec("crawl", n_segments=n, time_limit=seconds)
+    eng = PointMassEngine(spec, population)
+    phases = np.stack([waves.travelling_wave(spec.config.body, lag=lag) for lag in np.linspace(0.3, 1.5, population)])
+    policy = _policy(spec, population, seed)
+    eng.run(policy, phases=phases, n_steps=2)  # compiles the kernel (or loads it from Numba's cache)
+    wall = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        rollout = eng.run(policy, phases=phases)
+        wall = min(wall, time.perf_counter() - t0)
+    return {
+        "engine": "pointmass",
+        "N": n,
+        "timestep": eng.model.dt_sub,
+        "sim_per_wall": population * seconds / wall,
+        "population": population,
+        "episode_seconds": seconds,
+        "diverged": int(rollout.diverged.sum()),
+    }
+
+
+def _exponent(rows: list[dict], key: str = "sim_per_wall", n_key: str = "N") -> dict | None:
+    """Cost per simulated second ~ N^p between the smallest and the largest N of `rows`."""
+    if len(rows) < 2:
+        return None
+    ns = [r[n_key] for r in rows]
+    lo, hi = rows[int(np.argmin(ns))], rows[int(np.argmax(ns))]
+    return {"from": lo[n_key], "to": hi[n_key], "p": math.log(lo[key] / hi[key]) / math.log(hi[n_key] / lo[n_key])}
+
+
 def measure(
     segments=DEFAULT_SEGMENTS,
     population: int = 20,
@@ -214,8 +251,9 @@ def measure(
     seed: int = 0,
     log=print,
     sim: dict | None = None,
+    pointmass: bool = True,
 ) -> dict:
-    rows = []
+    rows, engines = [], []
     log(
         f"{'N':>3} {'timestep':>8} {'steps/s':>9} {'sim/wall':>9} {'(feedback)':>10} {'episodes':>8} "
         f"{'batch_s':>8} {'floor_s':>8} {'ratio':>6}"
@@ -240,6 +278,20 @@ def measure(
             **over,
         }
         rows.append(row)
+        engines.append(
+            {
+                "engine": "mujoco",
+                "N": n,
+                "timestep": row["timestep"],
+                # the engine's batch with its CPG and policy, per core (its threads share the work)
+                "sim_per_wall": population * bs / (row["batch_s"] * min(threads, population)),
+                "sim_per_wall_physics": row["sim_per_wall_feedback"],
+                "batch_s": row["batch_s"],
+                "floor_s": row["floor_s"],
+            }
+        )
+        if pointmass:
+            engines.append(pointmass_speed(n, bs, population, repeat, seed))
         log(
             f"{n:>3} {row['timestep']:>8.4f} {row['steps_per_s']:>9.0f} {row['sim_per_wall']:>9.2f} "
             f"{row['sim_per_wall_feedback']:>10.2f} {population:>3}x{bs:<4g} {row['batch_s']:>8.2f} "
@@ -247,9 +299,16 @@ def measure(
         )
     result = {
         "bench": rows,
+        "engines": engines,
         "sim": sim or {},
         "machine": _machine_facts(),
     }
+    result["engine_cost_exponents"] = {
+        name: _exponent([e for e in engines if e["engine"] == name]) for name in ("mujoco", "pointmass")
+    }
+    for e in engines:
+        rate = f"{e['sim_per_wall']:8.2f} sim s / wall s on one core"
+        log(f"{e['engine']:>9} N={e['N']:<3} timestep {e['timestep']:.6f} s: {rate}")
     ns = [r["segments"] for r in rows]
     if len(ns) >= 2:
         lo, hi = rows[int(np.argmin(ns))], rows[int(np.argmax(ns))]
@@ -366,6 +425,7 @@ def main(argv: list[str] | None = None) -> int:
             args.batch_seconds,
             args.seed,
             sim=sim,
+            pointmass=compiled.available(),
         )
     result["date"] = datetime.date.today().isoformat()
     result["command"] = " ".join(["python -m sensecpg_mj.bench", *(argv if argv is not None else sys.argv[1:])])

@@ -62,6 +62,42 @@ def _bench(d: dict) -> list[str]:
     return out
 
 
+def _engines(d: dict) -> list[str]:
+    """The two engines side by side: MuJoCo's batch and the compiled point-mass model, each
+    with its CPG and policy in the loop, per core."""
+    rows = d.get("engines") or []
+    if not rows:
+        return []
+    out = [
+        "## The two engines",
+        "",
+        "Simulated seconds per wall second on one core, in the feedback gait of the batch runs above, with the "
+        "CPG and the policy in the loop: MuJoCo's population engine (its batch's rate over its threads) and the "
+        "point-mass engine (`--physics pointmass`, the paper's own model compiled with Numba, explicit "
+        "sub-steps).",
+        "",
+        "| N | MuJoCo timestep (s) | MuJoCo | point-mass sub-step (s) | point-mass | point-mass / MuJoCo |",
+        "|---|---|---|---|---|---|",
+    ]
+    by = {(r["engine"], r["N"]): r for r in rows}
+    for n in sorted({r["N"] for r in rows}):
+        mj, pm = by.get(("mujoco", n)), by.get(("pointmass", n))
+        cells = [
+            f"{mj['timestep']:g}" if mj else "-",
+            f"{mj['sim_per_wall']:.2f}" if mj else "-",
+            f"{pm['timestep']:g}" if pm else "-",
+            f"{pm['sim_per_wall']:.2f}" if pm else "-",
+            f"{pm['sim_per_wall'] / mj['sim_per_wall']:.2f}" if mj and pm else "-",
+        ]
+        out.append(f"| {n} | " + " | ".join(cells) + " |")
+    exps = {k: v for k, v in (d.get("engine_cost_exponents") or {}).items() if v}
+    if exps:
+        parts = [f"{k} N^{v['p']:.2f}" for k, v in exps.items()]
+        lo, hi = next(iter(exps.values()))["from"], next(iter(exps.values()))["to"]
+        out += ["", f"Cost of a simulated second between N = {lo} and {hi}: " + ", ".join(parts) + "."]
+    return out
+
+
 def _training(d: dict) -> list[str]:
     out = [
         "## Training epochs against their floor",
@@ -100,7 +136,10 @@ def render_page(root: pathlib.Path) -> str:
         if not path.exists():
             continue
         found = True
-        lines += ["", *RENDERERS[key](json.loads(path.read_text()))]
+        data = json.loads(path.read_text())
+        lines += ["", *RENDERERS[key](data)]
+        if key == "bench" and data.get("engines"):
+            lines += ["", *_engines(data)]
     if not found:
         raise FileNotFoundError(
             f"no benchmark JSON under {root}: run `python -m sensecpg_mj.bench --json-out {SOURCES['bench']}` first"

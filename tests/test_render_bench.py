@@ -7,6 +7,7 @@ import pytest
 
 from sensecpg_mj import bench, engine, render, stability, waves
 from sensecpg_mj.model import GRIPPING_RGBA
+from sensecpg_mj.reference import compiled
 from sensecpg_mj.suite import task_spec
 
 
@@ -99,6 +100,13 @@ def test_bench_runs_and_ends_with_json(capsys):
         assert r["steps_per_s"] > 0 and r["floor_s"] > 0 and r["batch_s"] > 0 and r["timestep"] == 0.002
         assert 0 < r["grip_fraction"] < 1, "the benchmark must measure a gait with grips"
     assert "p" in result["cost_exponent"]
+    # one entry per engine and N, with the fields the performance page and the budget read
+    engines = {(e["engine"], e["N"]): e for e in result["engines"]}
+    kinds = ("mujoco", "pointmass") if compiled.available() else ("mujoco",)
+    assert set(engines) == {(k, n) for k in kinds for n in (5, 6)}
+    for e in engines.values():
+        assert e["sim_per_wall"] > 0 and e["timestep"] > 0
+    assert all("batch_s" in engines["mujoco", n] and "floor_s" in engines["mujoco", n] for n in (5, 6))
     with pytest.raises(SystemExit):
         bench.main(["--segments", "2"])
     with pytest.raises(SystemExit):
@@ -134,5 +142,7 @@ def test_the_performance_page_is_generated_from_the_benchmarks_json(tmp_path, ca
     assert performance.main(["--root", str(tmp_path)]) == 0
     page = (tmp_path / "docs" / "performance.md").read_text()
     assert data["date"] in page and "| 5 |" in page and "| 6 |" in page and "N^" in page
+    if compiled.available():
+        assert "## The two engines" in page and "pointmass N^" in page
     with pytest.raises(SystemExit):  # nothing measured yet: a clear error
         performance.main(["--root", str(tmp_path / "empty")])
