@@ -131,3 +131,13 @@ def test_pgpe_learns_on_the_point_mass_engine(tmp_path):
     with open(run.file("metrics.csv")) as f:
         mean = [float(r["mean"]) for r in csv.DictReader(f)]
     assert np.mean(mean[-5:]) > 3 * max(np.mean(mean[:5]), 0.01)
+
+
+@pytest.mark.slow
+def test_the_engines_agree_at_several_sizes():
+    """`validate --sizes` at N = 5 and 20 for 5 s: open-loop waves and random feedback, every
+    ratio within RATIO_BOUNDS (the 40 and 80 rows are the command's, minutes)."""
+    from sensecpg_mj import validate
+
+    rows = validate.sizes(5.0, segments=(5, 20), log=lambda s: None)
+    assert len(rows) == 6 and all(r["ok"] for r in rows), rows
