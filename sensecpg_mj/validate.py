@@ -504,17 +504,19 @@ CLOSED_LOOP_RUNS = (
     "results-v0.2/crawl-sense/seed0",
     "results-v0.2/crawl-local/seed0",
     "results-v0.2/crawl-kuramoto/seed0",
-    "results/step-sense/seed0",
-    "results/step-local/seed0",
-    "results/step-kuramoto/seed0",
+    "results-v0.2/step-sense/seed0",
+    "results-v0.2/step-local/seed0",
+    "results-v0.2/step-kuramoto/seed0",
     "results-v0.2/condition-a/seed0",
     "results-v0.2/condition-b/seed0",
     "results-v0.2/ground/seed0",
 )
 """The trained controllers of the closed-loop gate: SenseCPG, LocalSenseCPG and Kuramoto on
-`crawl` and `climb_step`, and SenseCPG on the bodies A, B and the ground. The step
-controllers were trained on sensecpg-mj 0.1 (superseded); they are controllers of Table 1's
-body on the step all the same, which is what the gate needs."""
+`crawl` and `climb_step`, and SenseCPG on the bodies A, B and the ground, each trained on
+the fixed model (the step's on 0.2.1, whose edge follows Eq. 14). Controllers trained on 0.1
+are no test of it: tuned to 0.1's sensors, 0.1's `step-sense` seed 0 switches on its grips so
+hard that the two models' bodies part by 5 mm within 0.02 to 2.5 s of most starts, with
+0.1's 3-D grip spring or with today's (ratio 2.2 either way)."""
 
 GRIP_DUTY_BOUND = 0.1
 """Closed loop: each segment's fraction of the time gripping may differ by this much."""
