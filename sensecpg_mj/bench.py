@@ -89,6 +89,8 @@ def physics_speed(
     assert ctrl.shape[1] == mujoco.mj_stateSize(m, int(spec_bits))
     control = np.repeat(ctrl, n_sub, axis=0)[None]
     batch = mujoco.batch.Batch(m, 1, 1)
+    flags = batch.expand("opt.disableflags")
+    flags[:] = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # as the engine's substeps run
     wall = math.inf
     for _ in range(repeat):
         batch.reset()

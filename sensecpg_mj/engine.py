@@ -51,6 +51,11 @@ Policy = Callable[[cpg_lib.Observation], np.ndarray]
 # step that led there), as the paper's simulator reads them, rather than the start of the
 # last substep.
 _SENSED = int(mujoco.mjtStage.mjSTAGE_ACC)
+# The substeps run with MuJoCo's sensors disabled, and the forward pass at t_k computes them:
+# the CPG reads them only there, and no sensor feeds back into the dynamics, so the states are
+# bit for bit the same (tests/test_engine.py) while the accelerometers' and force sensors'
+# post-constraint pass runs once a control step instead of once a substep.
+_SENSORS_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
 class _Stopped(Exception):
@@ -122,6 +127,17 @@ class _Group:
         self.io = IO.from_batch(self.batch)
         self.runtime = Runtime(engine.spec, engine.layout, self.n, copies=copies)
         self.cpg = self.runtime.cpg
+        self._flags = self.batch.expand("opt.disableflags")  # this batch's own, per simulation
+        self._base_flags = self._flags.copy()
+
+    def advance(self, ids, nstep: int) -> None:
+        """One control step of physics for `ids` (None: all), then the sensors at t_k."""
+        self._flags[:] = self._base_flags | _SENSORS_OFF
+        try:
+            self.batch.step(ids, nstep=nstep)
+        finally:
+            self._flags[:] = self._base_flags
+        self.batch.forward(ids, stage=_SENSED)
 
     def reset(self, phases: np.ndarray | None) -> cpg_lib.Observation:
         self.batch.reset()
@@ -261,7 +277,7 @@ class Engine:
             runtime.act(io, action)
             if inputs is not None:
                 inputs.add(k)
-            g.batch.step(ids, nstep=self._n_sub, stage=_SENSED)
+            g.advance(ids, self._n_sub)
             step = runtime.settle(io)
             obs = step.observation
             diverged_at[step.diverged] = k
@@ -292,6 +308,8 @@ class Engine:
             self._replay_batch = mujoco.batch.Batch(self.model, self.population, self.threads)
         batch = self._replay_batch
         batch.reset()
+        flags = batch.expand("opt.disableflags")
+        flags[:] = flags | _SENSORS_OFF  # the bare physics: reading the sensors is the controller's work
         ctrl_io, eq_io, mocap_io = batch.bind("ctrl"), batch.bind("eq_active"), batch.bind("mocap_pos")
         ctrl, eq, mocap = inputs["ctrl"], inputs["eq_active"], inputs["mocap_pos"]
         for k in range(ctrl.shape[0]):
