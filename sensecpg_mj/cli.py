@@ -666,6 +666,17 @@ def _reproduce(args) -> int:
         stuck = [f"{i.preset} seed {i.seed}" for i in items if plan_lib.cannot_continue(i, args.results)]
         if stuck:
             print(f"cannot continue (trained epochs, no checkpoint.npz; projected from epoch 0): {', '.join(stuck)}")
+        fast = plan_lib.fast_path(items)
+        if fast:
+            print(
+                f"\nthe many-segment runs' whole budget on each engine, on {fast[0]['cores']} cores, from "
+                f"{plan_lib.BENCH_JSON} ({fast[0]['measured']}): epochs x 2 K episodes / sim s per wall s"
+            )
+            for r in fast:
+                print(
+                    f"  {r['preset']} seed {r['seed']}, {r['engine']:<9}: {r['seconds_per_epoch']:7.0f} s an epoch "
+                    f"on one core, {r['hours']:7.1f} h for {r['epochs']} epochs"
+                )
         stopped = plan_lib.stopped_runs(items, args.results)
         if stopped:
             print("\nstopped mid-way, outside this plan (each continues with its command):")

@@ -646,3 +646,20 @@ def test_a_step_run_recorded_before_the_steps_edge_fix_is_superseded_and_a_flat_
     assert not superseded(config("0.2.0", "flat"))
     assert not superseded(config("0.2.0", "ceiling"))
     assert superseded(config("0.1.0", "flat"))
+
+
+def test_the_fast_path_projects_the_many_segment_budget_from_the_benchmark(tmp_path):
+    """reproduce --list: 2000 epochs of 20 x 100 s at the benchmark's measured rate of each
+    engine, over the cores; the 5-segment presets and the RL baselines are not projected."""
+    from sensecpg_mj.reproduction import plan as plan_lib
+
+    bench = tmp_path / "bench.json"
+    rows = [{"engine": "mujoco", "N": 40, "sim_per_wall": 8.0}, {"engine": "pointmass", "N": 40, "sim_per_wall": 20.0}]
+    bench.write_text(json.dumps({"date": "2026-12-22", "engines": rows}))
+    items = plan_lib.plan(seeds=[0], many_seeds=[0], baseline_seeds=[0])
+    out = plan_lib.fast_path(items, bench, cores=2)
+    assert {(r["preset"], r["engine"]) for r in out} == {("crawl40-sense", "mujoco"), ("crawl40-sense", "pointmass")}
+    pm = next(r for r in out if r["engine"] == "pointmass")
+    assert pm["seconds_per_epoch"] == pytest.approx(20 * 100.0 / 20.0)
+    assert pm["hours"] == pytest.approx(2000 * 100.0 / 2 / 3600)
+    assert plan_lib.fast_path(items, tmp_path / "missing.json") == []

@@ -264,3 +264,53 @@ def run_plan(
             f"  {run.path}: {report['displacement_m']:+.3f} m in {report['seconds']:g} s, "
             f"{report['gait_frequency_hz']:.3f} Hz, {report['gait_type']}"
         )
+
+
+BENCH_JSON = pathlib.Path("docs/measurements/bench.json")
+"""The benchmark's JSON that `fast_path` projects from (`python -m sensecpg_mj.bench`)."""
+
+
+def fast_path(items: Iterable[Item], bench_json: pathlib.Path = BENCH_JSON, cores: int | None = None) -> list[dict]:
+    """Each many-segment item's whole budget on each engine, projected from the benchmark's
+    measured simulated seconds per wall second on one core (its `engines` entries at the
+    item's N): an epoch's 2 K episodes of the task's length, over `cores` cores (default:
+    this machine's). [] when the benchmark has no entries at those sizes."""
+    import json
+    import os
+
+    from sensecpg_mj.pgpe import PAIRS
+    from sensecpg_mj.task import task_spec
+    from sensecpg_mj.training.presets import PRESETS
+
+    if not pathlib.Path(bench_json).exists():
+        return []
+    data = json.loads(pathlib.Path(bench_json).read_text())
+    rates = {(e["engine"], e["N"]): e for e in data.get("engines", [])}
+    cores = cores or os.cpu_count() or 1
+    out = []
+    for item in items:
+        if item.preset not in PRESETS:  # an RL baseline
+            continue
+        spec = task_spec(PRESETS[item.preset].task)
+        n = spec.config.body.n_segments
+        if n < 40:
+            continue
+        for engine in ("mujoco", "pointmass"):
+            e = rates.get((engine, n))
+            if e is None:
+                continue
+            epoch_s = 2 * PAIRS * spec.time_limit / e["sim_per_wall"]  # one core
+            out.append(
+                {
+                    "preset": item.preset,
+                    "seed": item.seed,
+                    "engine": engine,
+                    "N": n,
+                    "epochs": item.epochs,
+                    "seconds_per_epoch": epoch_s,
+                    "hours": item.epochs * epoch_s / cores / 3600,
+                    "cores": cores,
+                    "measured": data.get("date"),
+                }
+            )
+    return out
