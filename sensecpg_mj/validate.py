@@ -510,11 +510,12 @@ CLOSED_LOOP_RUNS = (
     "results-v0.2/condition-a/seed0",
     "results-v0.2/condition-b/seed0",
     "results-v0.2/ground/seed0",
+    "results-v0.2/ceiling/seed0",
 )
 """The trained controllers of the closed-loop gate: SenseCPG, LocalSenseCPG and Kuramoto on
-`crawl` and `climb_step`, and SenseCPG on the bodies A, B and the ground, each trained on
-the fixed model (the step's on 0.2.1, whose edge follows Eq. 14). Controllers trained on 0.1
-are no test of it: tuned to 0.1's sensors, 0.1's `step-sense` seed 0 switches on its grips so
+`crawl` and `climb_step`, and SenseCPG on the bodies A, B, the ground and the ceiling (whose
+gripper tensions point the other way), each trained on the fixed model (the step's on 0.2.1,
+whose edge follows Eq. 14). Controllers trained on 0.1 are no test of it: tuned to 0.1's sensors, 0.1's `step-sense` seed 0 switches on its grips so
 hard that the two models' bodies part by 5 mm within 0.02 to 2.5 s of most starts, with
 0.1's 3-D grip spring or with today's (ratio 2.2 either way)."""
 

@@ -51,9 +51,14 @@ def _cell(d: dict | None) -> str:
     if d is None:
         return "-"
     if d.get("displacement_m") is None:
+        if d["last_mean"] is None:
+            return f"training: epoch 0 of {d['planned']}"
         return f"training: epoch {d['epochs']} of {d['planned']}, mean reward {d['last_mean']:.3f} m"
     freq = d.get("gait_frequency_hz")
     extra = ", fell" if d.get("fell") else ""
+    if d.get("climbed_step"):
+        extra += ", climbed the step"
+    extra += f" ({d['epochs']} epochs)"
     return (
         f"{d['displacement_m']:.3f} m in {d['seconds']:g} s, {d['gait_type']}"
         + (f", {freq:.3f} Hz" if freq else "")
