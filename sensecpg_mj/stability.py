@@ -96,17 +96,18 @@ def check(
     }
 
 
-def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2) -> dict:
+def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2, n_segments: int | None = None) -> dict:
     """Displacement of the four waves at each timestep, and the relative error against
     the finest timestep (the error is divided by max(|reference|, 5 cm)), with the
     body's default contacts throughout."""
     timesteps = sorted(timesteps, reverse=True)
     # the contacts stay the body's default (at its default timestep) at every timestep, so
     # the error is the integrator's alone
-    tc = task_spec(task).config.contact_timeconst
+    tc = task_spec(task, n_segments=n_segments).config.contact_timeconst
     out = {}
     for dt in timesteps:
-        spec = task_spec(task, time_limit=seconds, sim={"timestep": dt, "contact_timeconst": tc})
+        sim = {"timestep": dt, "contact_timeconst": tc}
+        spec = task_spec(task, time_limit=seconds, sim=sim, n_segments=n_segments)
         phases = np.stack([waves.travelling_wave(spec.config.body, lag=lag) for lag in WAVE_LAGS])
         r = Engine(spec, len(WAVE_LAGS), threads=threads).run(np.zeros(spec.action_size), phases=phases)
         out[dt] = r.returns
@@ -122,7 +123,7 @@ def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2) -
                 "rel_error": [round(float(x), 3) for x in err],
             }
         )
-    return {"task": task, "lags": list(WAVE_LAGS), "rows": rows}
+    return {"task": task, "segments": spec.config.body.n_segments, "lags": list(WAVE_LAGS), "rows": rows}
 
 
 def _strict_json(x) -> str:
@@ -190,7 +191,7 @@ def _main_accuracy(args, bodies: list[str], timesteps: list[float]) -> int:
         f"  | relative error"
     )
     for name in bodies:
-        acc = accuracy(BODIES[name], timesteps, threads=args.threads)
+        acc = accuracy(BODIES[name], timesteps, threads=args.threads, n_segments=args.segments)
         acc["body"] = name
         out.append(acc)
         for row in acc["rows"]:
