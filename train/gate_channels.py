@@ -1,0 +1,79 @@
+"""A closed-loop gate row channel by channel: each sensor's mean and 10th/90th percentiles in
+MuJoCo and in the point-mass model over the gate's starts, each difference as a fraction of
+its group's RMS in the reference (the gate's measure, `validate.closed_loop_compare`), and the
+displacement and grip duty of every start. `--timestep` runs MuJoCo at another physics step,
+to tell a discretization error from a model difference.
+
+    python train/gate_channels.py results-v0.2/ground/seed0
+    python train/gate_channels.py results-v0.2/ground/seed0 --timestep 0.00025
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import numpy as np
+
+from sensecpg_mj import validate
+from sensecpg_mj.controllers import make_controller
+from sensecpg_mj.engine import Engine
+from sensecpg_mj.pointmass_engine import PointMassEngine
+from sensecpg_mj.training.evaluate import evaluation_spec, final_mu
+from sensecpg_mj.training.run import RunFolder
+
+
+def _quiet(rec, starts):
+    settle = validate.SENSOR_SETTLE_STEPS
+    q = [
+        ~(validate._settling(rec["touching"][:, c], settle) | validate._settling(rec["gripping"][:, c], settle))
+        for c in range(starts)
+    ]
+    return np.stack(q, axis=1).reshape(-1)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run")
+    p.add_argument("--seconds", type=float, default=validate.CLOSED_LOOP_SECONDS)
+    p.add_argument("--timestep", type=float, default=None, help="MuJoCo's physics step, s (default: the run's)")
+    args = p.parse_args(argv)
+    starts = validate.CLOSED_LOOP_STARTS
+    run = RunFolder(args.run)
+    config = run.read_config()
+    spec = evaluation_spec(config, args.seconds)
+    policy = make_controller(config["controller"], spec).policy(np.repeat(final_mu(run)[0][None], starts, axis=0))
+    phases = validate._starts(spec, starts)
+    mj_spec = spec
+    if args.timestep:
+        mj_spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim={"timestep": args.timestep}))
+    mj = Engine(mj_spec, starts, threads=1).run(policy, record=True, phases=phases).record
+    ref = PointMassEngine(spec, starts).run(policy, record=True, phases=phases).record
+    names = spec.sensor_names
+    a, b = (r["mechanosensors"].reshape(-1, len(names)) for r in (mj, ref))
+    qa, qb = _quiet(mj, starts), _quiet(ref, starts)
+    print(f"{args.run}: MuJoCo at {mj_spec.config.timestep:g} s against the point-mass model, {starts} starts")
+    head = f"{'channel':<8} {'mean mj':>8} {'mean ref':>8} {'diff':>6}   "
+    print(head + f"{'p10, p90 mj':>18} {'p10, p90 ref':>18} {'diff':>6}")
+    for idx in validate._sensor_groups(names).values():
+        scale = max(float(np.sqrt(np.mean(b[:, idx] ** 2))), 1e-12)
+        for i in idx:
+            pa, pb = np.percentile(a[qa, i], [10, 90]), np.percentile(b[qb, i], [10, 90])
+            ma, mb = a[:, i].mean(), b[:, i].mean()
+            print(
+                f"{names[i]:<8} {ma:+8.3f} {mb:+8.3f} {abs(ma - mb) / scale:6.3f}"
+                f"   {pa[0]:+8.3f} {pa[1]:+8.3f} {pb[0]:+8.3f} {pb[1]:+8.3f} {np.abs(pa - pb).max() / scale:6.3f}"
+            )
+    np.set_printoptions(precision=3, suppress=True, linewidth=160)
+    print("displacement per start, MuJoCo:   ", mj["middle_x"][-1] - mj["middle_x"][0])
+    print("displacement per start, reference:", ref["middle_x"][-1] - ref["middle_x"][0])
+    print(
+        "grip duty per segment, MuJoCo / reference:",
+        mj["gripping"].mean(axis=(0, 1)),
+        ref["gripping"].mean(axis=(0, 1)),
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
