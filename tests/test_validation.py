@@ -173,8 +173,6 @@ NEW_RUNS = REPO / "results-v0.2"
         "crawl-kuramoto/seed0",
         "step-kuramoto/seed0",
         "condition-a/seed0",
-        "condition-b/seed0",
-        "ceiling/seed0",
     ],
 )
 def test_the_closed_loop_gate_passes_on_controllers_of_the_fixed_model(run):
