@@ -669,7 +669,8 @@ def _reproduce(args) -> int:
         fast = plan_lib.fast_path(items)
         if fast:
             print(
-                f"\nthe many-segment runs' whole budget on each engine, on {fast[0]['cores']} cores, from "
+                f"\nthe many-segment runs' whole budget on each engine, on {fast[0]['cores']} cores (the population "
+                f"split over them, as --backend ray --workers {fast[0]['cores']} does), from "
                 f"{plan_lib.BENCH_JSON} ({fast[0]['measured']}): epochs x 2 K episodes / sim s per wall s"
             )
             for r in fast:

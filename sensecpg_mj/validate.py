@@ -515,9 +515,10 @@ CLOSED_LOOP_RUNS = (
 """The trained controllers of the closed-loop gate: SenseCPG, LocalSenseCPG and Kuramoto on
 `crawl` and `climb_step`, and SenseCPG on the bodies A, B, the ground and the ceiling (whose
 gripper tensions point the other way), each trained on the fixed model (the step's on 0.2.1,
-whose edge follows Eq. 14). Controllers trained on 0.1 are no test of it: tuned to 0.1's sensors, 0.1's `step-sense` seed 0 switches on its grips so
-hard that the two models' bodies part by 5 mm within 0.02 to 2.5 s of most starts, with
-0.1's 3-D grip spring or with today's (ratio 2.2 either way)."""
+whose edge follows Eq. 14). Controllers trained on 0.1 are no test of it: tuned to 0.1's
+sensors, 0.1's `step-sense` seed 0 switches on its grips so hard that the two models' bodies
+part by 5 mm within 0.02 to 2.5 s of most starts, with 0.1's 3-D grip spring or with today's
+(ratio 2.2 either way)."""
 
 GRIP_DUTY_BOUND = 0.1
 """Closed loop: each segment's fraction of the time gripping may differ by this much."""
