@@ -94,6 +94,17 @@ class Rollout:
         return self.fell_at >= 0
 
 
+def population_phases(phases, population: int, n_osc: int) -> np.ndarray | None:
+    """Initial phases, (n_osc,) or (population, n_osc), as a (population, n_osc) view; None
+    keeps the task's own. Shared by both engines."""
+    if phases is None:
+        return None
+    phases = np.asarray(phases, dtype=float)
+    if phases.shape not in ((n_osc,), (population, n_osc)):
+        raise ValueError(f"phases must have shape ({n_osc},) or ({population}, {n_osc}), got {phases.shape}")
+    return np.broadcast_to(phases, (population, n_osc))
+
+
 def constant_policy(actions: np.ndarray) -> Policy:
     """A policy that gives copy i the actions[i] at every step; actions is (P, A)."""
     actions = np.asarray(actions, dtype=float)
@@ -190,13 +201,7 @@ class Engine:
         return [g.reset(phases) for g in self.groups]
 
     def _phases(self, phases):
-        if phases is None:
-            return None
-        phases = np.asarray(phases, dtype=float)
-        n_osc = self.spec.config.body.n_oscillators
-        if phases.shape not in ((n_osc,), (self.population, n_osc)):
-            raise ValueError(f"phases must have shape ({n_osc},) or ({self.population}, {n_osc}), got {phases.shape}")
-        return np.broadcast_to(phases, (self.population, n_osc))
+        return population_phases(phases, self.population, self.spec.config.body.n_oscillators)
 
     def run(
         self,

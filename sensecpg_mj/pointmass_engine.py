@@ -22,7 +22,7 @@ from typing import Callable, Union
 import numpy as np
 
 from sensecpg_mj import cpg as cpg_lib
-from sensecpg_mj.engine import Policy, Rollout, constant_policy
+from sensecpg_mj.engine import Policy, Rollout, constant_policy, population_phases
 from sensecpg_mj.reference import PointMassModel
 from sensecpg_mj.task import TaskSpec, fall_penalty, task_spec
 
@@ -53,13 +53,7 @@ class PointMassEngine:
         pass
 
     def _phases(self, phases):
-        if phases is None:
-            return None
-        phases = np.asarray(phases, dtype=float)
-        n_osc = self.spec.config.body.n_oscillators
-        if phases.shape not in ((n_osc,), (self.population, n_osc)):
-            raise ValueError(f"phases must have shape ({n_osc},) or ({self.population}, {n_osc}), got {phases.shape}")
-        return np.broadcast_to(phases, (self.population, n_osc))
+        return population_phases(phases, self.population, self.spec.config.body.n_oscillators)
 
     def _observation(self) -> cpg_lib.Observation:
         o = self.model.observe()
