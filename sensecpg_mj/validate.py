@@ -758,8 +758,8 @@ def sizes(seconds: float = 10.0, segments=SIZES, log=print) -> list[dict]:
     SIZE_LAGS, and a closed loop with the benchmark's random linear feedback from the
     sensors (SIZE_FEEDBACK_COPIES copies, waves of lags 0.3 to 1.5), each a displacement
     ratio within RATIO_BOUNDS. A random-feedback body is chaotic, so its copies part one by
-    one; their mean is what the two engines must share (measured: within 4.2 % open loop at
-    every size, 0.82 to 1.13 closed loop with 4 copies)."""
+    one; their mean is what the two engines must share (`docs/measurements/validate_sizes.txt`:
+    within 4.2 % open loop at every size, 0.90 to 1.10 closed loop)."""
     from sensecpg_mj import bench
     from sensecpg_mj.pointmass_engine import PointMassEngine
 

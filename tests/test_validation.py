@@ -200,10 +200,11 @@ def test_the_open_loop_wave_meets_the_step_alike_in_both_models(wave):
     top over the edge between 2 and 5 s, is pulled back off it, and presses on the face
     again. Both models follow that path: every segment within 1 cm in 95 % of the control
     steps (the soft contact's landings and the reference's instant ones part the bodies by up
-    to 2 cm for a few steps of a fast swing; the median is 0.7 mm), the head above 10 cm
+    to 2 cm for a few steps of a fast swing; the median is 0.7 mm: `python
+    train/step_wave.py`), the head above 10 cm
     over the same steps within 5, and the middle segment's displacement within RATIO_BOUNDS.
     (Before 0.2.1 MuJoCo blocked a centre up to the top's height, and its head went on over
-    the top: 0.51 m against the reference's 0.36 m.)"""
+    the top: farthest x 0.512 m against the reference's 0.359 m.)"""
     from sensecpg_mj.engine import Engine
     from sensecpg_mj.reference import PointMassModel
     from sensecpg_mj.task import task_spec
