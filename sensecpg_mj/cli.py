@@ -99,7 +99,11 @@ def _train_parser(sub, d) -> None:
         "Ctrl-C stops after saving; --resume continues exactly.",
     )
     t.add_argument("experiment", metavar="EXPERIMENT", help=f"one of: {', '.join(PRESETS)}")
-    t.add_argument("--epochs", type=_positive_int, help="epochs in all (default: the paper's, see `sensecpg list`)")
+    t.add_argument(
+        "--epochs",
+        type=_positive_int,
+        help="epochs in all (default: the paper's, see `sensecpg list`; with --resume, the run's own plan)",
+    )
     t.add_argument(
         "--pairs",
         type=_positive_int,
@@ -109,7 +113,11 @@ def _train_parser(sub, d) -> None:
     t.add_argument("--seed", type=_nonneg_int, default=d.seed, help=f"seed of PGPE's sampling (default {d.seed})")
     t.add_argument("--out", help="run folder (default runs/EXPERIMENT/seedSEED)")
     t.add_argument("--threads", type=_positive_int, help=f"simulation threads (default: all CPUs, {os.cpu_count()})")
-    t.add_argument("--resume", action="store_true", help="continue the run in the folder from its checkpoint")
+    t.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in the folder from its checkpoint, to its planned epochs (or --epochs)",
+    )
     t.add_argument("--force", action="store_true", help="overwrite a run that is already in the folder")
     t.add_argument("--video", action="store_true", help="also write video.mp4 of the evaluation episode")
     t.add_argument(

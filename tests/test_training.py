@@ -67,6 +67,21 @@ def test_resume_gives_the_same_metrics_as_an_uninterrupted_run(tmp_path):
     assert a["epoch"] == b["epoch"] == 4
 
 
+def test_resume_keeps_the_runs_own_plan_unless_epochs_changes_it(tmp_path):
+    """A run planned for 2 epochs resumes to its 2, not to the preset's 500; --epochs
+    changes the plan, but never below the epochs trained."""
+    out = tmp_path / "run"
+    train(TrainSettings("crawl-sense", epochs=2, out=str(out), **SMALL), progress=False)
+    train(TrainSettings("crawl-sense", out=str(out), resume=True, **SMALL), progress=False)
+    assert len(metrics(out)) == 2
+    assert json.loads((out / "config.json").read_text())["epochs"] == 2
+    with pytest.raises(trainer.RunError, match=r"has trained 2 epochs already; give --epochs 2 or more"):
+        train(TrainSettings("crawl-sense", epochs=1, out=str(out), resume=True, **SMALL), progress=False)
+    train(TrainSettings("crawl-sense", epochs=3, out=str(out), resume=True, **SMALL), progress=False)
+    assert len(metrics(out)) == 3
+    assert json.loads((out / "config.json").read_text())["epochs"] == 3
+
+
 def test_ctrl_c_saves_and_resume_finishes_identically(tmp_path, ctrl_c_in_call):
     out = tmp_path / "run"
     ctrl_c_in_call(3)

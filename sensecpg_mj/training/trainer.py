@@ -263,7 +263,7 @@ def resume_command(config: dict, folder: str | os.PathLike) -> str:
     return " ".join(words + ["--out", pathlib.Path(folder).as_posix(), "--resume"])
 
 
-# Fields that must agree for --resume to continue a run; `epochs` may grow.
+# Fields that must agree for --resume to continue a run; `epochs` follows --epochs if given.
 _IDENTITY = ("preset", "task", "controller", "seed", "pgpe", "physics")
 
 
@@ -395,7 +395,15 @@ def _open(s: TrainSettings, run: RunFolder, config: dict) -> tuple[dict, dict | 
         raise RunError(f"--resume: {no_checkpoint_message(run.path, done)}")
     if state is not None:
         _check_resumable(run, state["epoch"], done, old["epochs"])
-    old["epochs"] = max(config["epochs"], old["epochs"])
+    # the run keeps its own plan; --epochs changes it, down to the epochs already trained
+    if s.epochs is not None:
+        trained = state["epoch"] if state is not None else 0
+        if s.epochs < trained:
+            raise RunError(
+                f"--resume --epochs {s.epochs}: {run.path} has trained {trained} epochs already; "
+                f"give --epochs {trained} or more ({trained} ends the run now, with its evaluation)"
+            )
+        old["epochs"] = s.epochs
     old.setdefault("physics", config["physics"])  # a run saved before --physics ran on MuJoCo
     old["task"] = config["task"]  # the same physics, now with its numerics written out
     return old, state
