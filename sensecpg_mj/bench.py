@@ -227,6 +227,7 @@ def pointmass_speed(n: int, seconds: float, population: int, repeat: int, seed: 
         "engine": "pointmass",
         "N": n,
         "timestep": eng.model.dt_sub,
+        "integrator": eng.model.integrator,
         "sim_per_wall": population * seconds / wall,
         "population": population,
         "episode_seconds": seconds,

@@ -62,6 +62,11 @@ def _bench(d: dict) -> list[str]:
     return out
 
 
+def _pointmass_scheme(rows: list[dict]) -> str:
+    schemes = {r.get("integrator", "verlet") for r in rows if r["engine"] == "pointmass"}
+    return " and ".join(sorted("explicit" if x == "verlet" else x for x in schemes)) or "explicit"
+
+
 def _engines(d: dict) -> list[str]:
     """The two engines side by side: MuJoCo's batch and the compiled point-mass model, each
     with its CPG and policy in the loop, per core."""
@@ -73,8 +78,9 @@ def _engines(d: dict) -> list[str]:
         "",
         "Simulated seconds per wall second on one core, in the feedback gait of the batch runs above, with the "
         "CPG and the policy in the loop: MuJoCo's population engine (its batch's rate over its threads) and the "
-        "point-mass engine (`--physics pointmass`, the paper's own model compiled with Numba, explicit "
-        "sub-steps).",
+        "point-mass engine (`--physics pointmass`, the paper's own model compiled with Numba, in the "
+        f"{_pointmass_scheme(rows)} sub-steps of the last columns; `python -m sensecpg_mj.reference.convergence` "
+        "checks them against the explicit definition).",
         "",
         "| N | MuJoCo timestep (s) | MuJoCo | point-mass sub-step (s) | point-mass | point-mass / MuJoCo |",
         "|---|---|---|---|---|---|",

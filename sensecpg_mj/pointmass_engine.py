@@ -26,7 +26,11 @@ from sensecpg_mj.engine import Policy, Rollout, constant_policy, population_phas
 from sensecpg_mj.reference import PointMassModel
 from sensecpg_mj.task import TaskSpec, fall_penalty, task_spec
 
-__all__ = ["PointMassEngine"]
+__all__ = ["PointMassEngine", "ENGINE_INTEGRATOR"]
+
+ENGINE_INTEGRATOR = "implicit"
+"""The engine's sub-step scheme: the implicit dampers at `reference.IMPLICIT_DT_SUB`, which
+`python -m sensecpg_mj.reference.convergence` checks against the explicit definition."""
 
 _STATE = ("_x", "_z", "_vx", "_vz", "_ax", "_az", "x_grip", "z_grip", "gripping", "phases", "targets")
 
@@ -36,7 +40,15 @@ class PointMassEngine:
 
     physics = "pointmass"
 
-    def __init__(self, spec: Union[TaskSpec, str], population: int, threads: int | None = None, compiled: bool = True):
+    def __init__(
+        self,
+        spec: Union[TaskSpec, str],
+        population: int,
+        threads: int | None = None,
+        compiled: bool = True,
+        integrator: str = ENGINE_INTEGRATOR,
+        dt_sub: float | None = None,
+    ):
         if isinstance(spec, str):
             spec = task_spec(spec)
         if isinstance(population, bool) or not isinstance(population, (int, np.integer)) or population < 1:
@@ -47,7 +59,14 @@ class PointMassEngine:
         self.spec = spec
         self.population = int(population)
         self.threads = 1  # one core: the kernel steps the population in one call
-        self.model = PointMassModel(spec.config, self.population, hamper_sensor=spec.hamper_sensor, compiled=compiled)
+        self.model = PointMassModel(
+            spec.config,
+            self.population,
+            hamper_sensor=spec.hamper_sensor,
+            compiled=compiled,
+            integrator=integrator,
+            dt_sub=dt_sub,
+        )
 
     def close(self) -> None:
         pass

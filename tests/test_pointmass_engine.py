@@ -23,21 +23,33 @@ def _policy(spec, copies, seed=0):
     return controller.policy(thetas)
 
 
+@pytest.mark.parametrize("integrator", ["verlet", "implicit"])
 @pytest.mark.parametrize("task", ["crawl", "climb_step"])
-def test_a_rollout_is_the_reference_models_closed_loop(task):
+def test_a_rollout_is_the_reference_models_closed_loop(task, integrator):
     """SenseCPG policies closed loop for 0.5 s: the engine's returns and records are those of
-    the NumPy reference stepped with the same policy, bit for bit."""
+    the NumPy reference stepped with the same policy and scheme: bit for bit on the explicit
+    one, to rounding on the implicit one (its compiled solve is banded, NumPy's dense)."""
     spec = task_spec(task, time_limit=0.5)
     policy = _policy(spec, 3)
-    rollout = PointMassEngine(spec, 3).run(policy, record=True)
-    ref = PointMassModel(spec.config, 3, hamper_sensor=spec.hamper_sensor)
+    rollout = PointMassEngine(spec, 3, integrator=integrator).run(policy, record=True)
+    ref = PointMassModel(spec.config, 3, hamper_sensor=spec.hamper_sensor, integrator=integrator)
     from sensecpg_mj import cpg as cpg_lib
 
     rec = ref.run(lambda o: policy(cpg_lib.Observation(**o, copies=np.arange(3))), spec.n_control_steps)
-    np.testing.assert_array_equal(rollout.returns, rec["middle_x"][-1] - rec["middle_x"][0])
-    for key in ("positions", "mechanosensors", "gripping", "phases"):
-        np.testing.assert_array_equal(rollout.record[key], rec[key], err_msg=key)
+    tol = 0.0 if integrator == "verlet" else 1e-9
+    np.testing.assert_allclose(rollout.returns, rec["middle_x"][-1] - rec["middle_x"][0], rtol=0, atol=tol)
+    for key in ("positions", "mechanosensors", "phases"):  # the phases read the sensors
+        np.testing.assert_allclose(rollout.record[key], rec[key], rtol=0, atol=tol, err_msg=key)
+    np.testing.assert_array_equal(rollout.record["gripping"], rec["gripping"])
     assert not rollout.diverged.any()
+
+
+def test_the_engine_steps_the_implicit_scheme_at_its_default_sub_step():
+    from sensecpg_mj.reference import IMPLICIT_DT_SUB
+
+    model = PointMassEngine(task_spec("crawl_40"), 2).model
+    assert model.integrator == "implicit" and model.dt_sub == IMPLICIT_DT_SUB
+    assert model.n_substeps == round(0.01 / IMPLICIT_DT_SUB)
 
 
 def test_a_diverged_copy_is_frozen_and_the_others_run_on():

@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     if args.timestep:
         mj_spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim={"timestep": args.timestep}))
     mj = Engine(mj_spec, starts, threads=1).run(policy, record=True, phases=phases).record
-    ref = PointMassEngine(spec, starts).run(policy, record=True, phases=phases).record
+    ref = PointMassEngine(spec, starts, integrator="verlet").run(policy, record=True, phases=phases).record
     names = spec.sensor_names
     a, b = (r["mechanosensors"].reshape(-1, len(names)) for r in (mj, ref))
     qa, qb = _quiet(mj, starts), _quiet(ref, starts)

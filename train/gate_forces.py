@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     on = probe._on_substrate(probe._x, probe._z) & ~probe.gripping
     formula = probe._forces(probe._x, probe._z, probe._vx, probe._vz, on)[3][0]
 
-    pe = PointMassEngine(spec, starts)
+    pe = PointMassEngine(spec, starts, integrator="verlet")
     ref = pe.run(policy, n_steps=k, phases=phases, record=True).record
     M = pe.model
     np.set_printoptions(precision=3, suppress=True, linewidth=160)

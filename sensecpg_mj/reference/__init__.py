@@ -5,7 +5,7 @@ names below are loaded lazily, so `python -m sensecpg_mj.reference.pointmass`
 runs the module without importing it twice.
 """
 
-__all__ = ["PointMassModel", "SimulationDiverged", "DEFAULT_DT_SUB", "STATIC_SPEED"]
+__all__ = ["PointMassModel", "SimulationDiverged", "DEFAULT_DT_SUB", "IMPLICIT_DT_SUB", "INTEGRATORS", "STATIC_SPEED"]
 
 
 def __getattr__(name):

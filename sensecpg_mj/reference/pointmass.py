@@ -61,8 +61,31 @@ after each sub-step. The acceleration is recomputed from the state at the start 
 every control step, because the targets and grips change there (and callers may
 write the state).
 
-`compiled=True` runs the sub-steps in a Numba kernel (`reference.compiled`) that repeats
-`_forces` and `_integrate` element by element, bit for bit the same states.
+That scheme (`integrator="verlet"`, the default) is the definition. Its explicit link
+and TS dampers limit the sub-step to about 1.3e-4 s (below). `integrator="implicit"` takes
+the same forces and constraints in a scheme that is stable at any sub-step, for the
+population engine: semi-implicit Euler with the velocity-linear forces implicit, as
+MuJoCo's `implicitfast` treats its dampers. Each sub-step solves
+(m I - dt dF/dv) dv = dt F(x_n, v_n), where dF/dv (`_damping_jacobian`) is the exact
+derivative of the link dampers c_seg, the TS dampers c_TS, the grip dampers c_grip and the
+viscous friction of sliding masses. It then sets v_{n+1} = v_n + dv and
+x_{n+1} = x_n + dt v_{n+1}, and applies the position constraints. The constraints hold their
+velocities inside the solve, so a damper cannot drag a held mass:
+* a static-friction hold's vx goes to zero;
+* a frozen grip's vz goes to zero;
+* a mass that the substrate pushes (a positive normal force) keeps its vz, and one stopped
+  at the step's face and pushed into it keeps its vx. The constraint force takes up the
+  dampers' change, as the explicit rules' normal force and face do.
+
+Without those holds the dampers lift pressed masses off the ground for a sub-step and drop
+their friction, and the gaits part from the explicit scheme's however small the sub-step
+is. With them, the default `IMPLICIT_DT_SUB` = 1 ms stays within 5 % of the
+explicit scheme on every body and size (`python -m sensecpg_mj.reference.convergence`).
+
+`compiled=True` runs the sub-steps in a Numba kernel (`reference.compiled`). The explicit
+kernel repeats `_forces` and `_integrate` element by element and gives the same states bit
+for bit. The implicit kernel solves the band of the matrix without pivoting, where NumPy
+solves the dense matrix, so the two agree to rounding.
 
 Decisions where the paper is unclear
 ------------------------------------
@@ -128,10 +151,26 @@ from sensecpg_mj.config import SEG_DAMPING, CaterpillarConfig
 from sensecpg_mj.model import MAX_HEIGHT, MAX_SPEED, MAX_TRAVEL
 from sensecpg_mj.task import SimulationDiverged
 
-__all__ = ["PointMassModel", "SimulationDiverged", "DEFAULT_DT_SUB", "STATIC_SPEED"]
+__all__ = [
+    "PointMassModel",
+    "SimulationDiverged",
+    "DEFAULT_DT_SUB",
+    "IMPLICIT_DT_SUB",
+    "INTEGRATORS",
+    "STATIC_SPEED",
+]
+
+INTEGRATORS = ("verlet", "implicit")
+"""The sub-step schemes (`PointMassModel(integrator=...)`; see the module docstring)."""
 
 DEFAULT_DT_SUB = 6.25e-5
-"""Default mechanical sub-step, s (see the module docstring for the measurement)."""
+"""Default mechanical sub-step of the explicit ("verlet") scheme, s (see the module
+docstring for the measurement)."""
+
+IMPLICIT_DT_SUB = 1.0e-3
+"""Default sub-step of the "implicit" scheme, s: the largest of the convergence study's
+whose gaits stay within `reference.convergence.TOLERANCE` of the explicit scheme's
+(`python -m sensecpg_mj.reference.convergence`)."""
 
 STATIC_SPEED = 1.0e-4
 """|vx| at or below which friction is static, m/s (the authors' threshold)."""
@@ -170,6 +209,7 @@ class PointMassModel:
         hamper_sensor: bool = False,
         grip_z: str = "frozen",
         compiled: bool = False,
+        integrator: str = "verlet",
     ):
         if not isinstance(cfg, CaterpillarConfig):
             raise ValueError(f"cfg must be a CaterpillarConfig, got {type(cfg).__name__}")
@@ -178,6 +218,11 @@ class PointMassModel:
         if grip_z not in ("frozen", "spring"):
             raise ValueError(f"grip_z must be 'frozen' or 'spring', got {grip_z!r}")
         self.grip_z = grip_z
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {', '.join(map(repr, INTEGRATORS))}, got {integrator!r}")
+        self.integrator = integrator
+        """"verlet": velocity Verlet, every force explicit (the definition); "implicit": the
+        velocity-linear forces (dampers, viscous friction) implicit, for large sub-steps."""
         if damping is None:
             damping = cfg.body.seg_damping
         if damping not in SEG_DAMPING:
@@ -194,7 +239,7 @@ class PointMassModel:
         self.hamper_sensor = _as_bool("hamper_sensor", hamper_sensor)
         control_dt = cfg.sim.control_dt
         if dt_sub is None:
-            dt_sub = DEFAULT_DT_SUB
+            dt_sub = IMPLICIT_DT_SUB if integrator == "implicit" else DEFAULT_DT_SUB
         if (
             isinstance(dt_sub, bool)
             or not isinstance(dt_sub, (int, float, np.floating))
@@ -314,7 +359,7 @@ class PointMassModel:
     def observe(self) -> dict:
         """Sensors and state at the current time (arrays are copies)."""
         on = self._on_substrate(self._x, self._z)
-        _, _, fgx, fgz, _ = self._forces(self._x, self._z, self._vx, self._vz, on & ~self.gripping)
+        _, _, fgx, fgz, _, _ = self._forces(self._x, self._z, self._vx, self._vz, on & ~self.gripping)
         theta, _ = self._angles(self._x, self._z, self._vx, self._vz)
         b = self.cfg.body
         torque = b.k_rtts * (self.targets - theta) * b.rtts_sensor_scale  # N m, or N (rtts_sensor)
@@ -422,7 +467,7 @@ class PointMassModel:
         friction, grippers), i.e. m times the acceleration the next sub-step starts from.
         """
         on = self._on_substrate(self._x, self._z) & ~self.gripping
-        fx, fz, _, _, _ = self._forces(self._x, self._z, self._vx, self._vz, on)
+        fx, fz, _, _, _, _ = self._forces(self._x, self._z, self._vx, self._vz, on)
         return np.stack([fx, fz], axis=-1)
 
     def hampered(self) -> np.ndarray:
@@ -480,7 +525,7 @@ class PointMassModel:
 
     def _accelerations(self, x, z, vx, vz):
         on = self._on_substrate(x, z) & ~self.gripping
-        fx, fz, _, _, _ = self._forces(x, z, vx, vz, on)
+        fx, fz, _, _, _, _ = self._forces(x, z, vx, vz, on)
         m = self.cfg.body.m_seg
         return fx / m, fz / m
 
@@ -506,7 +551,8 @@ class PointMassModel:
         """Total force on every mass, constraints included.
 
         `on`: masses on the substrate and not gripping. Returns (Fx, Fz, F_gx, F_gz,
-        static), `static` flagging masses held by static friction.
+        static, pressed), `static` flagging masses held by static friction and `pressed`
+        those that the substrate pushes (a positive normal force).
         """
         b = self.cfg.body
         r = b.r_seg
@@ -565,10 +611,13 @@ class PointMassModel:
         held = on & ~moving & (np.abs(fx) <= static_lim)
         fx = fx + friction + fgx
         fz = fz + normal + fgz
-        return fx, fz, fgx, fgz, held
+        return fx, fz, fgx, fgz, held, normal > 0.0
 
     def _integrate(self) -> None:
         """Velocity Verlet over one control step, with the constraints after each sub-step."""
+        if self.integrator == "implicit":
+            self._integrate_implicit()
+            return
         if self.compiled:
             self._integrate_compiled()
             return
@@ -604,7 +653,7 @@ class PointMassModel:
                     on = (zn <= floor) & ~grip
                 else:
                     on = np.zeros(xn.shape, dtype=bool)
-                fx, fz, _, _, held = self._forces(xn, zn, vx, vz, on)
+                fx, fz, _, _, held, _ = self._forces(xn, zn, vx, vz, on)
                 ax1, az1 = fx / m, fz / m
                 vx = vx + (ax + ax1) * (0.5 * dt)
                 vz = vz + (az + az1) * (0.5 * dt)
@@ -623,8 +672,113 @@ class PointMassModel:
         self._vz[...] = vz
         self._ax, self._az = ax, az
 
-    def _integrate_compiled(self) -> None:
-        """`_integrate` in the Numba kernel, in place on the state arrays."""
+    def _damping_jacobian(self, x, z, on, vx):
+        """dF/dv of the forces linear in the velocities, (P, 2N, 2N), dofs interleaved
+        (x_0, z_0, x_1, ...): the link dampers c_seg, the TS dampers c_TS, the grip dampers
+        c_grip and the viscous friction of sliding masses. Every other force is taken at
+        the sub-step's start velocity."""
+        b = self.cfg.body
+        p, n = x.shape
+        jac = np.zeros((p, n, 2, n, 2))
+        dx, dz = x[:, 1:] - x[:, :-1], z[:, 1:] - z[:, :-1]
+        length = np.hypot(dx, dz)
+        ux, uz = dx / length, dz / length
+        u = np.stack([ux, uz], axis=-1)  # (P, N-1, 2)
+
+        def add(i, j, block):  # block (P, K, 2, 2) onto the mass pairs (i[k], j[k])
+            jac[:, i, :, j, :] += np.moveaxis(block, 1, 0)
+
+        # Links: F_i = c_seg (u u^T or I) (v_{i+1} - v_i), F_{i+1} = -F_i.
+        if self.damping == "axial":
+            link = b.c_seg * u[..., :, None] * u[..., None, :]
+        else:
+            link = np.broadcast_to(b.c_seg * np.eye(2), (p, n - 1, 2, 2))
+        lo, hi = np.arange(n - 1), np.arange(1, n)
+        add(lo, lo, -link)
+        add(hi, hi, -link)
+        add(lo, hi, link)
+        add(hi, lo, link)
+        # TS dampers: F = -(c_TS / 2 r_seg) g (h . v), dtheta/dt = h . v over masses j..j+2,
+        # h = (-w_a, w_a + w_b, -w_b), w = normal / length; g = (-n_a, n_a + n_b, -n_b).
+        if n > 2:
+            nrm = np.stack([-uz, ux], axis=-1)  # counter-clockwise normals of the links
+            w = nrm / length[..., None]
+            na, nb, wa, wb = nrm[:, :-1], nrm[:, 1:], w[:, :-1], w[:, 1:]
+            g = (-na, na + nb, -nb)
+            h = (-wa, wa + wb, -wb)
+            scale = -b.c_ts / (2.0 * b.r_seg)
+            base = np.arange(n - 2)
+            for a in range(3):
+                for c in range(3):
+                    add(base + a, base + c, scale * g[a][..., :, None] * h[c][..., None, :])
+        jac = jac.reshape(p, 2 * n, 2 * n)
+        grip = self.gripping
+        xdof = 2 * np.arange(n)
+        jac[:, xdof, xdof] -= np.where(grip, b.c_grip, 0.0)
+        if self.grip_z == "spring":
+            jac[:, xdof + 1, xdof + 1] -= np.where(grip, b.c_grip, 0.0)
+        if self.viscous:
+            sliding = on & (np.abs(vx) > STATIC_SPEED)
+            jac[:, xdof, xdof] -= np.where(sliding, b.eta_viscosity, 0.0)
+        return jac
+
+    def _integrate_implicit(self) -> None:
+        """Semi-implicit Euler over one control step: each sub-step solves
+        (m I - dt dF/dv) dv = dt F(x, v) for the velocity change, with the held
+        velocities (a frozen grip's vz, a static-friction hold's vx) fixed at zero, then
+        moves the masses by dt v and applies the position constraints."""
+        if self.compiled:
+            self._integrate_implicit_compiled()
+            return
+        b, t = self.cfg.body, self.cfg.terrain
+        dt, m = self.dt_sub, b.m_seg
+        x, z, vx, vz = self._x.copy(), self._z.copy(), self._vx.copy(), self._vz.copy()
+        p, n = x.shape
+        grip = self.gripping
+        frozen = self.grip_z == "frozen"
+        contact = self.contact
+        step = self.on_step and contact
+        face_block_z = b.r_seg + t.step_height - t.eps_hampered
+        eye = np.eye(2 * n)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for _ in range(self.n_substeps):
+                on = self._on_substrate(x, z) & ~grip
+                fx, fz, _, _, held, pressed = self._forces(x, z, vx, vz, on)
+                a = m * eye - dt * self._damping_jacobian(x, z, on, vx)
+                rhs = dt * np.stack([fx, fz], axis=-1).reshape(p, 2 * n)
+                v = np.stack([vx, vz], axis=-1).reshape(p, 2 * n)
+                # Velocities the constraints hold: a static-friction hold's vx and a frozen
+                # grip's vz go to zero; the vz of a mass that the substrate pushes, and the vx
+                # of one that the step's face stops, keep their values (the constraint force
+                # takes up the dampers' change, as the explicit rules' do).
+                at_face = (x == t.step_x - _FACE_GAP) & (z < face_block_z) & (fx > 0.0) if step else held & False
+                fixed = np.stack([held | at_face, (grip & frozen) | pressed], axis=-1).reshape(p, 2 * n)
+                target = np.stack([np.where(held, -vx, 0.0), np.where(grip & frozen, -vz, 0.0)], axis=-1)
+                target = target.reshape(p, 2 * n)
+                a = np.where(fixed[:, :, None], eye, a)
+                rhs = np.where(fixed, target, rhs)
+                v = v + np.linalg.solve(a, rhs[..., None])[..., 0]
+                vx, vz = v[:, 0::2].copy(), v[:, 1::2].copy()
+                # Velocity constraint: the substrate.
+                if contact:
+                    vz = np.where(on | (grip & ~frozen & (z <= self._floor(x))), np.maximum(vz, 0.0), vz)
+                xn, zn = x + dt * vx, z + dt * vz
+                if frozen:
+                    zn = np.where(grip, z, zn)
+                if step:
+                    blocked = (x < t.step_x) & (xn >= t.step_x) & (zn < face_block_z)
+                    xn = np.where(blocked, t.step_x - _FACE_GAP, xn)
+                    vx = np.where(blocked, np.minimum(vx, 0.0), vx)
+                if contact:
+                    floor = self._floor(xn)
+                    below = (zn < floor) & ~(grip & frozen)
+                    zn = np.where(below, floor, zn)
+                    vz = np.where(below, np.maximum(vz, 0.0), vz)
+                x, z = xn, zn
+        self._x[...], self._z[...], self._vx[...], self._vz[...] = x, z, vx, vz
+
+    def _kernel_parameters(self):
+        """The float parameters and flags of the compiled kernels (`reference.compiled`)."""
         from sensecpg_mj.reference import compiled as C
 
         b, t = self.cfg.body, self.cfg.terrain
@@ -641,24 +795,35 @@ class PointMassModel:
         flags[C.AXIAL], flags[C.CEILING] = self.damping == "axial", self.ceiling
         flags[C.FROZEN], flags[C.CONTACT] = self.grip_z == "frozen", self.contact
         flags[C.ON_STEP], flags[C.VISCOUS] = self.on_step, self.viscous
-        self._ax = np.ascontiguousarray(self._ax, dtype=float)
-        self._az = np.ascontiguousarray(self._az, dtype=float)
-        C.integrate(
-            self._x,
-            self._z,
-            self._vx,
-            self._vz,
-            self._ax,
-            self._az,
+        return par, flags
+
+    def _kernel_inputs(self):
+        """The grips, targets and external force as the kernels take them."""
+        return (
             np.ascontiguousarray(self.x_grip, dtype=float),
             np.ascontiguousarray(self.z_grip, dtype=float),
             np.ascontiguousarray(self.gripping),
             np.ascontiguousarray(self.targets, dtype=float),
             self._external_force,
-            par,
-            flags,
-            self.n_substeps,
         )
+
+    def _integrate_compiled(self) -> None:
+        """`_integrate` in the Numba kernel, in place on the state arrays."""
+        from sensecpg_mj.reference import compiled as C
+
+        par, flags = self._kernel_parameters()
+        self._ax = np.ascontiguousarray(self._ax, dtype=float)
+        self._az = np.ascontiguousarray(self._az, dtype=float)
+        state = (self._x, self._z, self._vx, self._vz, self._ax, self._az)
+        C.integrate(*state, *self._kernel_inputs(), par, flags, self.n_substeps)
+
+    def _integrate_implicit_compiled(self) -> None:
+        """`_integrate_implicit` in the Numba kernel, in place on the state arrays."""
+        from sensecpg_mj.reference import compiled as C
+
+        par, flags = self._kernel_parameters()
+        state = (self._x, self._z, self._vx, self._vz)
+        C.integrate_implicit(*state, *self._kernel_inputs(), par, flags, self.n_substeps)
 
 
 # -- stability measurement -----------------------------------------------------------------
