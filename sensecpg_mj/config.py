@@ -465,17 +465,22 @@ class SimOptions:
         _check_range(self, "tolerance", 0.0)
 
 
+MANY_SEGMENTS = 40
+"""From this many segments the soft body takes the larger timestep of `default_timestep`."""
+
+
 def default_timestep(body: BodyConfig) -> float:
     """The physics timestep used when SimOptions.timestep is None, by RTTS stiffness.
 
-    2 ms for Table 1's soft RTTS (k_RTTS <= 0.1, the default body at every N), 1 ms up
-    to k_RTTS = 1 (condition A, 0.7), 0.5 ms above (condition B, 3.0, and the
-    ground/ceiling body, 5.0). Chosen by `python -m sensecpg_mj.stability`, for stability
-    over 100 s with random feedback (no copy diverges, none passes through the
-    substrate), and `--accuracy`, against a 0.25 ms reference (docs/DECISIONS.md).
+    2 ms for Table 1's soft RTTS (k_RTTS <= 0.1, the default body), and 2.5 ms for that
+    body with `MANY_SEGMENTS` segments or more (40 and 80); 1 ms up to k_RTTS = 1
+    (condition A, 0.7), 0.5 ms above (condition B, 3.0, and the ground/ceiling body, 5.0).
+    Chosen by `python -m sensecpg_mj.stability`, for stability over 100 s with random
+    feedback (no copy diverges, none passes through the substrate), and `--accuracy`,
+    against a 0.25 ms reference, within 5 % (docs/DECISIONS.md, "The timestep").
     """
     if body.k_rtts <= 0.1:
-        return 0.002
+        return 0.0025 if body.n_segments >= MANY_SEGMENTS else 0.002
     return 0.001 if body.k_rtts <= 1.0 else 0.0005
 
 

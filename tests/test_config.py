@@ -183,6 +183,11 @@ def test_the_timestep_and_the_contacts_follow_the_rtts_stiffness():
     assert bodies["table1"].timestep == bodies["condition_a"].timestep == 0.002
     assert bodies["condition_b"].timestep == bodies["ground_ceiling"].timestep == 0.001
     assert all(c.contact_timeconst == 0.005 for c in bodies.values())
+    # the soft body with 40 segments or more: 2.5 ms (docs/DECISIONS.md, "The timestep")
+    many = {n: CaterpillarConfig(body=BodyConfig(n_segments=n)).timestep for n in (20, 39, 40, 80)}
+    assert many == {20: 0.002, 39: 0.002, 40: 0.0025, 80: 0.0025}
+    stiff40 = dataclasses.replace(config.condition_b(), n_segments=40)
+    assert CaterpillarConfig(body=stiff40).timestep == 0.001  # the stiff bodies keep theirs
     # the torque reading's stiff bodies get 0.5 ms and the stiffest stable contact
     stiff = [
         CaterpillarConfig(body=config.variant(name, rtts_reading="torque"))
