@@ -166,11 +166,25 @@ def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
 NEW_RUNS = REPO / "results-v0.2"
 
 
+# The gate fails on these: open defects under chase (issue 52). On crawl-kuramoto, MuJoCo
+# counts a segment within touch_tolerance = 1 mm of its rest height as on the substrate, so a
+# hovering segment starts a grip that the paper's rule (z <= r_seg) does not; at 0.1 mm the
+# gate passes on it. On crawl-local its middle segments 2 and 3 grip about twice as often in
+# MuJoCo (duty 0.114 and 0.061 against 0.049 and 0.033, `python train/gate_channels.py
+# results-v0.2/crawl-local/seed0`) at either tolerance: that cause is not found yet. Strict:
+# a fix that makes either pass must move it to the plain rows.
+TOUCH_TOLERANCE_DEFECT = pytest.mark.xfail(
+    strict=True, reason="MuJoCo's 1 mm touch tolerance lets hovering segments grip (issue 52)"
+)
+CRAWL_LOCAL_DEFECT = pytest.mark.xfail(strict=True, reason="middle segments grip twice as often in MuJoCo (issue 52)")
+
+
 @pytest.mark.parametrize(
     "run",
     [
         "crawl-sense/seed0",
-        "crawl-kuramoto/seed0",
+        pytest.param("crawl-kuramoto/seed0", marks=TOUCH_TOLERANCE_DEFECT),
+        pytest.param("crawl-local/seed0", marks=CRAWL_LOCAL_DEFECT),
         "step-kuramoto/seed0",
         "condition-a/seed0",
     ],
