@@ -352,7 +352,11 @@ def _reproduce_parser(sub, d) -> None:
     )
     rp.add_argument("--seeds", default="0-2", help="seeds of the 5-segment experiments, e.g. 0-2 or 0,3 (default 0-2)")
     rp.add_argument("--only", help="comma-separated presets to run (default: all of them)")
-    rp.add_argument("--many-seeds", default="0", help="seeds of crawl40-sense and crawl80-sense (default 0)")
+    rp.add_argument(
+        "--many-seeds",
+        default="0",
+        help="seeds of crawl40-sense and crawl80-sense (default 0), trained on the point-mass engine",
+    )
     rp.add_argument(
         "--baseline-seeds",
         default="0-2",

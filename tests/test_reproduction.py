@@ -79,6 +79,25 @@ def test_run_plan_resumes_and_skips_what_is_finished(tmp_path, monkeypatch):
     assert calls == [False]
 
 
+def test_the_plan_trains_the_many_segment_runs_on_the_fast_path(tmp_path):
+    """A new many-segment run goes to the point-mass engine, a 5-segment one to MuJoCo, and a
+    run already in its folder keeps the engine it was started on."""
+    import json
+
+    from sensecpg_mj.task import task_spec
+
+    many, five = plan_lib.Item("crawl40-sense", 0, 2000), plan_lib.Item("crawl-sense", 0, 500)
+    task = task_spec("crawl_40").to_dict()
+    assert plan_lib.physics_of(many, tmp_path / "new40") == plan_lib.MANY_SEGMENT_PHYSICS == "pointmass"
+    assert plan_lib.physics_of(five, tmp_path / "new5") == "mujoco"
+    old = tmp_path / "old40"
+    old.mkdir()
+    (old / "config.json").write_text(json.dumps({"task": task, "physics": "mujoco"}))
+    assert plan_lib.physics_of(many, old) == "mujoco"
+    (old / "config.json").write_text(json.dumps({"task": task}))  # saved before --physics: MuJoCo
+    assert plan_lib.physics_of(many, old) == "mujoco"
+
+
 def _fake_run(folder: pathlib.Path, seconds: list[float], finished: bool) -> None:
     folder.mkdir(parents=True)
     rows = ["epoch,mean,max,best,sigma_mean,seconds,diverged"]

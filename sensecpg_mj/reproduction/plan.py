@@ -14,8 +14,10 @@ much as all the PGPE runs of one seed.
 The order puts breadth first: seed 0 of every experiment, then seed 1, and so on,
 so that a partial reproduction covers every experiment before it adds seeds. The
 many-segment runs come last, since one of their epochs costs as much as dozens of
-5-segment epochs; their epochs can be capped (`--epochs-many N`) to "the longest run
-that fits", and the report projects the full budget from the measured cost.
+5-segment epochs. They train on the point-mass engine, their fast path
+(`MANY_SEGMENT_PHYSICS`; MuJoCo evaluates them beside it). Their epochs can be capped
+(`--epochs-many N`) to "the longest run that fits", and the report projects the full
+budget from the measured cost.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ __all__ = [
     "parse_seeds",
     "FIVE_SEGMENT",
     "MANY_SEGMENT",
+    "MANY_SEGMENT_PHYSICS",
+    "physics_of",
     "BASELINES",
     "RESULTS",
 ]
@@ -57,6 +61,10 @@ FIVE_SEGMENT = (
     "ceiling",
 )
 MANY_SEGMENT = ("crawl40-sense", "crawl80-sense")
+MANY_SEGMENT_PHYSICS = "pointmass"
+"""The engine the plan trains the many-segment runs on: the point-mass engine, their fast
+path (docs/DECISIONS.md, "Speed"); their evaluation reports MuJoCo beside it. A run already
+in its folder keeps the engine it was started on."""
 BASELINES = ("crawl-ppo", "crawl-trpo", "crawl-ddpg")  # Fig. 3's step-based RL; need the baselines extra
 
 
@@ -198,6 +206,14 @@ def stopped_runs(items: Iterable[Item], results: pathlib.Path = RESULTS) -> list
     return out
 
 
+def physics_of(item: Item, folder: pathlib.Path) -> str:
+    """The engine an item trains on: its run's own if the folder holds one, else
+    MANY_SEGMENT_PHYSICS for the many-segment presets and MuJoCo for the others."""
+    if (folder / "config.json").exists():
+        return RunFolder(folder).read_config().get("physics", "mujoco")
+    return MANY_SEGMENT_PHYSICS if item.preset in MANY_SEGMENT else "mujoco"
+
+
 def run_plan(
     items: list[Item],
     results: pathlib.Path = RESULTS,
@@ -255,6 +271,7 @@ def run_plan(
                 resume=(folder / "config.json").exists(),
                 threads=threads,
                 evaluate=False,
+                physics=physics_of(item, folder),
             ),
             progress=progress,
             log=log,
