@@ -411,9 +411,13 @@ class SimOptions:
     as the paper's gripper does. "connect" and a position-only "weld" (torquescale 0), what
     sensecpg-mj 0.1 used, are the same 3-D spring: they also spring the segment's z against
     the z hold, which rings at a grip's onset (docs/DECISIONS.md, "The gripper")."""
-    touch_tolerance: float = 1.0e-3
-    """A segment counts as on the substrate when its centre is within this distance
-    of its resting height; covers MuJoCo's soft-contact penetration, m."""
+    touch_tolerance: float = 6.0e-4
+    """A segment counts as on the substrate when its centre is at most this far above its
+    resting height, m (a pressed one is below it, in MuJoCo's soft contact). The paper's
+    rule is z <= r_seg: a hovering segment is not on the substrate and cannot start a grip.
+    The tolerance covers the hold_clearance (0.5 mm) at which a gripper sets a segment down,
+    and 0.1 mm for the hold's give. The 1 mm before 0.2.2 also let segments hovering up to
+    1 mm start grips (docs/DECISIONS.md, "The gripper")."""
     contact_timeconst: float | None = None
     """solref[0] of the segment-substrate contacts, s. None picks
     `default_contact_timeconst(body, timestep)`."""

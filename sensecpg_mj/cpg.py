@@ -43,6 +43,10 @@ from sensecpg_mj.config import CaterpillarConfig
 from sensecpg_mj.layout import Layout
 from sensecpg_mj.model import HOLD_LENGTH
 
+HAMPER_LOOKAHEAD = 1.0e-3
+"""How far ahead of the head Eq. (14)'s step height is looked up, m: MuJoCo's contact keeps
+a centre blocked at the face just short of step_x, where h is 0."""
+
 __all__ = ["IO", "CPG", "Observation", "action_size", "sensor_names"]
 
 
@@ -342,8 +346,8 @@ class CPG:
         t = self.cfg.terrain
         x, z = pos[:, -1, 0], pos[:, -1, 1]
         # Eq. (14) for the head. MuJoCo's contact keeps a blocked centre just short of
-        # step_x, so h is looked up touch_tolerance ahead.
-        return z <= t.height(x + self._tol) + self._r - t.eps_hampered
+        # step_x, so h is looked up HAMPER_LOOKAHEAD ahead.
+        return z <= t.height(x + HAMPER_LOOKAHEAD) + self._r - t.eps_hampered
 
 
 def _index(ids: np.ndarray):

@@ -166,10 +166,11 @@ def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
 NEW_RUNS = REPO / "results-v0.2"
 
 
-# The gate fails on these: open defects under chase (issue 52). On crawl-kuramoto, MuJoCo
-# counts a segment within touch_tolerance = 1 mm of its rest height as on the substrate, so a
-# hovering segment starts a grip that the paper's rule (z <= r_seg) does not; at 0.1 mm the
-# gate passes on it. On crawl-local its middle segments 2 and 3 grip about twice as often in
+# The gate fails on these (issue 52). crawl-kuramoto was trained with the touch_tolerance of
+# 1 mm from before 0.2.2, which its config.json keeps: MuJoCo counted a segment hovering within
+# 1 mm of its rest height as on the substrate, so it started grips that the paper's rule
+# (z <= r_seg) does not. Today's 0.6 mm passes the whole gate on it (the test after this one). On
+# crawl-local its middle segments 2 and 3 grip about twice as often in
 # MuJoCo (duty 0.114 and 0.061 against 0.049 and 0.033, `python train/gate_channels.py
 # results-v0.2/crawl-local/seed0`) at either tolerance: that cause is not found yet. Strict:
 # a fix that makes either pass must move it to the plain rows.
@@ -197,6 +198,21 @@ def test_the_closed_loop_gate_passes_on_controllers_of_the_fixed_model(run):
         pytest.skip(f"{folder} is not trained yet")
     r = validate.closed_loop_compare(folder, seconds=10.0, starts=4)
     assert r["ok"], r
+
+
+def test_the_touch_tolerance_of_the_hold_clearance_passes_the_gate_where_1_mm_fails():
+    """The Kuramoto controller over the gate's 20 s from its eight starts: with the 1 mm of before 0.2.2
+    tolerance hovering segments start grips and the sensors' statistics part; with today's
+    default (the hold's clearance and 0.1 mm) the gate passes."""
+    from sensecpg_mj.config import SimOptions
+
+    folder = NEW_RUNS / "crawl-kuramoto" / "seed0"
+    if not (folder / "mu.npz").exists():
+        pytest.skip(f"{folder} is not trained yet")
+    old = validate.closed_loop_compare(folder, seconds=20.0, sim={"touch_tolerance": 1e-3})
+    new = validate.closed_loop_compare(folder, seconds=20.0, sim={"touch_tolerance": SimOptions().touch_tolerance})
+    assert not old["ok"] and new["ok"], (old, new)
+    assert new["grip_duty_difference"] < old["grip_duty_difference"]
 
 
 def test_the_closed_loop_gate_catches_the_hold_fighting_the_contact():
