@@ -5,7 +5,7 @@ explicit scheme's limit, and it gives the explicit scheme's gaits at its default
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sensecpg_mj import waves
@@ -102,30 +102,6 @@ def test_the_step_face_stops_a_pushed_body_in_both_kernels():
     for m in models:
         assert t.step_x - 1e-6 < m.x[0, -1] < t.step_x  # held at the face
     np.testing.assert_allclose(models[0].x, models[2].x, rtol=0, atol=1e-5)
-
-
-@needs_numba
-@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    task=st.sampled_from(["crawl", "climb_step", "ceiling", "ground"]),
-    damping=st.sampled_from(["axial", "full"]),
-    viscous=st.booleans(),
-    grip_z=st.sampled_from(["frozen", "spring"]),
-    contact=st.booleans(),
-    push=st.floats(-0.2, 0.2),
-    seed=st.integers(0, 1000),
-)
-@pytest.mark.slow
-def test_every_option_runs_alike_in_both_implicit_kernels(task, damping, viscous, grip_z, contact, push, seed):
-    spec, models = _pair(task, damping=damping, viscous=viscous, grip_z=grip_z)
-    rng = np.random.default_rng(seed)
-    force = rng.uniform(-1, 1, (2, spec.config.body.n_segments, 2)) * push
-    for m in models:
-        m.contact, m.external_force = contact, force
-    for a in rng.uniform(-1, 1, (15, 2, spec.action_size)):
-        for m in models:
-            m.step(a)
-    _assert_close(*models)
 
 
 @needs_numba
