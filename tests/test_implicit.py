@@ -31,7 +31,7 @@ def test_the_damping_jacobian_is_the_derivative_of_the_forces(damping, grip_z, s
     rng = np.random.default_rng(seed)
     n = m.n
     x = m.x + rng.normal(0, 0.005, (1, n))
-    z = m.z + 0.01 + rng.normal(0, 0.005, (1, n))
+    z = m.z + 0.01 + rng.uniform(-0.005, 0.005, (1, n))  # above the floor: no mass is pressed
     vx, vz = rng.normal(0, 0.2, (1, n)), rng.normal(0, 0.2, (1, n))
     m.gripping[...] = rng.random((1, n)) < 0.4
     m.x_grip[...], m.z_grip[...] = x, z
