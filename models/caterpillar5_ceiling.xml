@@ -15,10 +15,10 @@
       <geom contype="0" conaffinity="0" group="0" mass="0" />
     </default>
     <default class="segment_contact">
-      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="3" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
+      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="3" friction="0.1 0 0" solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
     </default>
     <default class="substrate_contact">
-      <geom contype="0" conaffinity="1" condim="3" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
+      <geom contype="0" conaffinity="1" condim="3" friction="0.1 0 0" solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
     </default>
     <default class="bend">
       <joint type="hinge" stiffness="0.007" damping="0.007" springref="0" limited="true" range="-2.5 2.5" solreflimit="0.002 1" solimplimit="0.99 0.99 0.001 0.5 2" />

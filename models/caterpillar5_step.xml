@@ -2,7 +2,7 @@
      Do not edit; regenerate the standard models as the README says. -->
 <mujoco model="caterpillar5_step">
   <compiler angle="radian" autolimits="true" />
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" solver="Newton" iterations="50" ls_iterations="20" tolerance="1e-08" impratio="1" gravity="0 0 -9.8" />
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" solver="Newton" iterations="50" ls_iterations="20" tolerance="1e-08" impratio="1" gravity="0 0 -9.8" />
   <visual>
     <global offwidth="1280" offheight="720" azimuth="90" elevation="-10" />
     <map znear="0.01" zfar="100" />
@@ -15,16 +15,16 @@
       <geom contype="0" conaffinity="0" group="0" mass="0" />
     </default>
     <default class="segment_contact">
-      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="3" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
+      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="3" friction="0.1 0 0" solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
     </default>
     <default class="substrate_contact">
-      <geom contype="0" conaffinity="1" condim="3" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
+      <geom contype="0" conaffinity="1" condim="3" friction="0.1 0 0" solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
     </default>
     <default class="bend">
-      <joint type="hinge" stiffness="0.007" damping="0.007" springref="0" limited="true" range="-2.5 2.5" solreflimit="0.004 1" solimplimit="0.99 0.99 0.001 0.5 2" />
+      <joint type="hinge" stiffness="0.007" damping="0.007" springref="0" limited="true" range="-2.5 2.5" solreflimit="0.002 1" solimplimit="0.99 0.99 0.001 0.5 2" />
     </default>
     <default class="link">
-      <joint type="slide" axis="1 0 0" stiffness="300" damping="10" springref="0" limited="true" range="-0.035 1000" solreflimit="0.004 1" solimplimit="0.99 0.99 0.001 0.5 2" />
+      <joint type="slide" axis="1 0 0" stiffness="300" damping="10" springref="0" limited="true" range="-0.035 1000" solreflimit="0.002 1" solimplimit="0.99 0.99 0.001 0.5 2" />
     </default>
     <default class="damper">
       <damper kv="1" ctrlrange="0 10" />
@@ -33,7 +33,7 @@
       <equality active="false" solimp="0.05 0.05 0.001 0.5 2" />
     </default>
     <default class="hold">
-      <equality active="false" solref="0.004 1" solimp="0.99 0.99 0.001 0.5 2" />
+      <equality active="false" solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2" />
     </default>
   </default>
   <asset>

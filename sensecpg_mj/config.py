@@ -411,13 +411,20 @@ class SimOptions:
     as the paper's gripper does. "connect" and a position-only "weld" (torquescale 0), what
     sensecpg-mj 0.1 used, are the same 3-D spring: they also spring the segment's z against
     the z hold, which rings at a grip's onset (docs/DECISIONS.md, "The gripper")."""
+    landing_tolerance: float = 0.0
+    """A segment is on the substrate when its centre is at most this far above its resting
+    height, m (a pressed one is below it, in MuJoCo's soft contact). 0 is the paper's rule,
+    z <= r_seg: MuJoCo's segment-substrate contact begins exactly there, so a segment is on
+    the substrate while its contact is, and one grazing the substrate from above is not and
+    cannot start a grip (docs/DECISIONS.md, "On the substrate"). Set to touch_tolerance it
+    gives the rule of before 0.2.3 exactly: a segment is on the substrate anywhere within
+    that band, gripping or not, so a hovering one may grip (the ablation, and what a config
+    saved before 0.2.3 is read with)."""
     touch_tolerance: float = 6.0e-4
-    """A segment counts as on the substrate when its centre is at most this far above its
-    resting height, m (a pressed one is below it, in MuJoCo's soft contact). The paper's
-    rule is z <= r_seg: a hovering segment is not on the substrate and cannot start a grip.
-    The tolerance covers the hold_clearance (0.5 mm) at which a gripper sets a segment down,
-    and 0.1 mm for the hold's give. The 1 mm before 0.2.2 also let segments hovering up to
-    1 mm start grips (docs/DECISIONS.md, "The gripper")."""
+    """A segment that its gripper has just released stays on the substrate until its contact
+    begins, while its centre is at most this far above its resting height, m: the gripper
+    held it hold_clearance (0.5 mm) off the contact, and 0.1 mm covers the hold's give. A
+    gripping segment is always on the substrate, as the paper's frozen z keeps it there."""
     contact_timeconst: float | None = None
     """solref[0] of the segment-substrate contacts, s. None picks
     `default_contact_timeconst(body, timestep)`."""
@@ -451,6 +458,7 @@ class SimOptions:
         if self.hold_timeconst is not None:
             _check_range(self, "hold_timeconst", 0.0, lo_open=True)
         _check_range(self, "touch_tolerance", 0.0)
+        _check_range(self, "landing_tolerance", 0.0, self.touch_tolerance)
         if self.contact_timeconst is not None:
             _check_range(self, "contact_timeconst", 0.0, lo_open=True)
         _check_range(self, "contact_dampratio", 0.0, lo_open=True)
@@ -476,36 +484,33 @@ MANY_SEGMENTS = 40
 def default_timestep(body: BodyConfig) -> float:
     """The physics timestep used when SimOptions.timestep is None, by RTTS stiffness.
 
-    2 ms for Table 1's soft RTTS (k_RTTS <= 0.1, the default body), and 2.5 ms for that
-    body with `MANY_SEGMENTS` segments or more (40 and 80); 1 ms up to k_RTTS = 1
-    (condition A, 0.7), 0.5 ms above (condition B, 3.0, and the ground/ceiling body, 5.0).
-    Chosen by `python -m sensecpg_mj.stability`, for stability over 100 s with random
-    feedback (no copy diverges, none passes through the substrate), and `--accuracy`,
-    against a 0.25 ms reference, within 5 % (docs/DECISIONS.md, "The timestep").
+    1 ms up to k_RTTS = 1 (Table 1's 0.07, the default body, condition A's 0.049, condition
+    B's 0.21 and the ground/ceiling body's 0.35, under the force reading), and 2.5 ms for
+    the soft body (k_RTTS <= 0.1) with `MANY_SEGMENTS` segments or more (40 and 80); 0.5 ms
+    above k_RTTS = 1 (the torque ablation's B and ground bodies, 3 and 5). The contacts
+    take two timesteps (`default_contact_timeconst`), so the timestep sets how hard they
+    are: the 5-segment bodies' 1 ms, with 2 ms contacts, is what the closed-loop gate needs
+    (docs/DECISIONS.md, "The timestep"). Stability over 100 s with random feedback (no copy
+    diverges, none passes through the substrate): `python -m sensecpg_mj.stability`.
     """
-    if body.k_rtts <= 0.1:
-        return 0.0025 if body.n_segments >= MANY_SEGMENTS else 0.002
+    if body.k_rtts <= 0.1 and body.n_segments >= MANY_SEGMENTS:
+        return 0.0025
     return 0.001 if body.k_rtts <= 1.0 else 0.0005
 
 
-# The contacts of the soft bodies (k_RTTS <= 1). The stiff bodies get the stiffest
-# contact MuJoCo integrates stably, a time constant of two timesteps.
-_CONTACT_TIMECONST_SOFT_BODIES = 0.005
-
-
 def default_contact_timeconst(body: BodyConfig, timestep: float) -> float:
-    """The contacts' solref time constant when SimOptions.contact_timeconst is None.
-
-    5 ms for the bodies with k_RTTS <= 1 (Table 1, condition A). The stiff RTTS of
-    condition B and the ground/ceiling body (3 and 5 N m rad^-1 on 3 g segments) press a
-    segment into the substrate with up to about 100 N; a contact's penetration under a
-    push is about its acceleration times timeconst^2, so a 5 ms contact let random
-    feedback drive segments through the ground (3 of 16 copies of condition B and 1 of
-    16 of the ground body at 0.5 ms). They get the stiffest stable contact, two
-    timesteps: 0 of 16 then, the deepest centre 9 and 15 mm below its rest height
-    (docs/DECISIONS.md, "Contact and friction").
+    """The contacts' solref time constant when SimOptions.contact_timeconst is None: two
+    timesteps, the stiffest contact MuJoCo integrates stably, because the paper's contact is
+    rigid (the authors' code clips the downward force and velocity at zero). A MuJoCo contact
+    stops a segment landing at speed v about v tc / 2 deep: 2.5 mm for a 1 m/s landing at
+    the 5 ms of before 0.2.3, which is enough to change which segments reach the substrate
+    in a gait that grazes it (docs/DECISIONS.md, "The timestep"). The stiff RTTS of the
+    torque ablation (3 and 5 N m rad^-1 on 3 g segments) also need it: a 5 ms contact let
+    random feedback drive their segments through the ground ("Contact and friction").
+    `body` is kept for rules that depend on it.
     """
-    return _CONTACT_TIMECONST_SOFT_BODIES if body.k_rtts <= 1.0 else 2.0 * timestep
+    del body
+    return 2.0 * timestep
 
 
 @dataclasses.dataclass(frozen=True)
@@ -576,7 +581,11 @@ class CaterpillarConfig:
         """The config of `to_dict`. A saved dict whose timestep is None was written before
         saved configs held their resolved numerics (sensecpg-mj 6c72e43): it gets the
         timestep rule of then, with which it ran (k_RTTS <= 0.1: 2 ms, <= 3: 1 ms, else
-        0.5 ms), not today's. Unknown sections or fields get a ValueError that names them."""
+        0.5 ms), not today's; one whose contact time constant is None, the contact rule of
+        before 0.2.3 (5 ms up to k_RTTS = 1, else two timesteps); one without a
+        landing_tolerance was written before 0.2.3, when a segment was on the substrate
+        anywhere within its touch_tolerance. Unknown sections or fields get a ValueError that
+        names them."""
         unknown = sorted(set(d) - {"body", "terrain", "sim"})
         if unknown:
             raise ValueError(f"unknown config section(s) {unknown}; valid: ['body', 'sim', 'terrain']")
@@ -589,4 +598,9 @@ class CaterpillarConfig:
         sim = dict(d.get("sim", {}))
         if "timestep" in sim and sim["timestep"] is None:
             sim["timestep"] = 0.002 if body.k_rtts <= 0.1 else 0.001 if body.k_rtts <= 3.0 else 0.0005
+        if "contact_timeconst" in sim and sim["contact_timeconst"] is None:
+            ts = sim.get("timestep") or default_timestep(body)
+            sim["contact_timeconst"] = 0.005 if body.k_rtts <= 1.0 else 2.0 * ts
+        if sim and "landing_tolerance" not in sim:
+            sim["landing_tolerance"] = sim.get("touch_tolerance", SimOptions.touch_tolerance)
         return cls(body=body, terrain=Terrain(**d.get("terrain", {})), sim=SimOptions(**sim))

@@ -43,6 +43,13 @@ from sensecpg_mj.config import CaterpillarConfig
 from sensecpg_mj.layout import Layout
 from sensecpg_mj.model import HOLD_LENGTH
 
+TOP_DEPTH = 4.0e-3
+"""m: past step_x, a centre more than this below the top's resting height is against the
+face, not on the top. The face blocks centres up to eps_hampered (1 mm) below the top
+(`model.STEP_RAMP`), and a segment landing on the top sinks about v tc / 2 into its contact
+(1 mm at 1 m/s with 2 ms contacts); 4 mm covers both. Before 0.2.3 the line was half the
+step's height, so a head pushed up the face from 40 mm counted as on the top and could grip
+it (docs/DECISIONS.md, "The step in centre space")."""
 HAMPER_LOOKAHEAD = 1.0e-3
 """How far ahead of the head Eq. (14)'s step height is looked up, m: MuJoCo's contact keeps
 a centre blocked at the face just short of step_x, where h is 0."""
@@ -120,6 +127,7 @@ class CPG:
         self.dt = cfg.sim.control_dt
         self._sign = layout.sign
         self._tol = cfg.sim.touch_tolerance
+        self._land = cfg.sim.landing_tolerance
         self._r = b.r_seg
         self._step = t.kind == "step"
         self._z_rest = t.ceiling_height - b.r_seg if t.kind == "ceiling" else b.r_seg
@@ -199,11 +207,13 @@ class CPG:
         if rows is None:
             self.phases = phases.copy()
             self.gripping[:] = False
+            self.touching[:] = False
             self.anchors[:] = 0.0
         else:
             rows = np.asarray(rows, dtype=bool)
             self.phases[rows] = phases[rows]
             self.gripping[rows] = False
+            self.touching[rows] = False
             self.anchors[rows] = 0.0
         self._update_touching(io)
         self._drive(io, rows)
@@ -318,26 +328,39 @@ class CPG:
 
     def _z_rest_at(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The z at which a segment centre at (x, z) rests on the surface it is at: r_seg on
-        the ground, h + r_seg on the step's top. Past step_x a centre may be at the foot of
-        the face (pressed a fraction of a millimetre into it, by MuJoCo's soft contact) or on
-        the top: the nearer of the two heights says which, so a head pressed against the face
-        is on the ground, as the paper's head blocked just short of step_x is."""
+        the ground, h + r_seg on the step's top. Past step_x a centre may be against the face
+        (pressed a fraction of a millimetre into it, by MuJoCo's soft contact) or on the top.
+        It is on the top from `TOP_DEPTH` below the top's resting height up; lower, it is
+        against the face, and its height is measured from the ground, so a head blocked at
+        the face is on the ground at the foot of the face and on no substrate above it, as
+        the paper's head blocked just short of step_x is."""
         if self._step:
             h = self.cfg.terrain.height(x)
             top = h + self._z_rest
-            return np.where((h > 0) & (z < self._z_rest + 0.5 * h), self._z_rest, top)
+            # the rule of before 0.2.3 (`_update_touching`) took the nearer of the two heights
+            line = self._z_rest + 0.5 * h if self._land >= self._tol else top - TOP_DEPTH
+            return np.where((h > 0) & (z < line), self._z_rest, top)
         return np.full(np.shape(x), self._z_rest)
 
     def _update_touching(self, io: IO, pos: np.ndarray | None = None) -> np.ndarray:
+        """On the substrate (the paper's z <= r_seg + h(x)): a segment whose contact has
+        begun, its centre within landing_tolerance (0) of its resting height, or a gripping
+        one; it stays on while it is within touch_tolerance of that height. A landing
+        tolerance of touch_tolerance is the rule of before 0.2.3: on the substrate within that
+        band, gripping or not."""
         if pos is None:
             pos = io.xpos[:, self._seg_bodies, ::2]
         z = pos[..., 1]
         if self._step:
-            self.touching = z <= self._z_rest_at(pos[..., 0], z) + self._tol
+            height = z - self._z_rest_at(pos[..., 0], z)
         elif self._sign > 0:
-            self.touching = z <= self._z_rest + self._tol
+            height = z - self._z_rest
         else:  # the ceiling: the substrate is above
-            self.touching = z >= self._z_rest - self._tol
+            height = self._z_rest - z
+        if self._land >= self._tol:  # the single band of before 0.2.3, exactly
+            self.touching = height <= self._tol
+        else:
+            self.touching = self.gripping | (height <= self._land) | (self.touching & (height <= self._tol))
         return self.touching
 
     def _hampered(self, pos: np.ndarray) -> np.ndarray:

@@ -61,6 +61,9 @@ __all__ = [
     "closed_loop_compare",
     "closed_loop_gate",
     "CLOSED_LOOP_RUNS",
+    "CLOSED_LOOP_SE",
+    "closed_loop_samples",
+    "today_numerics",
     "SIZES",
     "sizes",
     "PITFALLS",
@@ -431,6 +434,28 @@ def _sensor_groups(names: list[str]) -> dict[str, np.ndarray]:
     return {g: np.array([i for i, n in enumerate(names) if n.startswith(g)]) for g in SENSOR_GROUPS}
 
 
+def closed_loop_samples(rec: dict, names: list[str]) -> list[np.ndarray]:
+    """Each sensor channel's samples whose percentiles the closed-loop gate compares, pooled
+    over the starts of a run's record: those outside the settling windows of touch-downs and
+    grip onsets (`SENSOR_SETTLE_STEPS`)."""
+    starts = rec["gripping"].shape[1]
+    quiet = ~np.stack(
+        [
+            _settling(rec["touching"][:, c], SENSOR_SETTLE_STEPS)
+            | _settling(rec["gripping"][:, c], SENSOR_SETTLE_STEPS)
+            for c in range(starts)
+        ],
+        axis=1,
+    )
+    ms = rec["mechanosensors"]
+    return [ms[:, :, i][quiet] for i in range(len(names))]
+
+
+def _spread_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """The larger difference of the 10th and the 90th percentiles of two channels' samples."""
+    return float(np.abs(np.percentile(a, [10, 90]) - np.percentile(b, [10, 90])).max())
+
+
 def _settling(events: np.ndarray, steps: int) -> np.ndarray:
     """(T,) True from the control step before any segment's event (a rising edge of the (T, N)
     bools: a touch-down or a grip's onset) to `steps` steps after it."""
@@ -526,14 +551,21 @@ CLOSED_SENSOR_MEAN_BOUND = 2 * SENSOR_MEAN_BOUND
 CLOSED_SENSOR_BOUNDS = {group: 2 * bound for group, bound in SENSOR_BOUNDS.items()}
 """Closed loop: each channel's mean over the run may differ by `CLOSED_SENSOR_MEAN_BOUND`,
 and its 10th and 90th percentiles outside the settling windows of touch-downs and grip
-onsets (`SENSOR_SETTLE_STEPS`, each model its own) by these, as fractions of its group's
-RMS in the reference. Closed-loop trajectories are not compared step by step: a controller
+onsets (`SENSOR_SETTLE_STEPS`, each model its own; `closed_loop_samples`) by these, as
+fractions of its group's RMS in the reference. Closed-loop trajectories are not compared step by step: a controller
 that switches on its sensors amplifies the models' small differences (a grip's onset a
 control step apart) into a phase offset that grows over the cycles, so the two series drift
 apart in time while describing the same gait. Their statistics, which describe the gait,
 must agree; the bounds are twice the open-loop waves' (`SENSOR_MEAN_BOUND`,
 `SENSOR_BOUNDS`), for that drift."""
 
+
+CLOSED_LOOP_SE = 2.0
+"""Closed loop: the mean displacements also agree when their difference is within this many
+standard errors (of the difference, over the starts). A controller whose gait is chaotic
+(condition B's flips: its starts move -0.4 to +0.7 m in 20 s in either model) gives means
+near zero whose ratio measures noise; for a periodic gait the standard error is a fraction
+of a millimetre, and the ratio bound decides."""
 
 CLOSED_LOOP_STARTS = 8
 """Closed loop: the starts compared, the run's own and ones whose initial phases are jittered
@@ -552,6 +584,15 @@ def _starts(spec, n: int, seed: int = 0) -> np.ndarray:
     return phases + jitter
 
 
+def today_numerics(spec):
+    """`spec` with today's default SimOptions (its own control step kept): a trained run's
+    body and task in the MuJoCo model as it is now."""
+    from sensecpg_mj.config import SimOptions
+
+    sim = SimOptions(control_dt=spec.config.sim.control_dt)
+    return dataclasses.replace(spec, config=dataclasses.replace(spec.config, sim=sim))
+
+
 def closed_loop_compare(
     run_path,
     params: str = "mu",
@@ -562,7 +603,10 @@ def closed_loop_compare(
     """One trained controller closed loop in both models, from the same `starts` starts
     (`CLOSED_LOOP_STARTS`): the ratio of the mean displacements (`RATIO_BOUNDS`), each
     segment's grip duty (`GRIP_DUTY_BOUND`), and each sensor channel's mean and spread
-    (`CLOSED_SENSOR_BOUNDS`), pooled over the starts. `sim` changes MuJoCo's numerics."""
+    (`CLOSED_SENSOR_BOUNDS`), pooled over the starts. The gate checks today's MuJoCo model:
+    the run's body, terrain, control step and controller with today's numerics
+    (`today_numerics`), not the ones the run was trained with, which its config.json keeps
+    for its own evaluation. `sim` then changes MuJoCo's numerics."""
     from sensecpg_mj.controllers import make_controller
     from sensecpg_mj.training.evaluate import evaluation_spec, final_mu
     from sensecpg_mj.training.run import RunFolder
@@ -570,7 +614,7 @@ def closed_loop_compare(
     run = RunFolder(run_path)
     config = run.read_config()
     theta = final_mu(run)[0] if params == "mu" else run.load_params("best.npz")[0]
-    spec = evaluation_spec(config, seconds)
+    spec = today_numerics(evaluation_spec(config, seconds))
     if sim:
         spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim=sim))
     policy = make_controller(config["controller"], spec).policy(np.repeat(theta[None], starts, axis=0))
@@ -586,28 +630,22 @@ def closed_loop_compare(
     duty_mj, duty_ref = mj["gripping"].mean(axis=(0, 1)), ref["gripping"].mean(axis=(0, 1))
     grips_ok = bool(np.abs(duty_mj - duty_ref).max() <= GRIP_DUTY_BOUND)
     names = spec.sensor_names
-    pooled = {}
-    for key, rec in (("mujoco", mj), ("reference", ref)):
-        quiet = ~np.stack(
-            [
-                _settling(rec["touching"][:, c], SENSOR_SETTLE_STEPS)
-                | _settling(rec["gripping"][:, c], SENSOR_SETTLE_STEPS)
-                for c in range(starts)
-            ],
-            axis=1,
-        )
-        pooled[key] = (rec["mechanosensors"].reshape(-1, len(names)), quiet.reshape(-1))
-    (a, qa), (b, qb) = pooled["mujoco"], pooled["reference"]
+    a, b = (rec["mechanosensors"].reshape(-1, len(names)) for rec in (mj, ref))
+    sa, sb = closed_loop_samples(mj, names), closed_loop_samples(ref, names)
     worst = {"mean": 0.0, "spread": 0.0}
     sensors_ok = True
     for group, idx in _sensor_groups(names).items():
         scale = max(float(np.sqrt(np.mean(b[:, idx] ** 2))), 1e-12)
         for i in idx:
             mean = abs(float(a[:, i].mean() - b[:, i].mean())) / scale
-            spread = float(np.abs(np.percentile(a[qa, i], [10, 90]) - np.percentile(b[qb, i], [10, 90])).max()) / scale
+            spread = _spread_difference(sa[i], sb[i]) / scale
             worst["mean"], worst["spread"] = max(worst["mean"], mean), max(worst["spread"], spread)
             sensors_ok &= mean <= CLOSED_SENSOR_MEAN_BOUND and spread <= CLOSED_SENSOR_BOUNDS[group]
-    ratio_ok = bool(np.sign(m_mj) == np.sign(m_ref) and RATIO_BOUNDS[0] <= ratio <= RATIO_BOUNDS[1])
+    # a chaotic closed loop's starts are samples: its mean displacements agree when they are
+    # within CLOSED_LOOP_SE standard errors of their difference (docs/DECISIONS.md)
+    se = float(np.sqrt((dx_mj.var(ddof=1) + dx_ref.var(ddof=1)) / starts)) if starts > 1 else 0.0
+    within_noise = abs(m_mj - m_ref) <= CLOSED_LOOP_SE * se
+    ratio_ok = bool(within_noise or (np.sign(m_mj) == np.sign(m_ref) and RATIO_BOUNDS[0] <= ratio <= RATIO_BOUNDS[1]))
     return {
         "run": str(run_path),
         "controller": config["controller"],
@@ -618,6 +656,7 @@ def closed_loop_compare(
         "starts": starts,
         "mujoco_m_per_start": [float(v) for v in dx_mj],
         "reference_m_per_start": [float(v) for v in dx_ref],
+        "displacement_se": se,
         "grip_duty_difference": float(np.abs(duty_mj - duty_ref).max()),
         "sensor_mean_difference": worst["mean"],
         "sensor_spread_difference": worst["spread"],
@@ -633,7 +672,7 @@ def closed_loop_gate(
     """`closed_loop_compare` for each run; prints one row each."""
     rows = []
     log(
-        f"{'run':<36} {'controller':<9} {'task':<12} {'mujoco':>8} {'reference':>9} {'ratio':>6} "
+        f"{'run':<36} {'controller':<9} {'task':<12} {'mujoco':>8} {'reference':>9} {'ratio':>6} {'se':>6} "
         f"{'duty':>5} {'mean':>5} {'p10-90':>6}  ok"
     )
     for run in runs:
@@ -641,7 +680,8 @@ def closed_loop_gate(
         rows.append(r)
         log(
             f"{r['run']:<36} {r['controller']:<9} {r['task']:<12} {r['mujoco_m']:>+8.3f} {r['reference_m']:>+9.3f} "
-            f"{r['ratio']:>6.3f} {r['grip_duty_difference']:>5.3f} {r['sensor_mean_difference']:>5.3f} "
+            f"{r['ratio']:>6.3f} {r['displacement_se']:>6.3f} {r['grip_duty_difference']:>5.3f} "
+            f"{r['sensor_mean_difference']:>5.3f} "
             f"{r['sensor_spread_difference']:>6.3f}  {'OK' if r['ok'] else 'FAIL'}"
         )
     return rows

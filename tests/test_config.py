@@ -150,13 +150,13 @@ def test_overrides_and_round_trip():
     assert cfg.body.k_rtts == 0.5 and cfg.timestep == 0.001 and cfg.n_substeps == 10
     # a saved config writes its resolved numerics, so it reloads to the same physics
     again = CaterpillarConfig.from_dict(cfg.to_dict())
-    assert again.to_dict() == cfg.to_dict() and again.sim.contact_timeconst == cfg.contact_timeconst == 0.005
+    assert again.to_dict() == cfg.to_dict() and again.sim.contact_timeconst == cfg.contact_timeconst == 0.002
     assert again.timestep == cfg.timestep and again.body == cfg.body and again.terrain == cfg.terrain
     with pytest.raises(ValueError, match=r"unknown body field\(s\) \['k_rts'\]"):
         CaterpillarConfig().with_overrides(body={"k_rts": 0.5})
     with pytest.raises(ValueError, match="k_seg"):
         CaterpillarConfig().with_overrides(body={"k_seg": -3})
-    assert dataclasses.is_dataclass(cfg) and CaterpillarConfig().n_substeps == 5
+    assert dataclasses.is_dataclass(cfg) and CaterpillarConfig().n_substeps == 10
 
 
 def test_key_value_assignments_take_the_fields_types_and_refuse_bad_items():
@@ -179,13 +179,12 @@ def test_key_value_assignments_take_the_fields_types_and_refuse_bad_items():
 
 def test_the_timestep_and_the_contacts_follow_the_rtts_stiffness():
     bodies = {name: CaterpillarConfig(body=config.variant(name)) for name in config.VARIANTS}
-    # the force reading's bodies: 2 ms for k_RTTS <= 0.1, 1 ms up to 1, all with 5 ms contacts
-    assert bodies["table1"].timestep == bodies["condition_a"].timestep == 0.002
-    assert bodies["condition_b"].timestep == bodies["ground_ceiling"].timestep == 0.001
-    assert all(c.contact_timeconst == 0.005 for c in bodies.values())
-    # the soft body with 40 segments or more: 2.5 ms (docs/DECISIONS.md, "The timestep")
-    many = {n: CaterpillarConfig(body=BodyConfig(n_segments=n)).timestep for n in (20, 39, 40, 80)}
-    assert many == {20: 0.002, 39: 0.002, 40: 0.0025, 80: 0.0025}
+    # the force reading's bodies: 1 ms up to k_RTTS = 1, all with contacts of two timesteps
+    assert all(c.timestep == 0.001 and c.contact_timeconst == 0.002 for c in bodies.values())
+    # the soft body with 40 segments or more: 2.5 ms, 5 ms contacts (docs/DECISIONS.md, "The timestep")
+    many = {n: CaterpillarConfig(body=BodyConfig(n_segments=n)) for n in (20, 39, 40, 80)}
+    assert {n: c.timestep for n, c in many.items()} == {20: 0.001, 39: 0.001, 40: 0.0025, 80: 0.0025}
+    assert many[80].contact_timeconst == 0.005
     stiff40 = dataclasses.replace(config.condition_b(), n_segments=40)
     assert CaterpillarConfig(body=stiff40).timestep == 0.001  # the stiff bodies keep theirs
     # the torque reading's stiff bodies get 0.5 ms and the stiffest stable contact
@@ -211,6 +210,24 @@ def test_a_saved_none_timestep_is_read_with_the_rule_it_ran_with():
         d = CaterpillarConfig(body=config.variant(variant_name, rtts_reading="torque")).to_dict()
         d["sim"]["timestep"] = None
         assert CaterpillarConfig.from_dict(d).timestep == then, variant_name
+
+
+def test_a_config_saved_before_0_2_3_keeps_its_contacts_and_its_touch_band():
+    """Before 0.2.3 a segment was on the substrate anywhere within its touch tolerance, and
+    the soft bodies' contacts took 5 ms: a saved config without landing_tolerance, or with a
+    None contact time constant, is read with those rules."""
+    d = CaterpillarConfig().to_dict()
+    assert d["sim"]["landing_tolerance"] == 0.0 and CaterpillarConfig.from_dict(d).sim.landing_tolerance == 0.0
+    del d["sim"]["landing_tolerance"]
+    d["sim"]["touch_tolerance"] = 1e-3
+    d["sim"]["contact_timeconst"] = None
+    old = CaterpillarConfig.from_dict(d)
+    assert old.sim.landing_tolerance == old.sim.touch_tolerance == 1e-3 and old.contact_timeconst == 0.005
+    stiff = CaterpillarConfig(body=config.variant("condition_b", rtts_reading="torque")).to_dict()
+    stiff["sim"]["contact_timeconst"] = None
+    assert CaterpillarConfig.from_dict(stiff).contact_timeconst == 2 * 0.0005
+    with pytest.raises(ValueError, match="landing_tolerance"):
+        SimOptions(landing_tolerance=1e-3, touch_tolerance=6e-4)
 
 
 def test_seg_damping_is_axial_or_full_and_can_be_set_from_the_command_line():

@@ -119,6 +119,60 @@ def test_a_held_grip_survives_leaving_the_contact_band():
     assert not c.gripping.any()
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-2e-3, 3e-3), min_size=3, max_size=12), st.integers(0, 11))
+def test_a_segment_lands_at_its_contact_and_leaves_above_the_touch_tolerance(heights, grip_at):
+    """Off the substrate, a segment lands only when its centre reaches its resting height
+    (its contact begins: the paper's z <= r_seg), so one grazing the substrate from above is
+    not on it; once on it, it stays on until it rises more than touch_tolerance above that
+    height. A gripping segment is on the substrate wherever its hold has it."""
+    cfg, m, d, lay, c = setup()
+    io = IO.from_data(d)
+    tol, land = cfg.sim.touch_tolerance, cfg.sim.landing_tolerance
+    assert land == 0.0 and cfg.sim.hold_clearance < tol
+    grip, free = np.full(5, 1.5 * math.pi), np.full(5, 0.5 * math.pi)
+    c.reset(io, np.concatenate([np.zeros(3), free]))
+    rest = d.xpos[lay.segment_body[0], 2]
+    assert c.touching.all() and not c.gripping.any(), "the straight body starts resting on the substrate"
+    on = True
+    for k, h in enumerate(heights):
+        d.xpos[lay.segment_body[0], 2] = rest + h
+        h = d.xpos[lay.segment_body[0], 2] - cfg.body.r_seg  # the height as stored
+        on = bool(c.gripping[0, 0]) or h <= land or (on and h <= tol)
+        assert bool(c.observe(io).touching[0, 0]) == on, (k, h)
+        held = k == grip_at and on  # one control step of grip, where it may start
+        c.phases[0, 3:] = (grip if k == grip_at else free) - cfg.body.omega * cfg.sim.control_dt
+        c.apply(io, np.zeros((1, 16)))
+        assert bool(c.gripping[0, 0]) == held
+
+
+@pytest.mark.parametrize(
+    "above_ground, dx, on",
+    [
+        (0.0, 0.0005, True),  # a head blocked at the foot of the face is on the ground
+        (0.042, 0.0005, False),  # pushed up the face, 38 mm below the top: on no substrate
+        (0.0755, 0.0005, False),  # 4.5 mm below the top, still against the face
+        (0.0765, 0.0015, True),  # 3.5 mm below: pressed into the top (or on its edge ramp)
+        (0.08, 0.01, True),  # resting on the top
+    ],
+)
+def test_a_head_against_the_step_face_is_on_the_substrate_only_at_its_foot_or_on_the_top(above_ground, dx, on):
+    """Past step_x a centre is on the top from cpg.TOP_DEPTH below the top's resting height
+    up; lower it is against the face, on the ground only at the face's foot (Eq. 14's blocked
+    head), and a head pushed up the face cannot grip it."""
+    from sensecpg_mj.config import Terrain
+
+    cfg, m, d, lay, c = setup(CaterpillarConfig(terrain=Terrain(kind="step")))
+    t = cfg.terrain
+    io = IO.from_data(d)
+    c.reset(io, np.concatenate([np.zeros(3), np.full(5, 0.5 * math.pi)]))
+    head = lay.segment_body[-1]
+    d.xpos[head, 0] = t.step_x + dx
+    d.xpos[head, 2] = cfg.body.r_seg + above_ground
+    assert bool(c.observe(io).touching[0, -1]) == on
+    assert cpg_lib.TOP_DEPTH > t.eps_hampered
+
+
 def test_gripper_tension_balances_a_pull():
     """With no weight (so no friction), a pull of 0.05 N on a body held by one gripper reads
     F_gx = -0.05 N on that gripper, the deflection is F / k_grip and F_gz is zero."""

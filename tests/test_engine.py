@@ -135,9 +135,9 @@ def test_bad_arguments():
 
 
 def test_a_body_pushed_through_the_ground_is_a_divergence_in_engine_and_suite():
-    # 1e5 m/s^2 of gravity presses the segments through the soft contact (the body's weight
-    # is 10^4 times Table 1's); 1e4 sinks them 3 cm, less than r_seg, and is not flagged.
-    for g, through in ((1e4, False), (1e5, True)):
+    # 1e6 m/s^2 of gravity presses the segments through the soft contact (the body's weight
+    # is 10^5 times Table 1's); 1e5 sinks them 1 cm, less than r_seg, and is not flagged.
+    for g, through in ((1e5, False), (1e6, True)):
         spec = suite.task_spec("crawl", time_limit=0.5, body={"g": g})
         r = engine.Engine(spec, 2, threads=1).run(np.zeros(spec.action_size), record=True)
         z = r.record["positions"][..., 1]

@@ -176,7 +176,7 @@ def test_a_turned_segment_slides_instead_of_rolling():
         d = mujoco.MjData(m)
         mujoco.mj_step(m, d, 200)
         x0 = d.qpos[0]
-        for _ in range(500):  # turn at 2 rad/s for 1 s
+        for _ in range(round(1.0 / m.opt.timestep)):  # turn at 2 rad/s for 1 s
             d.qvel[2] = 2.0
             mujoco.mj_step(m, d)
         assert d.ncon == 1, "the segment must stay in contact"

@@ -97,7 +97,7 @@ def test_bench_runs_and_ends_with_json(capsys):
     rows = result["bench"]
     assert [r["segments"] for r in rows] == [5, 6]
     for r in rows:
-        assert r["steps_per_s"] > 0 and r["floor_s"] > 0 and r["batch_s"] > 0 and r["timestep"] == 0.002
+        assert r["steps_per_s"] > 0 and r["floor_s"] > 0 and r["batch_s"] > 0 and r["timestep"] == 0.001
         assert 0 < r["grip_fraction"] < 1, "the benchmark must measure a gait with grips"
     assert "p" in result["cost_exponent"]
     # one entry per engine and N, with the fields the performance page and the budget read

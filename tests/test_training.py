@@ -476,9 +476,9 @@ def test_a_config_saved_before_the_numerics_were_written_out_keeps_its_old_physi
     args = ["--pairs", "2", "--episode-seconds", "0.2", "--quiet", "--no-evaluate", "--threads", "1"]
     soft = tmp_path / "crawl"
     assert cli.main(["train", "crawl-sense", "--epochs", "1", "--out", str(soft)] + args) == 0
-    make_old(soft)
-    assert cli.main(["train", "crawl-sense", "--epochs", "2", "--out", str(soft), "--resume"] + args) == 0
-    assert RunFolder(soft).read_config()["task"]["config"]["sim"]["timestep"] == 0.002  # now written out
+    make_old(soft)  # it ran at the 2 ms of then; today's rule runs Table 1's body at 1 ms
+    assert cli.main(["train", "crawl-sense", "--epochs", "2", "--out", str(soft), "--resume"] + args) == 2
+    assert "task differ" in capsys.readouterr().err
     stiff = tmp_path / "condition-b"
     torque = ["--rtts-reading", "torque"]  # k_RTTS 3 N m/rad
     assert cli.main(["train", "condition-b", "--epochs", "1", "--out", str(stiff)] + torque + args) == 0

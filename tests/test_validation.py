@@ -166,53 +166,78 @@ def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
 NEW_RUNS = REPO / "results-v0.2"
 
 
-# The gate fails on these (issue 52). crawl-kuramoto was trained with the touch_tolerance of
-# 1 mm from before 0.2.2, which its config.json keeps: MuJoCo counted a segment hovering within
-# 1 mm of its rest height as on the substrate, so it started grips that the paper's rule
-# (z <= r_seg) does not. Today's 0.6 mm passes the whole gate on it (the test after this one). On
-# crawl-local its middle segments 2 and 3 grip about twice as often in
-# MuJoCo (duty 0.114 and 0.061 against 0.049 and 0.033, `python train/gate_channels.py
-# results-v0.2/crawl-local/seed0`) at either tolerance: that cause is not found yet. Strict:
-# a fix that makes either pass must move it to the plain rows.
-TOUCH_TOLERANCE_DEFECT = pytest.mark.xfail(
-    strict=True, reason="MuJoCo's 1 mm touch tolerance lets hovering segments grip (issue 52)"
+# The gate fails on crawl-local (issue 52): its segments' grips agree (duties within 0.013), but
+# its segment 1's gripper, which grips 17 % of the time in both, pulls back on it a little
+# less often in MuJoCo, and the channel's 10th percentile over all steps sits on that edge:
+# -0.013 against -0.064 N, 0.6 of its scale where 0.4 is allowed (`python
+# train/gate_channels.py results-v0.2/crawl-local/seed0`).
+# Strict: a fix that makes it pass must move it to the plain rows.
+CRAWL_LOCAL_DEFECT = pytest.mark.xfail(
+    strict=True, reason="segment 1's gripper x tension: its 10th percentile differs (issue 52)"
 )
-CRAWL_LOCAL_DEFECT = pytest.mark.xfail(strict=True, reason="middle segments grip twice as often in MuJoCo (issue 52)")
+
+# And on step-sense since 0.2.3 counts a head pushed up the step's face as on no substrate, as
+# the reference does: two of its eight starts climb differently in MuJoCo (0.219 and 0.225 m
+# against 0.238 and 0.255 m), and the middle gripper's x tension parts (`python
+# train/gate_channels.py results-v0.2/step-sense/seed0`). Not found yet.
+STEP_SENSE_DEFECT = pytest.mark.xfail(strict=True, reason="two starts climb the step differently (issue 52)")
 
 
 @pytest.mark.parametrize(
     "run",
     [
         "crawl-sense/seed0",
-        pytest.param("crawl-kuramoto/seed0", marks=TOUCH_TOLERANCE_DEFECT),
+        "crawl-kuramoto/seed0",
         pytest.param("crawl-local/seed0", marks=CRAWL_LOCAL_DEFECT),
+        pytest.param("step-sense/seed0", marks=STEP_SENSE_DEFECT),
+        "step-local/seed0",
         "step-kuramoto/seed0",
         "condition-a/seed0",
+        "ground/seed0",
     ],
 )
 def test_the_closed_loop_gate_passes_on_controllers_of_the_fixed_model(run):
-    """Trained controllers, each model reading its own sensors, from the gate's starts: the
-    mean displacements, the grip duties and every sensor channel's statistics agree."""
+    """Trained controllers on today's numerics, each model reading its own sensors, over the
+    gate's 20 s from its eight starts: the mean displacements, the grip duties and every
+    sensor channel's statistics agree. (Condition B's chaotic row and the ceiling's are in
+    `python -m sensecpg_mj.validate --closed-loop`. Over 10 s from four starts the
+    percentiles are too noisy for the bounds: three of these rows part there.)"""
     folder = NEW_RUNS / run
     if not (folder / "mu.npz").exists():
         pytest.skip(f"{folder} is not trained yet")
-    r = validate.closed_loop_compare(folder, seconds=10.0, starts=4)
+    r = validate.closed_loop_compare(folder)  # the gate's 20 s from its eight starts
     assert r["ok"], r
 
 
 def test_the_touch_tolerance_of_the_hold_clearance_passes_the_gate_where_1_mm_fails():
-    """The Kuramoto controller over the gate's 20 s from its eight starts: with the 1 mm of before 0.2.2
-    tolerance hovering segments start grips and the sensors' statistics part; with today's
-    default (the hold's clearance and 0.1 mm) the gate passes."""
-    from sensecpg_mj.config import SimOptions
-
+    """The Kuramoto controller over the gate's 20 s from its eight starts: with the 1 mm band
+    of before 0.2.2, in which any segment was on the substrate, hovering segments start grips
+    and the sensors' statistics part; with today's rule (on the substrate from the contact,
+    staying on within the hold's clearance and 0.1 mm) the gate passes."""
     folder = NEW_RUNS / "crawl-kuramoto" / "seed0"
     if not (folder / "mu.npz").exists():
         pytest.skip(f"{folder} is not trained yet")
-    old = validate.closed_loop_compare(folder, seconds=20.0, sim={"touch_tolerance": 1e-3})
-    new = validate.closed_loop_compare(folder, seconds=20.0, sim={"touch_tolerance": SimOptions().touch_tolerance})
+    old = validate.closed_loop_compare(folder, seconds=20.0, sim={"touch_tolerance": 1e-3, "landing_tolerance": 1e-3})
+    new = validate.closed_loop_compare(folder, seconds=20.0)
     assert not old["ok"] and new["ok"], (old, new)
     assert new["grip_duty_difference"] < old["grip_duty_difference"]
+
+
+def test_the_soft_contacts_of_before_0_2_3_part_the_grips_of_a_gait_that_grazes_the_substrate():
+    """LocalSenseCPG's gait brings its middle segments down to within a fraction of a
+    millimetre of the substrate. With the 5 ms contacts of before 0.2.3 at a 2 ms step,
+    landings a few millimetres deep bring them down onto it, and they grip more often than in
+    the paper's rigid contact. With today's 2 ms contacts the grip duties and the sensor
+    statistics agree better (`python train/graze_study.py`; the row still fails on one
+    channel: the xfail above)."""
+    folder = NEW_RUNS / "crawl-local" / "seed0"
+    if not (folder / "mu.npz").exists():
+        pytest.skip(f"{folder} is not trained yet")
+    old = validate.closed_loop_compare(folder, sim={"timestep": 0.002, "contact_timeconst": 0.005})
+    new = validate.closed_loop_compare(folder)
+    assert not old["sensors_ok"], old
+    assert new["grip_duty_difference"] < old["grip_duty_difference"], (old, new)
+    assert new["sensor_spread_difference"] < old["sensor_spread_difference"], (old, new)
 
 
 def test_the_closed_loop_gate_catches_the_hold_fighting_the_contact():
@@ -230,7 +255,7 @@ def test_the_open_loop_wave_meets_the_step_alike_in_both_models(wave):
     top over the edge between 2 and 5 s, is pulled back off it, and presses on the face
     again. Both models follow that path: every segment within 1 cm in 95 % of the control
     steps (the soft contact's landings and the reference's instant ones part the bodies by up
-    to 2 cm for a few steps of a fast swing; the median is 0.7 mm: `python
+    to 1.4 cm for a few steps of a fast swing; the median is 0.6 mm: `python
     train/step_wave.py`), the head above 10 cm
     over the same steps within 5, and the middle segment's displacement within RATIO_BOUNDS.
     (Before 0.2.1 MuJoCo blocked a centre up to the top's height, and its head went on over

@@ -1,11 +1,13 @@
 """A closed-loop gate row channel by channel: each sensor's mean and 10th/90th percentiles in
 MuJoCo and in the point-mass model over the gate's starts, each difference as a fraction of
 its group's RMS in the reference (the gate's measure, `validate.closed_loop_compare`), and the
-displacement and grip duty of every start. `--timestep` runs MuJoCo at another physics step,
-to tell a discretization error from a model difference.
+displacement and grip duty of every start. MuJoCo runs with today's numerics, as the gate
+does (`validate.today_numerics`); `--timestep` runs it at another physics step, to tell a
+discretization error from a model difference.
 
     python train/gate_channels.py results-v0.2/ground/seed0
     python train/gate_channels.py results-v0.2/ground/seed0 --timestep 0.00025
+    python train/gate_channels.py results-v0.2/ground/seed0 --touch-tolerance 0.0006
 """
 
 from __future__ import annotations
@@ -23,46 +25,42 @@ from sensecpg_mj.training.evaluate import evaluation_spec, final_mu
 from sensecpg_mj.training.run import RunFolder
 
 
-def _quiet(rec, starts):
-    settle = validate.SENSOR_SETTLE_STEPS
-    q = [
-        ~(validate._settling(rec["touching"][:, c], settle) | validate._settling(rec["gripping"][:, c], settle))
-        for c in range(starts)
-    ]
-    return np.stack(q, axis=1).reshape(-1)
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run")
     p.add_argument("--seconds", type=float, default=validate.CLOSED_LOOP_SECONDS)
-    p.add_argument("--timestep", type=float, default=None, help="MuJoCo's physics step, s (default: the run's)")
+    p.add_argument("--timestep", type=float, default=None, help="MuJoCo's physics step, s (default: today's)")
+    p.add_argument("--touch-tolerance", type=float, default=None, help="MuJoCo's touch tolerance, m (default: today's)")
     args = p.parse_args(argv)
     starts = validate.CLOSED_LOOP_STARTS
     run = RunFolder(args.run)
     config = run.read_config()
-    spec = evaluation_spec(config, args.seconds)
+    spec = validate.today_numerics(evaluation_spec(config, args.seconds))
     policy = make_controller(config["controller"], spec).policy(np.repeat(final_mu(run)[0][None], starts, axis=0))
     phases = validate._starts(spec, starts)
-    mj_spec = spec
-    if args.timestep:
-        mj_spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim={"timestep": args.timestep}))
+    sim = {"timestep": args.timestep, "touch_tolerance": args.touch_tolerance}
+    sim = {k: v for k, v in sim.items() if v is not None}
+    mj_spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim=sim)) if sim else spec
     mj = Engine(mj_spec, starts, threads=1).run(policy, record=True, phases=phases).record
     ref = PointMassEngine(spec, starts, integrator="verlet").run(policy, record=True, phases=phases).record
     names = spec.sensor_names
     a, b = (r["mechanosensors"].reshape(-1, len(names)) for r in (mj, ref))
-    qa, qb = _quiet(mj, starts), _quiet(ref, starts)
-    print(f"{args.run}: MuJoCo at {mj_spec.config.timestep:g} s against the point-mass model, {starts} starts")
+    sa, sb = validate.closed_loop_samples(mj, names), validate.closed_loop_samples(ref, names)
+    print(
+        f"{args.run}: MuJoCo at {mj_spec.config.timestep:g} s, touch tolerance "
+        f"{mj_spec.config.sim.touch_tolerance:g} m, against the point-mass model, {starts} starts"
+    )
     head = f"{'channel':<8} {'mean mj':>8} {'mean ref':>8} {'diff':>6}   "
     print(head + f"{'p10, p90 mj':>18} {'p10, p90 ref':>18} {'diff':>6}")
     for idx in validate._sensor_groups(names).values():
         scale = max(float(np.sqrt(np.mean(b[:, idx] ** 2))), 1e-12)
         for i in idx:
-            pa, pb = np.percentile(a[qa, i], [10, 90]), np.percentile(b[qb, i], [10, 90])
+            pa, pb = np.percentile(sa[i], [10, 90]), np.percentile(sb[i], [10, 90])
+            spread = validate._spread_difference(sa[i], sb[i]) / scale
             ma, mb = a[:, i].mean(), b[:, i].mean()
             print(
                 f"{names[i]:<8} {ma:+8.3f} {mb:+8.3f} {abs(ma - mb) / scale:6.3f}"
-                f"   {pa[0]:+8.3f} {pa[1]:+8.3f} {pb[0]:+8.3f} {pb[1]:+8.3f} {np.abs(pa - pb).max() / scale:6.3f}"
+                f"   {pa[0]:+8.3f} {pa[1]:+8.3f} {pb[0]:+8.3f} {pb[1]:+8.3f} {spread:6.3f}"
             )
     np.set_printoptions(precision=3, suppress=True, linewidth=160)
     print("displacement per start, MuJoCo:   ", mj["middle_x"][-1] - mj["middle_x"][0])
