@@ -4,8 +4,9 @@ eight starts,
 
 * in the point-mass model, when a segment may start a grip within a band above the
   substrate (0 is the paper's z <= r_seg; a probe of this study, not a model option), and
-* in MuJoCo, with contacts of decreasing time constant (each the stiffest that its
-  timestep integrates, two timesteps; 5 ms was the soft bodies' before 0.2.3).
+* in MuJoCo, with contacts of decreasing time constant (5 ms was the soft bodies' before
+  0.2.3; two timesteps is the stiffest a timestep integrates), so that the step and the
+  contact are told apart.
 
 Both with the landing rule of 0.2.3 (a segment is on the substrate once its contact has
 begun). A controller whose segments come down within a fraction of a millimetre of the
@@ -32,8 +33,16 @@ from sensecpg_mj.training.run import RunFolder
 
 BANDS = (0.0, 2e-4, 6e-4, 1e-3)
 """m: the reference's grip-start bands."""
-CONTACTS = ((0.002, 0.005), (0.001, 0.002), (0.0005, 0.001), (0.00025, 0.0005))
-"""(timestep, contact time constant), s."""
+CONTACTS = (
+    (0.002, 0.005),
+    (0.002, 0.004),
+    (0.001, 0.005),
+    (0.001, 0.002),
+    (0.0005, 0.001),
+    (0.00025, 0.0005),
+)
+"""(timestep, contact time constant), s: the soft bodies' of before 0.2.3, the stiffest
+contact at its step, its contact at today's step, and contacts of two timesteps."""
 
 
 class _BandedReference(PointMassModel):
