@@ -187,11 +187,9 @@ STEP_SENSE_DEFECT = pytest.mark.xfail(strict=True, reason="two starts climb the 
     "run",
     [
         "crawl-sense/seed0",
-        "crawl-kuramoto/seed0",
         pytest.param("crawl-local/seed0", marks=CRAWL_LOCAL_DEFECT),
         pytest.param("step-sense/seed0", marks=STEP_SENSE_DEFECT),
         "step-local/seed0",
-        "step-kuramoto/seed0",
         "condition-a/seed0",
         "ground/seed0",
     ],
@@ -199,9 +197,10 @@ STEP_SENSE_DEFECT = pytest.mark.xfail(strict=True, reason="two starts climb the 
 def test_the_closed_loop_gate_passes_on_controllers_of_the_fixed_model(run):
     """Trained controllers on today's numerics, each model reading its own sensors, over the
     gate's 20 s from its eight starts: the mean displacements, the grip duties and every
-    sensor channel's statistics agree. (Condition B's chaotic row and the ceiling's are in
-    `python -m sensecpg_mj.validate --closed-loop`. Over 10 s from four starts the
-    percentiles are too noisy for the bounds: three of these rows part there.)"""
+    sensor channel's statistics agree. (The Kuramoto controller's crawl row is the next
+    test's; its step row, condition B's chaotic one and the ceiling's are in `python -m
+    sensecpg_mj.validate --closed-loop`. Over 10 s from four starts the percentiles are too
+    noisy for the bounds: three of the rows part there.)"""
     folder = NEW_RUNS / run
     if not (folder / "mu.npz").exists():
         pytest.skip(f"{folder} is not trained yet")
