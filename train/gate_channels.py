@@ -7,7 +7,7 @@ discretization error from a model difference.
 
     python train/gate_channels.py results-v0.2/ground/seed0
     python train/gate_channels.py results-v0.2/ground/seed0 --timestep 0.00025
-    python train/gate_channels.py results-v0.2/ground/seed0 --touch-tolerance 0.0006
+    python train/gate_channels.py results-v0.2/condition-a/seed0 --landing-tolerance 0.0006
 """
 
 from __future__ import annotations
@@ -31,6 +31,12 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=validate.CLOSED_LOOP_SECONDS)
     p.add_argument("--timestep", type=float, default=None, help="MuJoCo's physics step, s (default: today's)")
     p.add_argument("--touch-tolerance", type=float, default=None, help="MuJoCo's touch tolerance, m (default: today's)")
+    p.add_argument(
+        "--landing-tolerance",
+        type=float,
+        default=None,
+        help="MuJoCo's landing tolerance, m (default: today's 0; the touch tolerance gives the band of before 0.2.3)",
+    )
     args = p.parse_args(argv)
     starts = validate.CLOSED_LOOP_STARTS
     run = RunFolder(args.run)
@@ -38,7 +44,11 @@ def main(argv=None) -> int:
     spec = validate.today_numerics(evaluation_spec(config, args.seconds))
     policy = make_controller(config["controller"], spec).policy(np.repeat(final_mu(run)[0][None], starts, axis=0))
     phases = validate._starts(spec, starts)
-    sim = {"timestep": args.timestep, "touch_tolerance": args.touch_tolerance}
+    sim = {
+        "timestep": args.timestep,
+        "touch_tolerance": args.touch_tolerance,
+        "landing_tolerance": args.landing_tolerance,
+    }
     sim = {k: v for k, v in sim.items() if v is not None}
     mj_spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim=sim)) if sim else spec
     mj = Engine(mj_spec, starts, threads=1).run(policy, record=True, phases=phases).record
@@ -65,6 +75,8 @@ def main(argv=None) -> int:
     np.set_printoptions(precision=3, suppress=True, linewidth=160)
     print("displacement per start, MuJoCo:   ", mj["middle_x"][-1] - mj["middle_x"][0])
     print("displacement per start, reference:", ref["middle_x"][-1] - ref["middle_x"][0])
+    landings = [(r["touching"][1:] & ~r["touching"][:-1]).sum(axis=(0, 1)) / starts for r in (mj, ref)]
+    print("touch-downs per start and segment, MuJoCo / reference:", *landings)
     print(
         "grip duty per segment, MuJoCo / reference:",
         mj["gripping"].mean(axis=(0, 1)),
