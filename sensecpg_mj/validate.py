@@ -935,6 +935,14 @@ def _parser() -> argparse.ArgumentParser:
         "the link (the paper's Kelvin-Voigt element) or on the full relative velocity (the "
         "authors' code); default: each body's own (axial unless a run set it)",
     )
+    parser.add_argument(
+        "--sim",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="with --closed-loop: change one of MuJoCo's SimOptions from today's, e.g. "
+        "timestep=0.0005 (repeatable; contacts follow the timestep unless contact_timeconst is given)",
+    )
     return parser
 
 
@@ -945,9 +953,17 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--seconds must be positive")
     if args.pitfalls and args.damping is not None:
         parser.error("--damping applies to the gait comparisons and --run, not to --pitfalls")
+    if args.sim and args.closed_loop is None:
+        parser.error("--sim applies to --closed-loop")
     if args.closed_loop is not None:
+        from sensecpg_mj.config import SimOptions, parse_assignments
+
+        try:
+            sim = parse_assignments(SimOptions, args.sim, "--sim")
+        except ValueError as e:
+            parser.error(str(e))
         seconds = args.seconds if args.seconds != parser.get_default("seconds") else CLOSED_LOOP_SECONDS
-        return _main_gate(parser, args.closed_loop or CLOSED_LOOP_RUNS, seconds)
+        return _main_gate(parser, args.closed_loop or CLOSED_LOOP_RUNS, seconds, sim or None)
     if args.run:
         return _main_run(parser, args)
     if args.sizes:
@@ -965,12 +981,12 @@ def main(argv: list[str] | None = None) -> int:
     return 0 if all(r["ok"] for r in results) else 1
 
 
-def _main_gate(parser: argparse.ArgumentParser, runs, seconds: float) -> int:
+def _main_gate(parser: argparse.ArgumentParser, runs, seconds: float, sim: dict | None = None) -> int:
     """--closed-loop: the table, then the JSON line; exit 1 unless every row passes."""
     from sensecpg_mj.training.run import RunError
 
     try:
-        rows = closed_loop_gate(runs, seconds)
+        rows = closed_loop_gate(runs, seconds, sim=sim)
     except (RunError, ValueError, FileNotFoundError) as e:
         parser.error(str(e))
     print(_strict_json([{k: r[k] for k in GATE_FIELDS} for r in rows]))

@@ -120,6 +120,20 @@ def test_the_closed_loop_comparison_refuses_bad_input(tmp_path):
         validate.main(["--run", str(tmp_path / "nothing-here")])
 
 
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--sim", "timestep=0.0005"], "--sim applies to --closed-loop"),
+        (["--closed-loop", "results-v0.2/crawl-sense/seed0", "--sim", "timstep=1"], "unknown field 'timstep'"),
+        (["--closed-loop", "results-v0.2/crawl-sense/seed0", "--sim", "timestep"], "KEY=VALUE"),
+    ],
+)
+def test_the_gate_command_refuses_a_bad_sim_option(argv, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        validate.main(argv)
+    assert e.value.code == 2 and message in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("task,lag", [("crawl", 1.0), ("condition_a", 1.0), ("condition_b", 1.57)])
 def test_the_full_damper_agrees_with_the_reference(task, lag):
     """seg_damping="full" (the authors' damper: a fixed tendon on each link's world angle
@@ -171,7 +185,10 @@ NEW_RUNS = REPO / "results-v0.2"
 # less often in MuJoCo, and the channel's 10th percentile over all steps sits on that edge:
 # -0.013 against -0.064 N, 0.6 of its scale where 0.4 is allowed (`python
 # train/gate_channels.py results-v0.2/crawl-local/seed0`).
-# Strict: a fix that makes it pass must move it to the plain rows.
+# Segments 2 and 3, which share that load when they grip, still grip a little more often in
+# MuJoCo; at 0.5 ms steps with 1 ms contacts the row passes, and step-local and condition B fail
+# (docs/DECISIONS.md, "The closed-loop gate"). Strict: a fix that makes it pass must move it to
+# the plain rows.
 CRAWL_LOCAL_DEFECT = pytest.mark.xfail(
     strict=True, reason="segment 1's gripper x tension: its 10th percentile differs (issue 52)"
 )
