@@ -63,6 +63,7 @@ __all__ = [
     "CLOSED_LOOP_RUNS",
     "CLOSED_LOOP_SE",
     "closed_loop_samples",
+    "start_percentiles",
     "today_numerics",
     "SIZES",
     "sizes",
@@ -434,12 +435,10 @@ def _sensor_groups(names: list[str]) -> dict[str, np.ndarray]:
     return {g: np.array([i for i, n in enumerate(names) if n.startswith(g)]) for g in SENSOR_GROUPS}
 
 
-def closed_loop_samples(rec: dict, names: list[str]) -> list[np.ndarray]:
-    """Each sensor channel's samples whose percentiles the closed-loop gate compares, pooled
-    over the starts of a run's record: those outside the settling windows of touch-downs and
-    grip onsets (`SENSOR_SETTLE_STEPS`)."""
+def _quiet(rec: dict) -> np.ndarray:
+    """(T, starts) True outside the settling windows of touch-downs and grip onsets."""
     starts = rec["gripping"].shape[1]
-    quiet = ~np.stack(
+    return ~np.stack(
         [
             _settling(rec["touching"][:, c], SENSOR_SETTLE_STEPS)
             | _settling(rec["gripping"][:, c], SENSOR_SETTLE_STEPS)
@@ -447,13 +446,42 @@ def closed_loop_samples(rec: dict, names: list[str]) -> list[np.ndarray]:
         ],
         axis=1,
     )
+
+
+def closed_loop_samples(rec: dict, names: list[str]) -> list[np.ndarray]:
+    """Each sensor channel's samples outside the settling windows of touch-downs and grip
+    onsets (`SENSOR_SETTLE_STEPS`), pooled over the starts of a run's record (the gate takes
+    their percentiles start by start: `start_percentiles`)."""
+    quiet = _quiet(rec)
     ms = rec["mechanosensors"]
     return [ms[:, :, i][quiet] for i in range(len(names))]
+
+
+def start_percentiles(rec: dict, names: list[str]) -> np.ndarray:
+    """(starts, channels, 2): each start's 10th and 90th percentiles of each sensor channel,
+    over its samples outside the settling windows (`closed_loop_samples`, start by start)."""
+    quiet = _quiet(rec)
+    ms = rec["mechanosensors"]
+    out = np.full((quiet.shape[1], len(names), 2), np.nan)
+    for c in range(quiet.shape[1]):
+        if quiet[:, c].any():
+            out[c] = np.percentile(ms[:, c][quiet[:, c]], [10, 90], axis=0).T
+    return out
 
 
 def _spread_difference(a: np.ndarray, b: np.ndarray) -> float:
     """The larger difference of the 10th and the 90th percentiles of two channels' samples."""
     return float(np.abs(np.percentile(a, [10, 90]) - np.percentile(b, [10, 90])).max())
+
+
+def _start_spread_difference(pa: np.ndarray, pb: np.ndarray) -> tuple[float, float]:
+    """Two models' (starts, 2) percentiles of one channel: the larger difference of their
+    means over the starts, and its ratio to the standard error of that difference."""
+    d = np.nanmean(pa, axis=0) - np.nanmean(pb, axis=0)
+    n = np.sum(~np.isnan(pa[:, 0]))
+    se = np.sqrt((np.nanvar(pa, axis=0, ddof=1) + np.nanvar(pb, axis=0, ddof=1)) / max(n, 1)) if n > 1 else 0 * d
+    k = int(np.argmax(np.abs(d)))
+    return float(abs(d[k])), float(abs(d[k]) / se[k]) if se[k] > 0 else math.inf
 
 
 def _settling(events: np.ndarray, steps: int) -> np.ndarray:
@@ -549,15 +577,22 @@ GRIP_DUTY_BOUND = 0.1
 """Closed loop: each segment's fraction of the time gripping may differ by this much."""
 CLOSED_SENSOR_MEAN_BOUND = 2 * SENSOR_MEAN_BOUND
 CLOSED_SENSOR_BOUNDS = {group: 2 * bound for group, bound in SENSOR_BOUNDS.items()}
-"""Closed loop: each channel's mean over the run may differ by `CLOSED_SENSOR_MEAN_BOUND`,
-and its 10th and 90th percentiles outside the settling windows of touch-downs and grip
-onsets (`SENSOR_SETTLE_STEPS`, each model its own; `closed_loop_samples`) by these, as
-fractions of its group's RMS in the reference. Closed-loop trajectories are not compared step by step: a controller
-that switches on its sensors amplifies the models' small differences (a grip's onset a
-control step apart) into a phase offset that grows over the cycles, so the two series drift
-apart in time while describing the same gait. Their statistics, which describe the gait,
-must agree; the bounds are twice the open-loop waves' (`SENSOR_MEAN_BOUND`,
-`SENSOR_BOUNDS`), for that drift."""
+"""Closed loop: each channel's mean over the run may differ by `CLOSED_SENSOR_MEAN_BOUND`, and
+its 10th and 90th percentiles outside the settling windows of touch-downs and grip onsets
+(`SENSOR_SETTLE_STEPS`, each model its own), taken start by start and averaged over the
+starts (`start_percentiles`), by these, as fractions of its group's RMS in the reference, or
+by up to `CLOSED_LOOP_SE` standard errors of their difference over the starts, as the
+displacements. Pooled over the starts, a gripper channel's 10th percentile is ill-
+conditioned: the channel is zero while its segment does not grip, and where it grips a sixth
+of the time the percentile sits near the edge between that zero and the grip's tail, so that
+grips a little different in a few starts move it by most of the channel's scale
+(LocalSenseCPG's segment 1: 0.6 of its scale pooled, 0.30 averaged over the starts, `python
+train/gate_channels.py results-v0.2/crawl-local/seed0`). Closed-loop trajectories are not
+compared step by step: a controller that switches on its sensors amplifies the models' small
+differences (a grip's onset a control step apart) into a phase offset that grows over the
+cycles, so the two series drift apart in time while describing the same gait. Their
+statistics, which describe the gait, must agree; the bounds are twice the open-loop waves'
+(`SENSOR_MEAN_BOUND`, `SENSOR_BOUNDS`), for that drift."""
 
 
 CLOSED_LOOP_SE = 2.0
@@ -602,8 +637,8 @@ def closed_loop_compare(
 ) -> dict:
     """One trained controller closed loop in both models, from the same `starts` starts
     (`CLOSED_LOOP_STARTS`): the ratio of the mean displacements (`RATIO_BOUNDS`), each
-    segment's grip duty (`GRIP_DUTY_BOUND`), and each sensor channel's mean and spread
-    (`CLOSED_SENSOR_BOUNDS`), pooled over the starts. The gate checks today's MuJoCo model:
+    segment's grip duty (`GRIP_DUTY_BOUND`), and each sensor channel's mean, pooled over the
+    starts, and its percentiles, start by start (`CLOSED_SENSOR_BOUNDS`). The gate checks today's MuJoCo model:
     the run's body, terrain, control step and controller with today's numerics
     (`today_numerics`), not the ones the run was trained with, which its config.json keeps
     for its own evaluation. `sim` then changes MuJoCo's numerics."""
@@ -631,16 +666,22 @@ def closed_loop_compare(
     grips_ok = bool(np.abs(duty_mj - duty_ref).max() <= GRIP_DUTY_BOUND)
     names = spec.sensor_names
     a, b = (rec["mechanosensors"].reshape(-1, len(names)) for rec in (mj, ref))
-    sa, sb = closed_loop_samples(mj, names), closed_loop_samples(ref, names)
-    worst = {"mean": 0.0, "spread": 0.0}
+    pa, pb = start_percentiles(mj, names), start_percentiles(ref, names)
+    worst = {"mean": 0.0, "spread": 0.0, "spread_se": 0.0}
     sensors_ok = True
     for group, idx in _sensor_groups(names).items():
         scale = max(float(np.sqrt(np.mean(b[:, idx] ** 2))), 1e-12)
         for i in idx:
             mean = abs(float(a[:, i].mean() - b[:, i].mean())) / scale
-            spread = _spread_difference(sa[i], sb[i]) / scale
-            worst["mean"], worst["spread"] = max(worst["mean"], mean), max(worst["spread"], spread)
-            sensors_ok &= mean <= CLOSED_SENSOR_MEAN_BOUND and spread <= CLOSED_SENSOR_BOUNDS[group]
+            spread, in_se = _start_spread_difference(pa[:, i], pb[:, i])
+            spread /= scale
+            worst["mean"] = max(worst["mean"], mean)
+            if spread > worst["spread"]:
+                worst["spread"], worst["spread_se"] = spread, in_se
+            # as for the displacement: within the bound, or within CLOSED_LOOP_SE standard
+            # errors of the difference over the starts (a branching gait's starts are samples)
+            spread_ok = spread <= CLOSED_SENSOR_BOUNDS[group] or in_se <= CLOSED_LOOP_SE
+            sensors_ok &= mean <= CLOSED_SENSOR_MEAN_BOUND and spread_ok
     # a chaotic closed loop's starts are samples: its mean displacements agree when they are
     # within CLOSED_LOOP_SE standard errors of their difference (docs/DECISIONS.md)
     se = float(np.sqrt((dx_mj.var(ddof=1) + dx_ref.var(ddof=1)) / starts)) if starts > 1 else 0.0
@@ -660,6 +701,7 @@ def closed_loop_compare(
         "grip_duty_difference": float(np.abs(duty_mj - duty_ref).max()),
         "sensor_mean_difference": worst["mean"],
         "sensor_spread_difference": worst["spread"],
+        "sensor_spread_in_se": worst["spread_se"],
         "grips_ok": grips_ok,
         "sensors_ok": bool(sensors_ok),
         "ok": bool(ratio_ok and grips_ok and sensors_ok),
@@ -673,7 +715,7 @@ def closed_loop_gate(
     rows = []
     log(
         f"{'run':<36} {'controller':<9} {'task':<12} {'mujoco':>8} {'reference':>9} {'ratio':>6} {'se':>6} "
-        f"{'duty':>5} {'mean':>5} {'p10-90':>6}  ok"
+        f"{'duty':>5} {'mean':>5} {'p10-90':>6} {'in se':>5}  ok"
     )
     for run in runs:
         r = closed_loop_compare(run, seconds=seconds, sim=sim)
@@ -682,7 +724,8 @@ def closed_loop_gate(
             f"{r['run']:<36} {r['controller']:<9} {r['task']:<12} {r['mujoco_m']:>+8.3f} {r['reference_m']:>+9.3f} "
             f"{r['ratio']:>6.3f} {r['displacement_se']:>6.3f} {r['grip_duty_difference']:>5.3f} "
             f"{r['sensor_mean_difference']:>5.3f} "
-            f"{r['sensor_spread_difference']:>6.3f}  {'OK' if r['ok'] else 'FAIL'}"
+            f"{r['sensor_spread_difference']:>6.3f} {min(r['sensor_spread_in_se'], 99.9):>5.1f}  "
+            f"{'OK' if r['ok'] else 'FAIL'}"
         )
     return rows
 

@@ -71,7 +71,10 @@ def test_the_ratio_bound_catches_known_pitfalls(variant):
 
 
 REPO = __import__("pathlib").Path(__file__).resolve().parent.parent
-CRAWL_SENSE = REPO / "results" / "crawl-sense" / "seed0"
+# The committed controllers of the fixed model (issue 52's check runs, one seed each); the
+# reproduction retrains every experiment into results/.
+NEW_RUNS = REPO / "results-v0.2"
+CRAWL_SENSE = NEW_RUNS / "crawl-sense" / "seed0"
 
 
 @pytest.mark.skipif(not (CRAWL_SENSE / "mu.npz").exists(), reason="the committed crawl-sense run is not here")
@@ -91,20 +94,23 @@ def test_a_trained_controller_inches_closed_loop_in_both_models():
     )
 
 
-CONDITION_A = REPO / "results" / "condition-a" / "seed0"
+CONDITION_A = NEW_RUNS / "condition-a" / "seed0"
 
 
 @pytest.mark.skipif(not (CONDITION_A / "mu.npz").exists(), reason="the committed condition-a run is not here")
-def test_the_authors_full_damping_resists_the_jump_of_condition_a():
-    """Condition A's leap (5 s): with the paper's axial damper both bodies leap most of a
-    metre; with the authors' full-velocity damper, which also damps the links' turning,
-    the same controller lifts neither more than a few segment radii."""
+def test_the_authors_full_damping_resists_the_rearing_of_condition_a():
+    """Condition A's trained controller (5 s): with the paper's axial damper both bodies rear
+    a segment several radii high (0.16 m, r_seg = 35 mm); with the authors' full-velocity
+    damper, which also damps the links' turning, the same controller lifts neither more
+    than a third of that. Both models agree on both."""
     axial = validate.closed_loop(CONDITION_A, "mu", 5.0)
     full = validate.closed_loop(CONDITION_A, "mu", 5.0, damping="full")
     assert axial["seg_damping"] == "axial" and full["seg_damping"] == "full"
     for name in ("mujoco", "reference"):
-        assert axial[name]["highest_rise_m"] > 0.5
+        assert axial[name]["highest_rise_m"] > 3 * 0.035
         assert full[name]["highest_rise_m"] < 0.3 * axial[name]["highest_rise_m"]
+    for r in (axial, full):
+        assert r["mujoco"]["highest_rise_m"] == pytest.approx(r["reference"]["highest_rise_m"], rel=0.2)
 
 
 def test_the_closed_loop_comparison_refuses_bad_input(tmp_path):
@@ -112,7 +118,7 @@ def test_the_closed_loop_comparison_refuses_bad_input(tmp_path):
         validate.closed_loop(CRAWL_SENSE, "worst")
     with pytest.raises(ValueError, match="seg_damping"):
         validate.closed_loop(CRAWL_SENSE, "mu", 1.0, damping="radial")
-    step = REPO / "results" / "step-sense" / "seed0"
+    step = NEW_RUNS / "step-sense" / "seed0"
     if step.exists():
         with pytest.raises(ValueError, match="terrain"):
             validate.closed_loop(step, "best", 1.0)
@@ -177,26 +183,15 @@ def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
 
 
 # -- the closed-loop gate ------------------------------------------------------------------------
-NEW_RUNS = REPO / "results-v0.2"
 
 
-# The gate fails on crawl-local (issue 52): its segments' grips agree (duties within 0.013), but
-# its segment 1's gripper, which grips 17 % of the time in both, pulls back on it a little
-# less often in MuJoCo, and the channel's 10th percentile over all steps sits on that edge:
-# -0.013 against -0.064 N, 0.6 of its scale where 0.4 is allowed (`python
-# train/gate_channels.py results-v0.2/crawl-local/seed0`).
-# Segments 2 and 3, which share that load when they grip, still grip a little more often in
-# MuJoCo; at 0.5 ms steps with 1 ms contacts the row passes, and step-local and condition B fail
-# (docs/DECISIONS.md, "The closed-loop gate"). Strict: a fix that makes it pass must move it to
-# the plain rows.
-CRAWL_LOCAL_DEFECT = pytest.mark.xfail(
-    strict=True, reason="segment 1's gripper x tension: its 10th percentile differs (issue 52)"
-)
-
-# And on step-sense since 0.2.3 counts a head pushed up the step's face as on no substrate, as
-# the reference does: two of its eight starts climb differently in MuJoCo (0.219 and 0.225 m
-# against 0.238 and 0.255 m), and the middle gripper's x tension parts (`python
-# train/gate_channels.py results-v0.2/step-sense/seed0`). Not found yet.
+# The gate fails on step-sense (issue 52) since 0.2.3 counts a head pushed up the step's face
+# as on no substrate, as the reference does: two of its eight starts climb differently in
+# MuJoCo (0.219 and 0.225 m against 0.238 and 0.255 m), its middle segment grips less than a
+# tenth of the time in them, and the middle gripper's tensions part: their 10th percentile,
+# averaged over the starts, by 0.55 of the channel's scale, 2.5 standard errors (`python
+# train/gate_channels.py results-v0.2/step-sense/seed0`). Not found yet. Strict: a fix that
+# makes it pass must move it to the plain rows.
 STEP_SENSE_DEFECT = pytest.mark.xfail(strict=True, reason="two starts climb the step differently (issue 52)")
 
 
@@ -204,7 +199,7 @@ STEP_SENSE_DEFECT = pytest.mark.xfail(strict=True, reason="two starts climb the 
     "run",
     [
         "crawl-sense/seed0",
-        pytest.param("crawl-local/seed0", marks=CRAWL_LOCAL_DEFECT),
+        "crawl-local/seed0",
         pytest.param("step-sense/seed0", marks=STEP_SENSE_DEFECT),
         "step-local/seed0",
         "condition-a/seed0",

@@ -56,21 +56,30 @@ def main(argv=None) -> int:
     names = spec.sensor_names
     a, b = (r["mechanosensors"].reshape(-1, len(names)) for r in (mj, ref))
     sa, sb = validate.closed_loop_samples(mj, names), validate.closed_loop_samples(ref, names)
+    qa, qb = validate.start_percentiles(mj, names), validate.start_percentiles(ref, names)
     print(
         f"{args.run}: MuJoCo at {mj_spec.config.timestep:g} s, touch tolerance "
         f"{mj_spec.config.sim.touch_tolerance:g} m, against the point-mass model, {starts} starts"
     )
     head = f"{'channel':<8} {'mean mj':>8} {'mean ref':>8} {'diff':>6}   "
-    print(head + f"{'p10, p90 mj':>18} {'p10, p90 ref':>18} {'diff':>6}")
+    print(
+        head + f"{'p10, p90 mj':>18} {'p10, p90 ref':>18} {'pooled':>6}   "
+        f"{'over the starts: p10, p90 mj':>28} {'p10, p90 ref':>18} {'diff':>6} {'in se':>5}"
+    )
     for idx in validate._sensor_groups(names).values():
         scale = max(float(np.sqrt(np.mean(b[:, idx] ** 2))), 1e-12)
         for i in idx:
             pa, pb = np.percentile(sa[i], [10, 90]), np.percentile(sb[i], [10, 90])
             spread = validate._spread_difference(sa[i], sb[i]) / scale
             ma, mb = a[:, i].mean(), b[:, i].mean()
+            (ra, rb), (d, in_se) = (
+                (np.nanmean(q[:, i], axis=0) for q in (qa, qb)),
+                validate._start_spread_difference(qa[:, i], qb[:, i]),
+            )
             print(
                 f"{names[i]:<8} {ma:+8.3f} {mb:+8.3f} {abs(ma - mb) / scale:6.3f}"
                 f"   {pa[0]:+8.3f} {pa[1]:+8.3f} {pb[0]:+8.3f} {pb[1]:+8.3f} {spread:6.3f}"
+                f"   {ra[0]:+19.3f} {ra[1]:+8.3f} {rb[0]:+8.3f} {rb[1]:+8.3f} {d / scale:6.3f} {min(in_se, 99.9):5.1f}"
             )
     np.set_printoptions(precision=3, suppress=True, linewidth=160)
     print("displacement per start, MuJoCo:   ", mj["middle_x"][-1] - mj["middle_x"][0])
