@@ -405,9 +405,13 @@ def _report_parser(sub, d) -> None:
     rr = sub.add_parser(
         "report",
         help="every table and figure of the reproduction, from run folders",
-        description="Read the run folders under RESULTS and write OUT/results.md (the paper's "
-        "numbers beside this project's, mean +- std over seeds), OUT/results.json, "
-        "OUT/figures/*.png, and refresh the tables in OUT/REPRODUCTION.md.",
+        description="Read the run folders under RESULTS and write OUT/results/README.md (one row "
+        "per experiment of the paper: its numbers beside this project's, mean +- std over seeds, "
+        "the gaits, and whether it is reproduced, by the rule of sensecpg_mj/reproduction/paper.py), "
+        "OUT/results/<preset>.md (each experiment's claims and runs, seed by seed, its ablations "
+        "and its runs in training), OUT/results/results.json, OUT/figures/*.png, and refresh the "
+        "tables in OUT/REPRODUCTION.md between its <!-- report:KEY --> markers (KEY summary for "
+        "the results table).",
     )
     rr.add_argument("results", metavar="RESULTS", help="folder of run folders, e.g. results/")
     rr.add_argument("--out", default="docs", help="output folder (default docs/)")

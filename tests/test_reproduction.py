@@ -1,4 +1,5 @@
-"""The reproduction: the plan, re-evaluating saved parameters, the step sweep, the report."""
+"""The reproduction: the plan, re-evaluating saved parameters, the step sweep, the report's
+numbers (the report itself: tests/test_report.py)."""
 
 import json
 import os
@@ -13,7 +14,6 @@ from sensecpg_mj import cli
 from sensecpg_mj.controllers import TanhLinear
 from sensecpg_mj.cpg import Observation
 from sensecpg_mj.reproduction import plan as plan_lib
-from sensecpg_mj.reproduction.report import write_report
 from sensecpg_mj.reproduction.step_sweep import parse_heights, sweep_step
 from sensecpg_mj.training.evaluate import evaluate
 from sensecpg_mj.training.run import RunError, RunFolder, superseded
@@ -319,135 +319,7 @@ def test_the_step_sweep_refuses_a_run_that_is_not_on_a_step(tmp_path, capsys):
     assert cli.main(["sweep-step", str(tmp_path / "nothing")]) == 2
 
 
-# -- the report -----------------------------------------------------------------------------
-def _as_paper_setting(run_path):
-    """Relabel a small test run (short episodes) as if it had the paper's episode and
-    evaluation lengths, which would be too slow here: the report treats runs with other
-    lengths as ablations, not as seeds of the paper's experiment."""
-    from sensecpg_mj.task import TASK_LENGTHS
-    from sensecpg_mj.training.presets import PRESETS
-
-    path = pathlib.Path(run_path) / "config.json"
-    cfg = json.loads(path.read_text())
-    cfg["task"]["time_limit"] = TASK_LENGTHS[cfg["task"]["name"]]
-    cfg["eval_seconds"] = PRESETS[cfg["preset"]["name"]].eval_seconds
-    path.write_text(json.dumps(cfg))
-
-
-@pytest.mark.slow
-def test_the_report_puts_the_papers_numbers_beside_the_runs(step_run, tmp_path):
-    results = tmp_path / "results"
-    for seed in (0, 1):
-        train(
-            TrainSettings(
-                "crawl-sense", epochs=2, seed=seed, out=str(results / "crawl-sense" / f"seed{seed}"), **SMALL
-            ),
-            progress=False,
-        )
-    train(
-        TrainSettings("crawl-local", epochs=1, out=str(results / "crawl-local" / "seed0"), evaluate=False, **SMALL),
-        progress=False,
-    )  # still training: not in the report
-    train(
-        TrainSettings(
-            "crawl-sense", epochs=1, out=str(results / "crawl-sense-heavy" / "seed0"), body={"m_seg": 0.006}, **SMALL
-        ),
-        progress=False,
-    )  # an ablation: its own table
-    shutil.copytree(step_run.path, results / "step-sense" / "seed0")
-    for run in ("crawl-sense/seed0", "crawl-sense/seed1", "crawl-sense-heavy/seed0", "step-sense/seed0"):
-        _as_paper_setting(results / run)
-    train(
-        TrainSettings("crawl-kuramoto", epochs=1, out=str(results / "crawl-kuramoto-short" / "seed0"), **SMALL),
-        progress=False,
-    )  # short episodes: an ablation of crawl-kuramoto, not one of its seeds
-    for f in ("checkpoint.npz", "evaluation.npz"):  # as committed: the report evaluates mu.npz again for figures
-        (results / "step-sense" / "seed0" / f).unlink()
-    sweep_step(RunFolder(results / "step-sense" / "seed0"), heights=(0.05, 0.08), seconds=1.0)
-    # a swept ablation of the step (the run relabelled with the authors' hamper margin): its own sweep figure
-    shutil.copytree(results / "step-sense" / "seed0", results / "step-sense-eps" / "seed0")
-    cfg_path = results / "step-sense-eps" / "seed0" / "config.json"
-    cfg = json.loads(cfg_path.read_text())
-    cfg["overrides"] = {"terrain": {"eps_hampered": 0.01}}
-    cfg["task"]["config"]["terrain"]["eps_hampered"] = 0.01
-    cfg_path.write_text(json.dumps(cfg))
-    sweep_step(RunFolder(results / "step-sense-eps" / "seed0"), heights=(0.05, 0.08), seconds=1.0)
-    committed_report = (results / "step-sense" / "seed0" / "report.json").read_text()
-    docs = tmp_path / "docs"
-    docs.mkdir()
-    (docs / "REPRODUCTION.md").write_text(
-        "# R\n\nprose\n\n<!-- report:methods -->\nold\n<!-- /report:methods -->\n\nend\n"
-    )
-    (docs / "figures").mkdir()
-    for stale in ("weights_crawl-sense_seed7.png", "weights_crawl-sense-heavy_seed7.png"):  # a seed gone or not best
-        (docs / "figures" / stale).write_bytes(b"old")
-    logged = []
-    summary = write_report(results, docs, log=logged.append)
-    best = max(
-        (0, 1),
-        key=lambda k: json.loads((results / "crawl-sense" / f"seed{k}" / "report.json").read_text())["episode_reward"],
-    )
-    weights = sorted(f.name for f in (docs / "figures").glob("weights_crawl-sense*"))
-    assert weights == ["weights_crawl-sense-heavy_seed7.png", f"weights_crawl-sense_seed{best}.png"]
-    assert "crawl-local" not in summary["methods"]["presets"]
-    m = summary["methods"]["presets"]["crawl-sense"]
-    assert m["seeds"] == [0, 1] and m["rows"]["epochs_done"]["mean"] == 2
-    assert m["paper"]["gait_frequency_hz"] == 0.521
-    a = summary["ablations"]["presets"]["crawl-sense [m_seg=0.006]"]
-    assert a["base"] == "crawl-sense" and a["seeds"] == [0] and a["rows"]["epochs_done"]["mean"] == 1
-    assert a["paper"] == m["paper"]  # beside the unchanged experiment's paper values
-    assert "crawl-kuramoto" not in summary["methods"]["presets"]
-    assert "crawl-kuramoto (episode 0.5 s, evaluation 2 s)" in summary["ablations"]["presets"]
-    assert summary["step"]["presets"]["step-sense"]["rows"]["highest_step_m"]["mean"] == 0.0
-    assert "step-sense [eps_hampered=0.01]" in summary["ablations"]["presets"]
-    assert "step-sense [eps_hampered=0.01]" not in summary["step"]["presets"]  # Fig. 7 keeps the paper's runs
-    md = (docs / "results.md").read_text()
-    assert "0.521 ± 0.082" in md and "`crawl-sense` | runs (seeds) | 10 | 2 (0, 1)" in md
-    assert "| `step-sense` | highest step climbed in the sweep (cm) | 8.50 | 0.00 |" in md
-    rep = json.loads((results / "step-sense" / "seed0" / "report.json").read_text())
-    assert (
-        f"| `step-sense` | 0 | {rep['displacement_m']:.3f} | {rep['gait_frequency_hz']:.3f} | "
-        f"{rep['body_lengths_per_cycle']:.4f} | {rep['gait_type']} | no | — |"
-    ) in md  # the run, row by row
-    assert "| experiment | seed | 5.0 cm | 8.0 cm |" in md  # the sweep run by run, one column a height
-    sweeps = json.loads((docs / "results.json").read_text())["sweeps"]
-    assert [r["step_height_m"] for r in sweeps["step-sense seed 0"]] == [0.05, 0.08]
-    assert set(sweeps) == {"step-sense seed 0", "step-sense [eps_hampered=0.01] seed 0"}
-    repro = (docs / "REPRODUCTION.md").read_text()
-    assert "old" not in repro and "0.521 ± 0.082" in repro and repro.startswith("# R\n\nprose") and "end" in repro
-    assert json.loads((docs / "results.json").read_text())["methods"]["ranking"]["order"] == ["crawl-sense"]
-    assert "| `crawl-sense [m_seg=0.006]` | runs (seeds) | 10 | 1 (0), 1 epochs planned |" in md
-    deep = m["rows"]["deepest_penetration_m"]
-    assert deep["n"] == 2 and 0.0 <= deep["mean"] < 0.035  # in the contact's give, not through it
-    assert "| `crawl-sense` | deepest a segment's centre sank into the substrate" in md
-    figs = {p.name.rsplit("_seed", 1)[0] for p in (docs / "figures").iterdir()}
-    assert {
-        "learning_curves_methods.png",
-        "learning_curves_ablations_crawl-sense.png",
-        "learning_curves_ablations_crawl-kuramoto.png",
-        "learning_curves_step.png",
-        "step_sweep.png",
-        "step_sweep_ablations_step-sense.png",
-        "phases_crawl-sense",
-        "pca_crawl-sense",
-        "weights_crawl-sense",
-        "weights_step-sense",
-        "phase_differences_step-sense",
-    } <= figs
-    for run in ("crawl-sense/seed0", "crawl-sense/seed1", "step-sense/seed0"):
-        assert (results / run / "figures" / "learning_curves.png").exists(), run
-        # a clean clone lacks later seeds' figures: drawing them takes minutes, so each is logged
-        assert any(
-            line.startswith(f"  {results / run / 'figures'}/ (") and "run folders without figures" in line
-            for line in logged
-        ), run
-    # figures of the committed run came from a fresh evaluation; its report was not rewritten
-    assert (results / "step-sense" / "seed0" / "report.json").read_text() == committed_report
-
-
-def test_report_of_an_empty_folder_is_a_clear_error(tmp_path, capsys):
-    assert cli.main(["report", str(tmp_path), "--out", str(tmp_path / "docs")]) == 2
-    assert "no run folders" in capsys.readouterr().err
+# -- the report: tests/test_report.py ------------------------------------------------------
 
 
 # -- the committed results ------------------------------------------------------------------
@@ -522,10 +394,11 @@ def test_a_committed_run_in_training_can_be_resumed(folder):
     assert ckpt["pgpe"]["mu"].shape == ckpt["pgpe"]["sigma"].shape
 
 
-def test_git_keeps_a_five_segment_checkpoint_and_leaves_out_the_large_ones():
-    """A clean clone (the next sitting) holds a stopped 5-segment run's checkpoint; the
-    many-segment checkpoints (MBs), evaluations and videos stay out of git, and so do the
-    figures of seeds past the first three (`sensecpg report` draws them again)."""
+def test_git_keeps_every_checkpoint_and_leaves_out_the_large_files():
+    """A clean clone (the next sitting) holds a stopped run's checkpoint, at 5 segments and
+    at 40 and 80 (about 0.4 and 2 MB: a 2000-epoch run spans many sittings); evaluations and
+    videos stay out of git, and so do the figures of seeds past the first three
+    (`sensecpg report` draws them again)."""
     import subprocess
 
     if shutil.which("git") is None or not (REPO / ".git").exists():
@@ -534,11 +407,14 @@ def test_git_keeps_a_five_segment_checkpoint_and_leaves_out_the_large_ones():
     def ignored(path):
         return subprocess.run(["git", "check-ignore", "-q", path], cwd=REPO).returncode == 0
 
-    assert not ignored("results/ground/seed7/checkpoint.npz")
-    assert not ignored("results/ground/seed7/best.npz")
     for path in (
+        "results/ground/seed7/checkpoint.npz",
+        "results/ground/seed7/best.npz",
         "results/crawl40-sense/seed7/checkpoint.npz",
-        "results/crawl80-sense/seed7/checkpoint.npz",
+        "results/crawl80-sense/seed0/checkpoint.npz",
+    ):
+        assert not ignored(path), path
+    for path in (
         "results/ground/seed7/evaluation.npz",
         "runs/crawl-sense/seed0/checkpoint.npz",
         "results/step-local/seed3/figures/learning_curves.png",
@@ -553,7 +429,7 @@ def test_git_keeps_a_five_segment_checkpoint_and_leaves_out_the_large_ones():
 
 def test_the_sweep_rows_count_a_height_failed_below_the_highest():
     """A run that climbs 7 and 9 cm and fails 8 cm: highest 9 cm, but 2 of 3 heights."""
-    from sensecpg_mj.reproduction.report import RunInfo, _values
+    from sensecpg_mj.reproduction.runs import RunInfo, _values
 
     rows = [{"step_height_m": h, "climbed_step": c} for h, c in ((0.07, True), (0.08, False), (0.09, True))]
     info = RunInfo(None, {}, [], None, {"rows": rows})
@@ -610,7 +486,7 @@ def test_learning_summary_of_a_known_curve():
 
 def test_seed_statistics_use_the_sample_standard_deviation():
     """Three seeds 1, 2, 3: mean 2, sample std 1 (the population one would be 0.816)."""
-    from sensecpg_mj.reproduction.report import _stats
+    from sensecpg_mj.reproduction.runs import _stats
 
     s = _stats([1.0, 2.0, 3.0])
     assert s["mean"] == pytest.approx(2.0) and s["std"] == pytest.approx(1.0) and s["n"] == 3
@@ -627,15 +503,23 @@ def test_a_run_outside_the_working_folder_is_named_without_the_root():
     assert _portable("/tmp/run") == "tmp/run"  # not "//tmp/run"
 
 
-@pytest.mark.parametrize("doc", ["README.md", "docs/REPRODUCTION.md", "docs/results.md", "docs/DECISIONS.md"])
-def test_every_figure_and_video_a_document_names_is_committed(doc):
-    text = (REPO / doc).read_text()
-    named = set(re.findall(r"(?:docs/|results/[\w.+-]+/seed\d+/)?figures/[\w.+-]+\.png", text)) | set(
-        re.findall(r"videos/[\w.+-]+\.mp4", text)
-    )
-    missing = [
-        n for n in sorted(named) if not (REPO / "docs" / n.removeprefix("docs/")).exists() and not (REPO / n).exists()
-    ]
+DOCUMENTS = sorted(
+    p.relative_to(REPO).as_posix()
+    for p in [REPO / "README.md", *(REPO / "docs").glob("*.md"), *(REPO / "docs").glob("results/*.md")]
+)
+
+
+@pytest.mark.parametrize("doc", DOCUMENTS)
+def test_every_figure_video_and_page_a_document_names_is_committed(doc):
+    """The figures, videos and pages a document names (as a path, or as a link relative to
+    the document) are there."""
+    path = REPO / doc
+    text = path.read_text()
+    named = set(re.findall(r"(?:\.\./)*(?:docs/|results/[\w.+-]+/seed\d+/)?figures/[\w.+-]+\.png", text))
+    named |= set(re.findall(r"videos/[\w.+-]+\.mp4", text))
+    named |= {t for t in re.findall(r"\]\(([^)#\s]+\.(?:md|png|mp4|txt|json))(?:#[^)]*)?\)", text) if "://" not in t}
+    places = (path.parent, REPO, REPO / "docs")
+    missing = [n for n in sorted(named) if not any((base / n).exists() for base in places)]
     assert not missing, (
         f"{doc} names files that are not there (rerun `sensecpg report results/ --out docs/` "
         f"and point the prose at the figures it wrote): {missing}"
@@ -649,8 +533,9 @@ def test_runs_recorded_before_the_physics_version_are_superseded():
     assert superseded({})
     assert not superseded({"versions": {"sensecpg_mj": "0.2.0"}})
     assert not superseded({"versions": {"sensecpg_mj": "0.10.1"}})
-    old = [p for p in (REPO / "results").glob("*/seed*/config.json")]
-    assert old and all(superseded(json.loads(p.read_text())) for p in old)
+    # the superseded runs left results/ (git history keeps them): what is there is today's
+    stale = [p for p in (REPO / "results").glob("*/seed*/config.json") if superseded(json.loads(p.read_text()))]
+    assert not stale
 
 
 def test_a_step_run_recorded_before_the_steps_edge_fix_is_superseded_and_a_flat_one_not():
