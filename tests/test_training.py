@@ -263,7 +263,7 @@ def test_ceiling_report_says_whether_it_fell(tmp_path):
     t_on = (alone.fell_at[0] + 1) * 0.01
     assert report["fell"] is True and report["time_on_substrate_s"] == pytest.approx(t_on) and 0.75 < t_on < 3.0
     assert report["episode_reward"] == pytest.approx(-10 * (1 - t_on / 3.0))
-    trained = RunFolder(REPO / "results" / "ceiling" / "seed0")
+    trained = RunFolder(REPO / "results-v0.2" / "ceiling" / "seed0")  # the fixed model's committed run
     if trained.file("mu.npz").exists():
         on = evaluate(trained, seconds=3.0, write=False, best_sample=False)
         assert on["fell"] is False and on["time_on_substrate_s"] == 3.0

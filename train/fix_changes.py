@@ -2,8 +2,11 @@
 same experiment's seed 0 on 0.1, from their committed report.json files. The table behind
 docs/REPRODUCTION.md, "What the closed-loop fix changed".
 
-    python train/fix_changes.py                          # results-v0.2 against results
-    python train/fix_changes.py --new results-v0.2 --old results
+    python train/fix_changes.py                  # results-v0.2 against 0.1's runs, from git
+    python train/fix_changes.py --old OLD_FOLDER # against a folder of 0.1's runs instead
+
+The 0.1 runs left results/ when the reproduction was retrained on the fixed model; git keeps
+them, and by default they are read from `OLD_REV`, the last commit that held them.
 
 A run still training (no report.json yet) is listed with its epochs so far and its last
 mean reward. The last line is JSON.
@@ -14,9 +17,27 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import subprocess
+import tempfile
 
 from sensecpg_mj.training.run import RunFolder, iter_runs
 from sensecpg_mj.training.trainer import run_label
+
+
+OLD_REV = "cbfb9cc"
+"""The last commit whose results/ held the runs of sensecpg-mj 0.1."""
+
+
+def _old_runs(rev: str, into: pathlib.Path) -> pathlib.Path:
+    """Unpack results/ as it was at `rev` (its small files: what the table reads) into `into`."""
+    repo = pathlib.Path(__file__).resolve().parent.parent
+    names = subprocess.run(
+        ["git", "ls-tree", "-r", "--name-only", rev, "results"], cwd=repo, check=True, capture_output=True, text=True
+    ).stdout.split()
+    names = [n for n in names if n.endswith(("config.json", "metrics.csv", "report.json"))]
+    archive = subprocess.run(["git", "archive", rev, *names], cwd=repo, check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return into / "results"
 
 
 def _summary(run: RunFolder) -> dict:
@@ -68,9 +89,18 @@ def _cell(d: dict | None) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--new", default="results-v0.2")
-    p.add_argument("--old", default="results")
+    p.add_argument("--new", default="results-v0.2", help="the fixed model's runs (default results-v0.2)")
+    p.add_argument("--old", help="a folder of 0.1's runs (default: results/ at --old-rev, from git)")
+    p.add_argument("--old-rev", default=OLD_REV, help=f"the commit to read 0.1's runs from (default {OLD_REV})")
     args = p.parse_args(argv)
+    if args.old is None:
+        with tempfile.TemporaryDirectory() as tmp:
+            args.old = str(_old_runs(args.old_rev, pathlib.Path(tmp)))
+            return _table(args)
+    return _table(args)
+
+
+def _table(args) -> int:
     rows = []
     print("| experiment | 0.2, seed 0 | 0.1, seed 0 |")
     print("|---|---|---|")

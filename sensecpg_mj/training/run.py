@@ -292,8 +292,9 @@ class RunFolder:
 
 
 def _savez(tmp: str, payload: dict) -> None:
+    # compressed: a many-segment checkpoint is committed, and its SGD velocity is zeros
     with open(tmp, "wb") as f:
-        np.savez(f, **payload)
+        np.savez_compressed(f, **payload)
 
 
 def _json_default(o):
