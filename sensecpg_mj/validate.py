@@ -41,6 +41,7 @@ from sensecpg_mj import model as model_lib, waves
 from sensecpg_mj.config import SEG_DAMPING, BodyConfig, CaterpillarConfig
 from sensecpg_mj.engine import Engine
 from sensecpg_mj.layout import Layout
+from sensecpg_mj.pointmass_engine import PointMassEngine
 from sensecpg_mj.reference.pointmass import PointMassModel
 from sensecpg_mj.runtime import IO
 from sensecpg_mj.task import task_spec
@@ -602,11 +603,15 @@ standard errors (of the difference, over the starts). A controller whose gait is
 near zero whose ratio measures noise; for a periodic gait the standard error is a fraction
 of a millimetre, and the ratio bound decides."""
 
-CLOSED_LOOP_STARTS = 8
+CLOSED_LOOP_STARTS = 32
 """Closed loop: the starts compared, the run's own and ones whose initial phases are jittered
 by up to `PHASE_JITTER`. A gait that climbs a step, or switches on its sensors, can branch on
 a small difference (the body gets over the edge, or falls back), so one trajectory of each
-model is a sample, not a measurement; the means over these starts are compared."""
+model is a sample, not a measurement; the means over these starts are compared. Eight
+starts were too few on the step: which of them climbed decided the verdict (LocalSenseCPG's
+step row at 0.5 ms failed on 8 starts, its gripper tensions 0.73 of their scale and 2.6
+standard errors apart, and passed on 32, 0.42). The reference's side costs little: the
+compiled Verlet engine gives the NumPy definition's records to the bit."""
 PHASE_JITTER = 0.05
 """rad: the largest change of an initial phase between the gate's starts."""
 
@@ -655,9 +660,9 @@ def closed_loop_compare(
     policy = make_controller(config["controller"], spec).policy(np.repeat(theta[None], starts, axis=0))
     phases = _starts(spec, starts)
     mj = Engine(spec, starts, threads=1).run(policy, record=True, phases=phases).record
-    ref = PointMassModel(spec.config, starts, hamper_sensor=spec.hamper_sensor).run(
-        lambda obs: policy(cpg_lib.Observation(**obs, copies=np.arange(starts))), spec.n_control_steps, phases=phases
-    )
+    # the reference's explicit Verlet sub-steps, compiled: the NumPy definition's records to the
+    # bit (`tests/test_validation.py`), some twenty times faster
+    ref = PointMassEngine(spec, starts, integrator="verlet").run(policy, record=True, phases=phases).record
     dx_mj = mj["middle_x"][-1] - mj["middle_x"][0]
     dx_ref = ref["middle_x"][-1] - ref["middle_x"][0]
     m_mj, m_ref = float(dx_mj.mean()), float(dx_ref.mean())

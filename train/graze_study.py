@@ -1,6 +1,6 @@
 """Why a gait that grazes the substrate parts the two models: a trained controller's grip
 duties (each segment's fraction of the time gripping) over the closed-loop gate's 20 s and
-eight starts,
+eight starts (`STARTS`, the gate's number when this study was made),
 
 * in the point-mass model, when a segment may start a grip within a band above the
   substrate (0 is the paper's z <= r_seg; a probe of this study, not a model option), and
@@ -64,11 +64,15 @@ class _BandedReference(PointMassModel):
             del self._on_substrate
 
 
+STARTS = 8
+"""The starts of the study (docs/measurements/graze_study.txt); the gate now takes more."""
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run")
     args = p.parse_args(argv)
-    starts = validate.CLOSED_LOOP_STARTS
+    starts = STARTS
     run = RunFolder(args.run)
     config = run.read_config()
     theta = final_mu(run)[0]
