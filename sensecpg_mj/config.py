@@ -425,6 +425,15 @@ class SimOptions:
     begins, while its centre is at most this far above its resting height, m: the gripper
     held it hold_clearance (0.5 mm) off the contact, and 0.1 mm covers the hold's give. A
     gripping segment is always on the substrate, as the paper's frozen z keeps it there."""
+    grip_start: Literal["contact", "touching"] = "contact"
+    """Where a grip can begin. "contact" (the default, 0.2.4): on a segment whose contact has
+    begun (the paper's z <= r_seg), or one its gripper has just released and that is still
+    settling from the hold's clearance within touch_tolerance, as the paper's frozen z keeps
+    it on the substrate. "touching" (0.2.3): on any segment on the substrate, so also on one
+    lifting off its contact within the 0.6 mm band, which the paper's z > r_seg would not
+    allow: under the Kuramoto controller segment 1 gripped 0.072 of the time against the
+    reference's 0.031 (docs/DECISIONS.md, "A grip begins on the contact"). Friction keeps
+    the band either way. A config saved without this field is read with "touching"."""
     contact_timeconst: float | None = None
     """solref[0] of the segment-substrate contacts, s. None picks
     `default_contact_timeconst(body, timestep)`."""
@@ -466,6 +475,8 @@ class SimOptions:
         _check_range(self, "impratio", 0.0, lo_open=True)
         _check_range(self, "min_link_fraction", 0.0, 1.0, hi_open=True)
         _check_range(self, "max_bend", 0.0, 3.14159, lo_open=True)
+        if self.grip_start not in ("contact", "touching"):
+            raise ValueError(f"SimOptions.grip_start must be 'contact' or 'touching', got {self.grip_start!r}")
         if self.grip_constraint not in ("tendon", "connect", "weld"):
             raise ValueError(
                 f"SimOptions.grip_constraint must be 'tendon', 'connect' or 'weld', got {self.grip_constraint!r}"
@@ -584,7 +595,8 @@ class CaterpillarConfig:
         0.5 ms), not today's; one whose contact time constant is None, the contact rule of
         before 0.2.3 (5 ms up to k_RTTS = 1, else two timesteps); one without a
         landing_tolerance was written before 0.2.3, when a segment was on the substrate
-        anywhere within its touch_tolerance. Unknown sections or fields get a ValueError that
+        anywhere within its touch_tolerance; one without a grip_start, before 0.2.4, when a grip
+        could begin anywhere within that band. Unknown sections or fields get a ValueError that
         names them."""
         unknown = sorted(set(d) - {"body", "terrain", "sim"})
         if unknown:
@@ -603,4 +615,6 @@ class CaterpillarConfig:
             sim["contact_timeconst"] = 0.005 if body.k_rtts <= 1.0 else 2.0 * ts
         if sim and "landing_tolerance" not in sim:
             sim["landing_tolerance"] = sim.get("touch_tolerance", SimOptions.touch_tolerance)
+        if sim and "grip_start" not in sim:
+            sim["grip_start"] = "touching"
         return cls(body=body, terrain=Terrain(**d.get("terrain", {})), sim=SimOptions(**sim))

@@ -135,6 +135,9 @@ class CPG:
         self.gripping = np.zeros((self.p, self.n), dtype=bool)
         self.anchors = np.zeros((self.p, self.n, 2))
         self.touching = np.zeros((self.p, self.n), dtype=bool)
+        self._from_hold = np.zeros((self.p, self.n), dtype=bool)  # held, or released and settling
+        self._grip_anywhere = cfg.sim.grip_start == "touching"
+        self._may_grip = np.zeros((self.p, self.n), dtype=bool)
         self._cos = np.ones((self.p, self.n_osc))
         self._sin = np.zeros((self.p, self.n_osc))
         # Indices into the MuJoCo arrays; slices where they are contiguous, because this
@@ -208,12 +211,14 @@ class CPG:
             self.phases = phases.copy()
             self.gripping[:] = False
             self.touching[:] = False
+            self._from_hold[:] = False
             self.anchors[:] = 0.0
         else:
             rows = np.asarray(rows, dtype=bool)
             self.phases[rows] = phases[rows]
             self.gripping[rows] = False
             self.touching[rows] = False
+            self._from_hold[rows] = False
             self.anchors[rows] = 0.0
         self._update_touching(io)
         self._drive(io, rows)
@@ -281,10 +286,11 @@ class CPG:
         np.sin(self.phases, out=self._sin)
         # Eq. (11) on the RTTS phases.
         io.ctrl[:, self._rtts_act] = self._c0 - self._c1 * self._cos[:, : self.n_rtts]
-        # The gripper rule. A grip can begin only on the substrate; once held, the
-        # paper freezes the segment's z, so it stays on the substrate until release.
+        # The gripper rule. A grip can begin only on the substrate (its contact, or a
+        # segment just released: `_may_grip`); once held, the paper freezes the segment's
+        # z, so it stays on the substrate until release.
         wants = self._sin[:, self.n_rtts :] <= b.theta_grip
-        grip = wants & (self.gripping | self.touching)
+        grip = wants & (self.gripping | self._may_grip)
         if rows is not None:  # a reset of some copies: the others keep their grips
             grip = np.where(rows[:, None], grip, self.gripping)
         onset = grip > self.gripping
@@ -345,7 +351,8 @@ class CPG:
     def _update_touching(self, io: IO, pos: np.ndarray | None = None) -> np.ndarray:
         """On the substrate (the paper's z <= r_seg + h(x)): a segment whose contact has
         begun, its centre within landing_tolerance (0) of its resting height, or a gripping
-        one; it stays on while it is within touch_tolerance of that height. A landing
+        one; it stays on while it is within touch_tolerance of that height. A grip can begin
+        only on the contact or on a segment just released (`SimOptions.grip_start`). A landing
         tolerance of touch_tolerance is the rule of before 0.2.3: on the substrate within that
         band, gripping or not."""
         if pos is None:
@@ -358,9 +365,15 @@ class CPG:
         else:  # the ceiling: the substrate is above
             height = self._z_rest - z
         if self._land >= self._tol:  # the single band of before 0.2.3, exactly
-            self.touching = height <= self._tol
-        else:
-            self.touching = self.gripping | (height <= self._land) | (self.touching & (height <= self._tol))
+            self.touching = self._may_grip = height <= self._tol
+            return self.touching
+        contact = height <= self._land
+        self.touching = self.gripping | contact | (self.touching & (height <= self._tol))
+        # where a grip can begin (SimOptions.grip_start): on the contact, or on a segment its
+        # gripper has just released, settling from the hold's clearance within the band
+        released = self._from_hold & ~self.gripping & ~contact & (height <= self._tol)
+        self._from_hold = self.gripping | released
+        self._may_grip = self.touching if self._grip_anywhere else (self.gripping | contact | released)
         return self.touching
 
     def _hampered(self, pos: np.ndarray) -> np.ndarray:

@@ -240,3 +240,15 @@ def test_seg_damping_is_axial_or_full_and_can_be_set_from_the_command_line():
     old = cfg.to_dict()
     del old["body"]["seg_damping"]  # a config saved before the field existed ran with the axial damper
     assert CaterpillarConfig.from_dict(old).body.seg_damping == "axial"
+
+
+def test_a_config_saved_before_0_2_4_starts_its_grips_anywhere_on_the_substrate():
+    """Before 0.2.4 a grip could begin on any segment on the substrate, the 0.6 mm band
+    included: a saved config without grip_start is read with that rule; a bad value is
+    refused, saying what is valid."""
+    d = CaterpillarConfig().to_dict()
+    assert d["sim"]["grip_start"] == "contact" and CaterpillarConfig.from_dict(d).sim.grip_start == "contact"
+    del d["sim"]["grip_start"]
+    assert CaterpillarConfig.from_dict(d).sim.grip_start == "touching"
+    with pytest.raises(ValueError, match="'contact' or 'touching'"):
+        SimOptions(grip_start="band")

@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 from sensecpg_mj import cpg as cpg_lib
 from sensecpg_mj import config, model
 from sensecpg_mj.model import initial_positions
-from sensecpg_mj.config import BodyConfig, CaterpillarConfig
+from sensecpg_mj.config import BodyConfig, CaterpillarConfig, SimOptions
 from sensecpg_mj.layout import Layout
 from sensecpg_mj.runtime import IO
 
@@ -125,7 +125,9 @@ def test_a_segment_lands_at_its_contact_and_leaves_above_the_touch_tolerance(hei
     """Off the substrate, a segment lands only when its centre reaches its resting height
     (its contact begins: the paper's z <= r_seg), so one grazing the substrate from above is
     not on it; once on it, it stays on until it rises more than touch_tolerance above that
-    height. A gripping segment is on the substrate wherever its hold has it."""
+    height. A gripping segment is on the substrate wherever its hold has it. A grip begins
+    only on the contact, or on a segment its gripper has just released that is still
+    settling within the band: not on one lifting off its contact (grip_start "contact")."""
     cfg, m, d, lay, c = setup()
     io = IO.from_data(d)
     tol, land = cfg.sim.touch_tolerance, cfg.sim.landing_tolerance
@@ -134,13 +136,18 @@ def test_a_segment_lands_at_its_contact_and_leaves_above_the_touch_tolerance(hei
     c.reset(io, np.concatenate([np.zeros(3), free]))
     rest = d.xpos[lay.segment_body[0], 2]
     assert c.touching.all() and not c.gripping.any(), "the straight body starts resting on the substrate"
-    on = True
+    assert cfg.sim.grip_start == "contact"
+    on, from_hold = True, False
     for k, h in enumerate(heights):
         d.xpos[lay.segment_body[0], 2] = rest + h
         h = d.xpos[lay.segment_body[0], 2] - cfg.body.r_seg  # the height as stored
-        on = bool(c.gripping[0, 0]) or h <= land or (on and h <= tol)
+        was_gripping, contact = bool(c.gripping[0, 0]), h <= land
+        on = was_gripping or contact or (on and h <= tol)
+        released = from_hold and not was_gripping and not contact and h <= tol
+        from_hold = was_gripping or released
         assert bool(c.observe(io).touching[0, 0]) == on, (k, h)
-        held = k == grip_at and on  # one control step of grip, where it may start
+        may_start = was_gripping or contact or released
+        held = k == grip_at and may_start  # one control step of grip, where it may start
         c.phases[0, 3:] = (grip if k == grip_at else free) - cfg.body.omega * cfg.sim.control_dt
         c.apply(io, np.zeros((1, 16)))
         assert bool(c.gripping[0, 0]) == held
@@ -300,3 +307,24 @@ def test_the_force_reading_of_the_rtts_sensor_divides_the_torque_by_two_r_seg():
         np.testing.assert_array_equal(force[3:], torque[3:])
     with pytest.raises(ValueError, match="rtts_sensor must be one of 'torque', 'force'"):
         BodyConfig(rtts_sensor="newton")
+
+
+@pytest.mark.parametrize("grip_start, starts", [("contact", False), ("touching", True)])
+def test_a_grip_begins_on_the_contact_not_on_a_segment_lifting_off_it(grip_start, starts):
+    """A segment that has come 0.3 mm off its contact is still on the substrate (the band,
+    for its friction), but its grip cannot begin there, as the paper's z > r_seg; with the
+    rule of 0.2.3 (grip_start "touching") it could. Back on its contact it can."""
+    cfg = CaterpillarConfig(sim=SimOptions(grip_start=grip_start))
+    cfg, m, d, lay, c = setup(cfg)
+    io = IO.from_data(d)
+    c.reset(io, np.concatenate([np.zeros(3), np.full(5, 0.5 * math.pi)]))  # none grips
+    rest = d.xpos[lay.segment_body[0], 2]
+    d.xpos[lay.segment_body[0], 2] = rest + 3e-4
+    assert c.observe(io).touching[0, 0]
+    c.phases[0, 3:] = 1.5 * math.pi - cfg.body.omega * cfg.sim.control_dt  # every gripper wants to grip
+    c.apply(io, np.zeros((1, 16)))
+    assert bool(c.gripping[0, 0]) == starts and c.gripping[0, 1:].all()
+    d.xpos[lay.segment_body[0], 2] = rest
+    c.observe(io)
+    c.apply(io, np.zeros((1, 16)))
+    assert c.gripping[0].all()

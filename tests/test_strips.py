@@ -120,6 +120,8 @@ def test_gait_strip_refuses_bad_input(committed_run, tmp_path):
         strips.gait_strip(RunFolder(tmp_path / "nothing"), tmp_path / "x.png", "inching")
     for name in ("checkpoint.npz", "mu.npz"):
         committed_run.file(name).unlink(missing_ok=True)
+    for record in committed_run.path.glob("evaluation*.npz"):  # one a local render left
+        record.unlink()
     with pytest.raises(RunError, match="no parameters"):
         strips.gait_strip(committed_run, tmp_path / "x.png", "inching")
     assert not (tmp_path / "x.png").exists()

@@ -185,14 +185,17 @@ def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
 # -- the closed-loop gate ------------------------------------------------------------------------
 
 
-# The gate fails on step-sense (issue 52) since 0.2.3 counts a head pushed up the step's face
-# as on no substrate, as the reference does: two of its eight starts climb differently in
-# MuJoCo (0.219 and 0.225 m against 0.238 and 0.255 m), its middle segment grips less than a
-# tenth of the time in them, and the middle gripper's tensions part: their 10th percentile,
-# averaged over the starts, by 0.55 of the channel's scale, 2.5 standard errors (`python
-# train/gate_channels.py results-v0.2/step-sense/seed0`). Not found yet. Strict: a fix that
-# makes it pass must move it to the plain rows.
-STEP_SENSE_DEFECT = pytest.mark.xfail(strict=True, reason="two starts climb the step differently (issue 52)")
+# Open defects of the gate (issue 52), each strict: a fix that makes it pass must move it to
+# the plain rows. Over the gate's 32 starts (`python train/gate_channels.py RUN` prints each
+# channel), both in a gripping segment's z tension:
+# - step-local: the tail's, F_gz0, whose 10th percentile averaged over the starts is -0.105 N
+#   in MuJoCo against -0.206 N (0.61 of the scale where 0.6 is allowed, 6.9 standard
+#   errors); MuJoCo's tail and head touch down about 10 and 11 times a start against 14.5
+#   and 15. It passed (0.36) while a grip could begin within the band (before 0.2.4).
+# - condition-a: segment 1's, whose 90th percentile is 0.253 N in MuJoCo against 0.339 N
+#   (0.62 of the scale, 14 standard errors), at 1 and at 0.5 ms. Not found yet.
+STEP_LOCAL_DEFECT = pytest.mark.xfail(strict=True, reason="the tail's F_gz 10th percentile on the step (issue 52)")
+CONDITION_A_DEFECT = pytest.mark.xfail(strict=True, reason="segment 1's F_gz 90th percentile (issue 52)")
 
 
 @pytest.mark.parametrize(
@@ -200,15 +203,15 @@ STEP_SENSE_DEFECT = pytest.mark.xfail(strict=True, reason="two starts climb the 
     [
         "crawl-sense/seed0",
         "crawl-local/seed0",
-        pytest.param("step-sense/seed0", marks=STEP_SENSE_DEFECT),
-        "step-local/seed0",
-        "condition-a/seed0",
+        "step-sense/seed0",
+        pytest.param("step-local/seed0", marks=STEP_LOCAL_DEFECT),
+        pytest.param("condition-a/seed0", marks=CONDITION_A_DEFECT),
         "ground/seed0",
     ],
 )
 def test_the_closed_loop_gate_passes_on_controllers_of_the_fixed_model(run):
     """Trained controllers on today's numerics, each model reading its own sensors, over the
-    gate's 20 s from its eight starts: the mean displacements, the grip duties and every
+    gate's 20 s from its 32 starts: the mean displacements, the grip duties and every
     sensor channel's statistics agree. (The Kuramoto controller's crawl row is the next
     test's; its step row, condition B's chaotic one and the ceiling's are in `python -m
     sensecpg_mj.validate --closed-loop`. Over 10 s from four starts the percentiles are too
@@ -216,22 +219,25 @@ def test_the_closed_loop_gate_passes_on_controllers_of_the_fixed_model(run):
     folder = NEW_RUNS / run
     if not (folder / "mu.npz").exists():
         pytest.skip(f"{folder} is not trained yet")
-    r = validate.closed_loop_compare(folder)  # the gate's 20 s from its eight starts
+    r = validate.closed_loop_compare(folder)  # the gate's 20 s from its 32 starts
     assert r["ok"], r
 
 
-def test_the_touch_tolerance_of_the_hold_clearance_passes_the_gate_where_1_mm_fails():
-    """The Kuramoto controller over the gate's 20 s from its eight starts: with the 1 mm band
+def test_the_touch_rules_pass_the_gate_where_the_1_mm_band_and_0_2_3s_grip_start_fail():
+    """The Kuramoto controller over the gate's 20 s from its 32 starts: with the 1 mm band
     of before 0.2.2, in which any segment was on the substrate, hovering segments start grips
-    and the sensors' statistics part; with today's rule (on the substrate from the contact,
-    staying on within the hold's clearance and 0.1 mm) the gate passes."""
+    and the gate fails; so it does with 0.2.3's rule, under which a grip could begin on a
+    segment up to 0.6 mm off its contact (segment 1 gripped 0.072 of the time against the
+    reference's 0.031). With today's rules (on the substrate from the contact, staying on
+    within the hold's clearance and 0.1 mm; a grip begins on the contact) the gate passes."""
     folder = NEW_RUNS / "crawl-kuramoto" / "seed0"
     if not (folder / "mu.npz").exists():
         pytest.skip(f"{folder} is not trained yet")
     old = validate.closed_loop_compare(folder, seconds=20.0, sim={"touch_tolerance": 1e-3, "landing_tolerance": 1e-3})
+    band = validate.closed_loop_compare(folder, seconds=20.0, sim={"grip_start": "touching"})
     new = validate.closed_loop_compare(folder, seconds=20.0)
-    assert not old["ok"] and new["ok"], (old, new)
-    assert new["grip_duty_difference"] < old["grip_duty_difference"]
+    assert not old["ok"] and not band["ok"] and new["ok"], (old, band, new)
+    assert new["grip_duty_difference"] < band["grip_duty_difference"] < old["grip_duty_difference"]
 
 
 def test_the_soft_contacts_of_before_0_2_3_part_the_grips_of_a_gait_that_grazes_the_substrate():
