@@ -191,9 +191,12 @@ def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
 # - step-local: the tail's, F_gz0, whose 10th percentile averaged over the starts is -0.105 N
 #   in MuJoCo against -0.206 N (0.61 of the scale where 0.6 is allowed, 6.9 standard
 #   errors); MuJoCo's tail and head touch down about 10 and 11 times a start against 14.5
-#   and 15. It passed (0.36) while a grip could begin within the band (before 0.2.4).
+#   and 15; an 8-step settling window leaves it (0.72). It passed (0.36) while a grip could
+#   begin within the band (before 0.2.4).
 # - condition-a: segment 1's, whose 90th percentile is 0.253 N in MuJoCo against 0.339 N
-#   (0.62 of the scale, 14 standard errors), at 1 and at 0.5 ms. Not found yet.
+#   (0.62 of the scale, 14 standard errors), at 1 and at 0.5 ms; within 40 to 80 ms of
+#   touch-downs and grip onsets (0.32 with an 8-step settling window): a landing transient
+#   that outlasts the window. Not found yet.
 STEP_LOCAL_DEFECT = pytest.mark.xfail(strict=True, reason="the tail's F_gz 10th percentile on the step (issue 52)")
 CONDITION_A_DEFECT = pytest.mark.xfail(strict=True, reason="segment 1's F_gz 90th percentile (issue 52)")
 
