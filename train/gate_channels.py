@@ -37,7 +37,18 @@ def main(argv=None) -> int:
         default=None,
         help="MuJoCo's landing tolerance, m (default: today's 0; the touch tolerance gives the band of before 0.2.3)",
     )
+    p.add_argument(
+        "--settle-steps",
+        type=int,
+        default=None,
+        help=f"control steps left out after each touch-down and grip onset (default: the gate's "
+        f"{validate.SENSOR_SETTLE_STEPS})",
+    )
     args = p.parse_args(argv)
+    if args.settle_steps is not None:
+        if args.settle_steps < 0:
+            p.error("--settle-steps must be 0 or more")
+        validate.SENSOR_SETTLE_STEPS = args.settle_steps  # read by start_percentiles at call time
     starts = validate.CLOSED_LOOP_STARTS
     run = RunFolder(args.run)
     config = run.read_config()
