@@ -434,6 +434,13 @@ class SimOptions:
     allow: under the Kuramoto controller segment 1 gripped 0.072 of the time against the
     reference's 0.031 (docs/DECISIONS.md, "A grip begins on the contact"). Friction keeps
     the band either way. A config saved without this field is read with "touching"."""
+    grip_tolerance: float = 2.0e-5
+    """With grip_start "contact", a grip can begin on a segment at most this far above its
+    resting height, m: the give of MuJoCo's soft contact, in which a resting segment sits
+    about 17 um deep on Table 1's body and jitters a few micrometres about that, so that
+    one resting with little load can read a few micrometres above its resting height. At 0
+    such a segment missed the grip the paper's gave it, and Table 1's lag-1.0 wave went
+    8.6 % further than the reference's; at 20 um the two agree within 0.4 %."""
     contact_timeconst: float | None = None
     """solref[0] of the segment-substrate contacts, s. None picks
     `default_contact_timeconst(body, timestep)`."""
@@ -468,6 +475,7 @@ class SimOptions:
             _check_range(self, "hold_timeconst", 0.0, lo_open=True)
         _check_range(self, "touch_tolerance", 0.0)
         _check_range(self, "landing_tolerance", 0.0, self.touch_tolerance)
+        _check_range(self, "grip_tolerance", 0.0, self.touch_tolerance)
         if self.contact_timeconst is not None:
             _check_range(self, "contact_timeconst", 0.0, lo_open=True)
         _check_range(self, "contact_dampratio", 0.0, lo_open=True)

@@ -137,6 +137,7 @@ class CPG:
         self.touching = np.zeros((self.p, self.n), dtype=bool)
         self._from_hold = np.zeros((self.p, self.n), dtype=bool)  # held, or released and settling
         self._grip_anywhere = cfg.sim.grip_start == "touching"
+        self._grip_tol = cfg.sim.grip_tolerance
         self._may_grip = np.zeros((self.p, self.n), dtype=bool)
         self._cos = np.ones((self.p, self.n_osc))
         self._sin = np.zeros((self.p, self.n_osc))
@@ -373,7 +374,8 @@ class CPG:
         # gripper has just released, settling from the hold's clearance within the band
         released = self._from_hold & ~self.gripping & ~contact & (height <= self._tol)
         self._from_hold = self.gripping | released
-        self._may_grip = self.touching if self._grip_anywhere else (self.gripping | contact | released)
+        settled = height <= self._land + self._grip_tol  # on its contact, within its give
+        self._may_grip = self.touching if self._grip_anywhere else (self.gripping | settled | released)
         return self.touching
 
     def _hampered(self, pos: np.ndarray) -> np.ndarray:

@@ -126,8 +126,9 @@ def test_a_segment_lands_at_its_contact_and_leaves_above_the_touch_tolerance(hei
     (its contact begins: the paper's z <= r_seg), so one grazing the substrate from above is
     not on it; once on it, it stays on until it rises more than touch_tolerance above that
     height. A gripping segment is on the substrate wherever its hold has it. A grip begins
-    only on the contact, or on a segment its gripper has just released that is still
-    settling within the band: not on one lifting off its contact (grip_start "contact")."""
+    only on the contact (within the contact's give, grip_tolerance), or on a segment its
+    gripper has just released that is still settling within the band: not on one lifting
+    off its contact (grip_start "contact")."""
     cfg, m, d, lay, c = setup()
     io = IO.from_data(d)
     tol, land = cfg.sim.touch_tolerance, cfg.sim.landing_tolerance
@@ -146,7 +147,7 @@ def test_a_segment_lands_at_its_contact_and_leaves_above_the_touch_tolerance(hei
         released = from_hold and not was_gripping and not contact and h <= tol
         from_hold = was_gripping or released
         assert bool(c.observe(io).touching[0, 0]) == on, (k, h)
-        may_start = was_gripping or contact or released
+        may_start = was_gripping or h <= land + cfg.sim.grip_tolerance or released
         held = k == grip_at and may_start  # one control step of grip, where it may start
         c.phases[0, 3:] = (grip if k == grip_at else free) - cfg.body.omega * cfg.sim.control_dt
         c.apply(io, np.zeros((1, 16)))

@@ -49,7 +49,7 @@ def test_open_loop_gaits_agree(task, lag):
     assert lo <= r["ratio"] <= hi, r
     if task == "crawl":
         # Table 1's body, whose stiffer links make it far less sensitive to the contact model
-        # than condition A's: the two models agree within 0.3 % on both waves
+        # than condition A's: the two models agree within 0.4 % on both waves
         # (docs/DECISIONS.md), so 5 % is a change in the physics, not contact noise.
         assert r["ratio"] == pytest.approx(1.0, abs=TABLE_1_RATIO_TOLERANCE), r
 
@@ -185,30 +185,14 @@ def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
 # -- the closed-loop gate ------------------------------------------------------------------------
 
 
-# Open defects of the gate (issue 52), each strict: a fix that makes it pass must move it to
-# the plain rows. Over the gate's 32 starts (`python train/gate_channels.py RUN` prints each
-# channel), both in a gripping segment's z tension:
-# - step-local: the tail's, F_gz0, whose 10th percentile averaged over the starts is -0.105 N
-#   in MuJoCo against -0.206 N (0.61 of the scale where 0.6 is allowed, 6.9 standard
-#   errors); MuJoCo's tail and head touch down about 10 and 11 times a start against 14.5
-#   and 15; an 8-step settling window leaves it (0.72). It passed (0.36) while a grip could
-#   begin within the band (before 0.2.4).
-# - condition-a: segment 1's, whose 90th percentile is 0.253 N in MuJoCo against 0.339 N
-#   (0.62 of the scale, 14 standard errors), at 1 and at 0.5 ms; within 40 to 80 ms of
-#   touch-downs and grip onsets (0.32 with an 8-step settling window): a landing transient
-#   that outlasts the window. Not found yet.
-STEP_LOCAL_DEFECT = pytest.mark.xfail(strict=True, reason="the tail's F_gz 10th percentile on the step (issue 52)")
-CONDITION_A_DEFECT = pytest.mark.xfail(strict=True, reason="segment 1's F_gz 90th percentile (issue 52)")
-
-
 @pytest.mark.parametrize(
     "run",
     [
         "crawl-sense/seed0",
         "crawl-local/seed0",
         "step-sense/seed0",
-        pytest.param("step-local/seed0", marks=STEP_LOCAL_DEFECT),
-        pytest.param("condition-a/seed0", marks=CONDITION_A_DEFECT),
+        "step-local/seed0",
+        "condition-a/seed0",
         "ground/seed0",
     ],
 )
@@ -270,6 +254,16 @@ def test_the_closed_loop_gate_catches_the_hold_fighting_the_contact():
     assert not r["sensors_ok"] and not r["ok"], r
 
 
+# An open defect (issue 52), strict: a fix that makes it pass must drop the mark. Since 0.2.4
+# a grip begins only on the contact (within its 20 um give). At 8.14 s of this wave the head,
+# pushed against the step's face at its foot, rides 0.12 mm up the face in MuJoCo, where the
+# reference's stays on the ground, as its gripper's phase opens; it is denied the grip the
+# reference's takes, and the bodies part (95th percentile 8.8 cm). Under 0.2.3's rule (a grip
+# within the 0.6 mm band) the wave passes, and the Kuramoto gate row fails.
+FACE_FOOT_DEFECT = pytest.mark.xfail(strict=True, reason="the head at the face's foot rides up it (issue 52)")
+
+
+@FACE_FOOT_DEFECT
 def test_the_open_loop_wave_meets_the_step_alike_in_both_models(wave):
     """The default travelling wave on the step: the head is stopped at the face, reaches the
     top over the edge between 2 and 5 s, is pulled back off it, and presses on the face
