@@ -259,7 +259,8 @@ def test_the_closed_loop_gate_catches_the_hold_fighting_the_contact():
 # pushed against the step's face at its foot, rides 0.12 mm up the face in MuJoCo, where the
 # reference's stays on the ground, as its gripper's phase opens; it is denied the grip the
 # reference's takes, and the bodies part (95th percentile 8.8 cm). Under 0.2.3's rule (a grip
-# within the 0.6 mm band) the wave passes, and the Kuramoto gate row fails.
+# within the 0.6 mm band) the wave passes, and the Kuramoto gate row fails. Not the face's
+# give: at 0.5 and 0.25 ms the head still rises 0.18 and 0.13 mm.
 FACE_FOOT_DEFECT = pytest.mark.xfail(strict=True, reason="the head at the face's foot rides up it (issue 52)")
 
 
