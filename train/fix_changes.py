@@ -20,6 +20,7 @@ import pathlib
 import subprocess
 import tempfile
 
+from sensecpg_mj.reproduction.tables import EVALUATION_KEYS
 from sensecpg_mj.training.run import RunFolder, iter_runs
 from sensecpg_mj.training.trainer import run_label
 
@@ -51,20 +52,7 @@ def _summary(run: RunFolder) -> dict:
     }
     if run.file("report.json").exists():
         r = json.loads(run.file("report.json").read_text())
-        out.update(
-            {
-                k: r.get(k)
-                for k in (
-                    "displacement_m",
-                    "gait_frequency_hz",
-                    "body_lengths_per_cycle",
-                    "gait_type",
-                    "seconds",
-                    "fell",
-                    "climbed_step",
-                )
-            }
-        )
+        out.update({k: r.get(k) for k in (*EVALUATION_KEYS, "seconds")})
     return out
 
 

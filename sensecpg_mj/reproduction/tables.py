@@ -268,6 +268,10 @@ def _yes_no(v) -> str:
     return "—" if v is None else ("yes" if v else "no")
 
 
+EVALUATION_KEYS = ("displacement_m", "gait_frequency_hz", "body_lengths_per_cycle", "gait_type", "climbed_step", "fell")
+"""The numbers of a run's report.json that its evaluation row shows."""
+
+
 def evaluation_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
     """Each run's evaluation episode (its report.json, the final mu) and its best training
     sample, one row a run, so that a seed's numbers can be read beside the others'."""
@@ -275,17 +279,7 @@ def evaluation_table(runs: dict[str, list[RunInfo]]) -> tuple[str, dict]:
     for infos in runs.values():
         for i in infos:
             r, b = i.report, (i.report.get("best_sample") or {})
-            d = {
-                k: r.get(k)
-                for k in (
-                    "displacement_m",
-                    "gait_frequency_hz",
-                    "body_lengths_per_cycle",
-                    "gait_type",
-                    "climbed_step",
-                    "fell",
-                )
-            }
+            d = {k: r.get(k) for k in EVALUATION_KEYS}
             d["best_sample_displacement_m"] = b.get("displacement_m")
             data[f"{i.preset} seed {i.config['seed']}"] = d
             rows.append(
