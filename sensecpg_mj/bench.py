@@ -80,11 +80,13 @@ def physics_speed(
     inputs = rec.inputs
     n_sub = spec.config.n_substeps
     m = eng.model
-    # per physics step: ctrl, eq_active, mocap_pos (each held over its control step)
-    spec_bits = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE | mujoco.mjtState.mjSTATE_MOCAP_POS
+    # per physics step, in mjtState's order: ctrl, qfrc_applied (the paper's lever),
+    # eq_active, mocap_pos (each held over its control step)
+    S = mujoco.mjtState
+    spec_bits = S.mjSTATE_CTRL | S.mjSTATE_QFRC_APPLIED | S.mjSTATE_EQ_ACTIVE | S.mjSTATE_MOCAP_POS
+    t = len(inputs["ctrl"])
     ctrl = np.concatenate(
-        [inputs["ctrl"][:, 0], inputs["eq_active"][:, 0], inputs["mocap_pos"][:, 0].reshape(len(inputs["ctrl"]), -1)],
-        axis=1,
+        [inputs[k][:, 0].reshape(t, -1) for k in ("ctrl", "qfrc_applied", "eq_active", "mocap_pos")], axis=1
     )
     assert ctrl.shape[1] == mujoco.mj_stateSize(m, int(spec_bits))
     control = np.repeat(ctrl, n_sub, axis=0)[None]

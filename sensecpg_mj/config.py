@@ -441,6 +441,16 @@ class SimOptions:
     one resting with little load can read a few micrometres above its resting height. At 0
     such a segment missed the grip the paper's gave it, and Table 1's lag-1.0 wave went
     8.6 % further than the reference's; at 20 um the two agree within 0.4 %."""
+    ts_lever: Literal["paper", "link"] = "link"
+    """The lever arm of the TS and RTTS forces. "link" (the default): the MuJoCo hinges
+    alone, T / L through each link's actual length. "paper": F = T / (2 r_seg) on each
+    neighbour, as the paper and the authors' simulator apply them, by adding to the hinges'
+    torque the difference from their own T / L once per control step (`sensecpg_mj.lever`).
+    The two part as links shorten: a head pushed against the step's face shortens its link
+    to 63 mm, and under "link" it is pressed on the ground with half the paper's force and
+    rides up the face on the step's default wave. "paper" gives MuJoCo the reference's
+    forces to rounding and passes that wave, but not yet the closed-loop gate's ground and
+    ceiling rows, so it is not the default (docs/DECISIONS.md, "The paper's lever arm")."""
     contact_timeconst: float | None = None
     """solref[0] of the segment-substrate contacts, s. None picks
     `default_contact_timeconst(body, timestep)`."""
@@ -483,6 +493,8 @@ class SimOptions:
         _check_range(self, "impratio", 0.0, lo_open=True)
         _check_range(self, "min_link_fraction", 0.0, 1.0, hi_open=True)
         _check_range(self, "max_bend", 0.0, 3.14159, lo_open=True)
+        if self.ts_lever not in ("paper", "link"):
+            raise ValueError(f"SimOptions.ts_lever must be 'paper' or 'link', got {self.ts_lever!r}")
         if self.grip_start not in ("contact", "touching"):
             raise ValueError(f"SimOptions.grip_start must be 'contact' or 'touching', got {self.grip_start!r}")
         if self.grip_constraint not in ("tendon", "connect", "weld"):
@@ -604,7 +616,8 @@ class CaterpillarConfig:
         before 0.2.3 (5 ms up to k_RTTS = 1, else two timesteps); one without a
         landing_tolerance was written before 0.2.3, when a segment was on the substrate
         anywhere within its touch_tolerance; one without a grip_start, before 0.2.4, when a grip
-        could begin anywhere within that band. Unknown sections or fields get a ValueError that
+        could begin anywhere within that band; one without a ts_lever, before 0.2.5, with the
+        hinges' own lever ("link"). Unknown sections or fields get a ValueError that
         names them."""
         unknown = sorted(set(d) - {"body", "terrain", "sim"})
         if unknown:
@@ -625,4 +638,6 @@ class CaterpillarConfig:
             sim["landing_tolerance"] = sim.get("touch_tolerance", SimOptions.touch_tolerance)
         if sim and "grip_start" not in sim:
             sim["grip_start"] = "touching"
+        if sim and "ts_lever" not in sim:
+            sim["ts_lever"] = "link"
         return cls(body=body, terrain=Terrain(**d.get("terrain", {})), sim=SimOptions(**sim))

@@ -41,6 +41,7 @@ import numpy as np
 
 from sensecpg_mj.config import CaterpillarConfig
 from sensecpg_mj.layout import Layout
+from sensecpg_mj.lever import PaperLever
 from sensecpg_mj.model import HOLD_LENGTH
 
 TOP_DEPTH = 4.0e-3
@@ -78,9 +79,11 @@ class IO(Protocol):
     """
 
     qpos: np.ndarray  # (P, nq), read
+    qvel: np.ndarray  # (P, nv), read
     ctrl: np.ndarray  # (P, nu), written
     eq_active: np.ndarray  # (P, neq), written
     mocap_pos: np.ndarray  # (P, nmocap, 3), written
+    qfrc_applied: np.ndarray  # (P, nv), written (the paper's lever, SimOptions.ts_lever)
     xpos: np.ndarray  # (P, nbody, 3), read (derived)
     actuator_force: np.ndarray  # (P, nu), read (derived)
     sensordata: np.ndarray  # (P, nsensordata), read (derived)
@@ -171,6 +174,8 @@ class CPG:
         self._kin = mujoco.MjData(layout.model)  # scratch data for the kinematics of new grips
         self._mocap = layout.anchor_mocap
         self._hold_mocap = layout.hold_mocap
+        # the paper's lever arm 2 r_seg on the bending hinges (SimOptions.ts_lever)
+        self._lever = PaperLever(layout) if cfg.sim.ts_lever == "paper" else None
 
     # -- action -----------------------------------------------------------------
     def check_action(self, action: np.ndarray) -> np.ndarray:
@@ -304,6 +309,8 @@ class CPG:
         damping = self.touching * b.eta_viscosity
         damping[grip] = b.c_grip
         io.ctrl[:, self._dx] = damping
+        if self._lever is not None:  # from the state and the targets just written
+            self._lever.apply(io, rows)
 
     def _anchor(self, io: IO, onset: np.ndarray) -> None:
         """Anchor each new grip where its segment is now, so the grip starts with no

@@ -315,12 +315,11 @@ class Engine:
         batch.reset()
         flags = batch.expand("opt.disableflags")
         flags[:] = flags | _SENSORS_OFF  # the bare physics: reading the sensors is the controller's work
-        ctrl_io, eq_io, mocap_io = batch.bind("ctrl"), batch.bind("eq_active"), batch.bind("mocap_pos")
-        ctrl, eq, mocap = inputs["ctrl"], inputs["eq_active"], inputs["mocap_pos"]
-        for k in range(ctrl.shape[0]):
-            ctrl_io[:] = ctrl[k]
-            eq_io[:] = eq[k]
-            mocap_io[:] = mocap[k]
+        names = ("ctrl", "eq_active", "mocap_pos", "qfrc_applied")
+        bound = [batch.bind(name) for name in names]
+        for k in range(inputs["ctrl"].shape[0]):
+            for name, io in zip(names, bound):
+                io[:] = inputs[name][k]
             batch.step(nstep=self._n_sub)
         return batch.bind("qpos").copy()
 
@@ -382,6 +381,7 @@ class _InputRecorder:
             "ctrl": np.zeros((t_total, n, m.nu)),
             "eq_active": np.zeros((t_total, n, m.neq)),
             "mocap_pos": np.zeros((t_total, n, m.nmocap, 3)),
+            "qfrc_applied": np.zeros((t_total, n, m.nv)),
         }
         self.n = 0
 
@@ -389,6 +389,7 @@ class _InputRecorder:
         self.data["ctrl"][k] = self.io.ctrl
         self.data["eq_active"][k] = self.io.eq_active
         self.data["mocap_pos"][k] = self.io.mocap_pos
+        self.data["qfrc_applied"][k] = self.io.qfrc_applied
         self.n = k + 1
 
     def result(self) -> dict[str, np.ndarray]:

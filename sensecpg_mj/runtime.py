@@ -44,7 +44,7 @@ class IO:
     """The MuJoCo arrays that the CPG reads and writes, each with a leading batch axis P:
     live views of one MjData (a batch of one) or of a `mujoco.batch.Batch`."""
 
-    FIELDS = ("qpos", "ctrl", "eq_active", "mocap_pos", "xpos", "actuator_force", "sensordata")
+    FIELDS = ("qpos", "qvel", "ctrl", "eq_active", "mocap_pos", "qfrc_applied", "xpos", "actuator_force", "sensordata")
 
     def __init__(self, arrays: dict[str, np.ndarray], warnings):
         for name in self.FIELDS:

@@ -84,14 +84,16 @@ def test_batched_policy_and_records(wave):
 
 
 def test_diverged_copies_are_marked_not_raised():
-    spec = suite.task_spec("ground", time_limit=3.0, sim={"timestep": 0.005})
-    fs = linear_policies(spec, 6, seed=0, scale=2.0)
+    # the ground body at a 10 ms timestep, far past its stability limit: random feedback
+    # blows it up, the open-loop wave (the last copy) does not
+    spec = suite.task_spec("ground", time_limit=3.0, sim={"timestep": 0.01})
+    fs = linear_policies(spec, 5, seed=0, scale=2.0) + [lambda obs: np.zeros(spec.action_size)]
     r = engine.Engine(spec, 6, threads=2).run(engine.per_copy(fs))
-    assert r.diverged.any()
+    assert r.diverged.any() and not r.diverged[-1]
     assert np.all(np.isnan(r.returns[r.diverged])) and np.all(np.isfinite(r.returns[~r.diverged]))
     i = int(np.flatnonzero(r.diverged)[0])
     with pytest.raises(suite.SimulationDiverged, match=rf"control step {r.diverged_at[i]} "):
-        single_env_trajectory("ground", 3.0, fs[i], sim={"timestep": 0.005})
+        single_env_trajectory("ground", 3.0, fs[i], sim={"timestep": 0.01})
 
 
 def test_fall_matches_the_environment():

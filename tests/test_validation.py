@@ -256,30 +256,39 @@ def test_the_closed_loop_gate_catches_the_hold_fighting_the_contact():
 
 # An open defect (issue 52), strict: a fix that makes it pass must drop the mark. Since 0.2.4
 # a grip begins only on the contact (within its 20 um give). At 8.14 s of this wave the head,
-# pushed against the step's face at its foot, rides 0.12 mm up the face in MuJoCo, where the
-# reference's stays on the ground, as its gripper's phase opens; it is denied the grip the
-# reference's takes, and the bodies part (95th percentile 8.8 cm). Under 0.2.3's rule (a grip
-# within the 0.6 mm band) the wave passes, and the Kuramoto gate row fails. Not the face's
-# give: at 0.5 and 0.25 ms the head still rises 0.18 and 0.13 mm.
-FACE_FOOT_DEFECT = pytest.mark.xfail(strict=True, reason="the head at the face's foot rides up it (issue 52)")
-
-
-@FACE_FOOT_DEFECT
+# pushed against the step's face at its foot, rides 0.12 mm up the face in MuJoCo and is
+# denied the grip the reference's takes; the bodies part (95th percentile 8.8 cm). The cause
+# is the hinges' lever arm: the head's link is shortened to 63 mm, and a hinge's T / L presses
+# the head on the ground with half the paper's T / (2 r_seg). Under ts_lever="paper" the wave
+# passes (the next test), and the reference with the hinges' lever reproduces MuJoCo's wave;
+# "paper" is not the default while it fails the gate's ground and ceiling rows.
+@pytest.mark.xfail(strict=True, reason="the hinges' lever arm, T / L (issue 52; ts_lever)")
 def test_the_open_loop_wave_meets_the_step_alike_in_both_models(wave):
+    _step_wave_agrees(wave, sim=None)
+
+
+def test_under_the_papers_lever_the_open_loop_wave_meets_the_step_alike(wave):
+    """The same wave with ts_lever="paper": MuJoCo's bending forces are the reference's, and
+    the head at the face's foot keeps its grip as the reference's does."""
+    _step_wave_agrees(wave, sim={"ts_lever": "paper"})
+
+
+def _step_wave_agrees(wave, sim):
     """The default travelling wave on the step: the head is stopped at the face, reaches the
     top over the edge between 2 and 5 s, is pulled back off it, and presses on the face
     again. Both models follow that path: every segment within 1 cm in 95 % of the control
     steps (the soft contact's landings and the reference's instant ones part the bodies by up
-    to 1.4 cm for a few steps of a fast swing; the median is 0.6 mm: `python
+    to 1.3 cm for a few steps of a fast swing; the median is 0.5 mm under the paper's lever: `python
     train/step_wave.py`), the head above 10 cm
     over the same steps within 5, and the middle segment's displacement within RATIO_BOUNDS.
     (Before 0.2.1 MuJoCo blocked a centre up to the top's height, and its head went on over
-    the top: farthest x 0.512 m against the reference's 0.359 m.)"""
+    the top: farthest x 0.512 m against the reference's 0.359 m. The numbers under each lever
+    are `python train/lever_study.py`'s.)"""
     from sensecpg_mj.engine import Engine
     from sensecpg_mj.reference import PointMassModel
     from sensecpg_mj.task import task_spec
 
-    spec = task_spec("climb_step", time_limit=10.0)
+    spec = task_spec("climb_step", time_limit=10.0, sim=sim)
     phases = wave(spec.config.body)
     mj = Engine(spec, 1, 1).run(np.zeros(spec.action_size), phases=phases, record=True)
     ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)

@@ -163,6 +163,9 @@ __all__ = [
 INTEGRATORS = ("verlet", "implicit")
 """The sub-step schemes (`PointMassModel(integrator=...)`; see the module docstring)."""
 
+LEVERS = ("paper", "link")
+"""The lever arms of the TS and RTTS forces (`PointMassModel(lever=...)`)."""
+
 DEFAULT_DT_SUB = 6.25e-5
 """Default mechanical sub-step of the explicit ("verlet") scheme, s (see the module
 docstring for the measurement)."""
@@ -210,6 +213,7 @@ class PointMassModel:
         grip_z: str = "frozen",
         compiled: bool = False,
         integrator: str = "verlet",
+        lever: str = "paper",
     ):
         if not isinstance(cfg, CaterpillarConfig):
             raise ValueError(f"cfg must be a CaterpillarConfig, got {type(cfg).__name__}")
@@ -228,7 +232,14 @@ class PointMassModel:
         if damping not in SEG_DAMPING:
             raise ValueError(f"damping must be one of {', '.join(map(repr, SEG_DAMPING))}, got {damping!r}")
         self.viscous = _as_bool("viscous", viscous)
+        if lever not in LEVERS:
+            raise ValueError(f"lever must be one of {', '.join(map(repr, LEVERS))}, got {lever!r}")
+        self.lever = lever
+        """"paper": F = T / (2 r_seg), the paper's (the definition); "link": T / L through the
+        actual link length, as a MuJoCo hinge alone acts (`SimOptions.ts_lever`), NumPy only."""
         self.compiled = _as_bool("compiled", compiled)
+        if self.compiled and lever != "paper":
+            raise ValueError("the compiled kernel has the paper's lever only; use compiled=False for lever='link'")
         """Run the sub-steps in the Numba kernel (`reference.compiled`), the same equations
         to the last bit; False runs them in NumPy, the readable definition."""
         if self.compiled:
@@ -576,16 +587,25 @@ class PointMassModel:
         # Bending: TS (target 0) and RTTS torques at the interior segments.
         theta, dtheta = self._link_angles(dx, dz, dvx, dvz)
         torque = -b.k_ts * theta - b.c_ts * dtheta + b.k_rtts * (self.targets - theta)
-        f = torque / (2.0 * r)  # F_TS = T / (2 r_seg): the lever arm is fixed to 2 r_seg
         uax, uaz, ubx, ubz = ux[:, :-1], uz[:, :-1], ux[:, 1:], uz[:, 1:]
         # -f times the counter-clockwise normal of each link on the outer masses,
         # which turns link a counter-clockwise and link b clockwise: theta grows.
-        fx[:, :-2] += f * uaz
-        fz[:, :-2] -= f * uax
-        fx[:, 2:] += f * ubz
-        fz[:, 2:] -= f * ubx
-        fx[:, 1:-1] -= f * (uaz + ubz)
-        fz[:, 1:-1] += f * (uax + ubx)
+        if self.lever == "paper":
+            f = torque / (2.0 * r)  # F_TS = T / (2 r_seg): the lever arm is fixed to 2 r_seg
+            fx[:, :-2] += f * uaz
+            fz[:, :-2] -= f * uax
+            fx[:, 2:] += f * ubz
+            fz[:, 2:] -= f * ubx
+            fx[:, 1:-1] -= f * (uaz + ubz)
+            fz[:, 1:-1] += f * (uax + ubx)
+        else:  # T / L, through each link's own length (a MuJoCo hinge's)
+            fa, fb = torque / length[:, :-1], torque / length[:, 1:]
+            fx[:, :-2] += fa * uaz
+            fz[:, :-2] -= fa * uax
+            fx[:, 2:] += fb * ubz
+            fz[:, 2:] -= fb * ubx
+            fx[:, 1:-1] -= fa * uaz + fb * ubz
+            fz[:, 1:-1] += fa * uax + fb * ubx
         # Gravity, towards the substrate (away from it on the ceiling: rotated by pi).
         g = b.m_seg * b.g * self.gravity_scale
         fz += g if self.ceiling else -g

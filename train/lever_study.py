@@ -1,0 +1,136 @@
+"""The paper's lever arm on MuJoCo's bending hinges (`SimOptions.ts_lever`): the numbers
+behind docs/DECISIONS.md, "The paper's lever arm".
+
+1. At random bent, stretched and moving states, MuJoCo's generalized forces (passive,
+   actuators and the lever's addition) against the reference's forces mapped through the
+   segments' Jacobians (no gravity, no contact): equal to rounding under "paper", apart
+   under "link".
+2. The open-loop travelling wave on the step, 10 s, each MuJoCo lever against the
+   reference with each lever: the middle segment's displacement and how far apart the
+   bodies are (median, 95th percentile, largest, over the control steps).
+3. The addition is held over a control step: the same waves with it recomputed at every
+   MuJoCo substep instead, how far the bodies then move apart, and each from the reference.
+
+    python train/lever_study.py
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from sensecpg_mj import waves
+from sensecpg_mj.engine import Engine
+from sensecpg_mj.layout import Layout
+from sensecpg_mj.lever import PaperLever
+from sensecpg_mj.reference import PointMassModel
+from sensecpg_mj.runtime import IO, Runtime
+from sensecpg_mj.task import task_spec
+
+
+def generalized_forces(lever: str, seed: int) -> float:
+    """Largest |MuJoCo's generalized force - the reference's| at one random state."""
+    rng = np.random.default_rng(seed)
+    spec = task_spec("crawl", sim={"ts_lever": lever}, body={"g": 0.0})
+    b = spec.config.body
+    m = mujoco.MjModel.from_xml_string(spec.xml())
+    d = mujoco.MjData(m)
+    lay = Layout.from_model(m, spec.config)
+    d.qpos[lay.bend_qpos] = rng.uniform(-0.8, 0.8, b.n_rtts)
+    d.qpos[lay.link_qpos] = rng.uniform(-0.02, 0.01, b.n_segments - 1)
+    d.qpos[lay.root_pitch] = rng.uniform(-0.5, 0.5)
+    d.qvel[:] = rng.normal(0.0, 0.3, m.nv)
+    d.ctrl[lay.rtts_actuator] = rng.uniform(b.theta_min, b.theta_max, b.n_rtts)
+    d.ctrl[lay.damper_x] = 0.0
+    if lever == "paper":
+        d.qfrc_applied[:] = PaperLever(lay).forces(d.qpos[None], d.qvel[None], d.ctrl[None])[0]
+    mujoco.mj_forward(m, d)
+    q_mj = d.qfrc_passive + d.qfrc_actuator + d.qfrc_applied
+    jac = np.zeros((3, m.nv))
+    rows = []
+    for body in lay.segment_body:
+        mujoco.mj_jacBody(m, d, jac, None, body)
+        rows.append(jac[[0, 2]].copy())
+    vel = np.array([j @ d.qvel for j in rows])
+    pos = d.xpos[lay.segment_body][:, [0, 2]]
+    ref = PointMassModel(spec.config, 1)  # the paper's lever
+    ref.x, ref.z, ref.vx, ref.vz = pos[None, :, 0], pos[None, :, 1], vel[None, :, 0], vel[None, :, 1]
+    ref.targets = d.ctrl[lay.rtts_actuator][None].copy()
+    ref.gripping[...] = False  # no gripper and no substrate: the body's own forces
+    fx, fz = ref._forces(ref._x, ref._z, ref._vx, ref._vz, np.zeros((1, b.n_segments), bool))[:2]
+    q_ref = sum(j.T @ np.array([fx[0, i], fz[0, i]]) for i, j in enumerate(rows))
+    return float(np.abs(q_mj - q_ref).max() / np.abs(q_ref).max())
+
+
+def mujoco_wave(spec, phases, every_substep: bool) -> np.ndarray:
+    """(T+1, N, 2) positions of the open-loop wave on one MjData, the lever's addition held
+    over each control step or recomputed at every substep."""
+    m = mujoco.MjModel.from_xml_string(spec.xml())
+    d = mujoco.MjData(m)
+    lay = Layout.from_model(m, spec.config)
+    io = IO.from_data(d)
+    runtime = Runtime(spec, lay, 1)
+    mujoco.mj_forward(m, d)
+    runtime.reset(io, phases[None])
+    mujoco.mj_forward(m, d)
+    lever = PaperLever(lay)
+    zero = np.zeros((1, spec.action_size))
+    out = [lay.segment_positions(d.qpos[None])[0]]
+    for _ in range(spec.n_control_steps):
+        runtime.act(io, zero)
+        for _ in range(spec.config.n_substeps):
+            if every_substep:
+                mujoco.mj_kinematics(m, d)
+                lever.apply(io)
+            mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)
+        runtime.settle(io)
+        out.append(lay.segment_positions(d.qpos[None])[0])
+    return np.array(out)
+
+
+def apart(a: np.ndarray, b: np.ndarray) -> str:
+    gap = np.abs(a - b).max(axis=(1, 2)) * 1e3
+    return f"median {np.median(gap):.2f} mm, p95 {np.percentile(gap, 95):.2f} mm, max {gap.max():.2f} mm"
+
+
+def main() -> int:
+    print("1. generalized forces at 20 random states, largest |MuJoCo - reference| / largest |reference|:")
+    for lever in ("paper", "link"):
+        worst = max(generalized_forces(lever, seed) for seed in range(20))
+        print(f"   MuJoCo ts_lever={lever:<5}  {worst:.1e}")
+
+    print("2. the open-loop wave on the step, 10 s:")
+    refs = {}
+    for lever in ("paper", "link"):
+        spec = task_spec("climb_step", time_limit=10.0, sim={"ts_lever": lever})
+        phases = waves.travelling_wave(spec.config.body)
+        zero = np.zeros(spec.action_size)
+        mj = Engine(spec, 1, 1).run(zero, phases=phases, record=True)
+        pos = mj.record["positions"][:, 0]
+        for ref_lever in ("paper", "link"):
+            if ref_lever not in refs:
+                r = PointMassModel(spec.config, 1, lever=ref_lever).run(zero, spec.n_control_steps, phases=phases)
+                refs[ref_lever] = (r["positions"][:, 0], float(r["middle_x"][-1, 0] - r["middle_x"][0, 0]))
+            rpos, rdx = refs[ref_lever]
+            print(
+                f"   MuJoCo {lever:<5} {float(mj.returns[0]):+.4f} m, reference {ref_lever:<5} {rdx:+.4f} m; "
+                f"apart {apart(pos, rpos)}"
+            )
+
+    print("3. the addition held over each control step against recomputed at every substep:")
+    for task, lag in (("climb_step", None), ("crawl", 0.5), ("crawl", 1.0)):
+        spec = task_spec(task, time_limit=10.0, sim={"ts_lever": "paper"})
+        phases = waves.travelling_wave(spec.config.body, lag) if lag else waves.travelling_wave(spec.config.body)
+        held, every = mujoco_wave(spec, phases, False), mujoco_wave(spec, phases, True)
+        ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
+        dx = [p[-1, spec.config.body.middle, 0] - p[0, spec.config.body.middle, 0] for p in (held, every)]
+        name = task if lag is None else f"{task}, lag {lag}"
+        print(f"   {name:<16} middle {dx[0]:+.4f} against {dx[1]:+.4f} m; apart {apart(held, every)}")
+        for label, pos in (("held", held), ("every substep", every)):
+            print(f"   {'':<16} {label}, from the reference: {apart(pos, ref['positions'][:, 0])}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
