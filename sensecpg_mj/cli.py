@@ -142,7 +142,7 @@ def _train_parser(sub, d) -> None:
 
 def _ablation_arguments(t) -> None:
     o = t.add_argument_group(
-        "ablations: change the preset's body, terrain or fall penalty (the run is labelled with the "
+        "ablations: change the preset's body, terrain, MuJoCo options or fall penalty (the run is labelled with the "
         "change, and the report keeps it out of the paper's tables)"
     )
     o.add_argument(
@@ -158,6 +158,14 @@ def _ablation_arguments(t) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="a terrain field, e.g. step_height=0.09 (the kind cannot change)",
+    )
+    o.add_argument(
+        "--sim",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a MuJoCo option (sensecpg_mj.config.SimOptions), e.g. ts_lever=paper, the paper's lever arm "
+        "on the bending hinges; repeat for more",
     )
     o.add_argument(
         "--rtts-reading",
@@ -528,11 +536,12 @@ def _list() -> int:
 
 
 def _train(args) -> int:
-    from sensecpg_mj.config import BodyConfig, Terrain, parse_assignments
+    from sensecpg_mj.config import BodyConfig, SimOptions, Terrain, parse_assignments
     from sensecpg_mj.training.trainer import TrainSettings, train
 
     body = parse_assignments(BodyConfig, args.body, "--body")
     terrain = parse_assignments(Terrain, args.terrain, "--terrain")
+    sim = parse_assignments(SimOptions, args.sim, "--sim")
     if args.rtts_reading is not None:
         body = _rtts_reading(args.experiment, args.rtts_reading, body)
     settings = TrainSettings(
@@ -561,6 +570,7 @@ def _train(args) -> int:
         workers=args.workers,
         body=body or None,
         terrain=terrain or None,
+        sim=sim or None,
         fall_penalty=None if args.fall_penalty is None else args.fall_penalty == "on",
     )
     return _run_training("train", train, settings, args.quiet)

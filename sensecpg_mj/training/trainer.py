@@ -86,6 +86,9 @@ class TrainSettings:
     """Body fields changed from the preset's (an ablation), e.g. {"m_seg": 0.03}."""
     terrain: dict | None = None
     """Terrain fields changed from the preset's, e.g. {"step_height": 0.09}."""
+    sim: dict | None = None
+    """MuJoCo's numerics and modelling options changed from today's defaults, e.g.
+    {"ts_lever": "paper"} (`sensecpg_mj.config.SimOptions`)."""
     fall_penalty: bool | None = None
     """Whether a fall ends the episode with the paper's penalty (None: the task's own)."""
 
@@ -167,15 +170,16 @@ def _config(s: TrainSettings, preset: Preset, spec: TaskSpec, epochs: int) -> di
 
 
 def overrides(s: TrainSettings) -> dict:
-    """The body and terrain fields, and the task's fall penalty, that a run changes from
-    its preset's ({} for none)."""
+    """The body, terrain and sim fields, and the task's fall penalty, that a run changes
+    from its preset's ({} for none)."""
     task = {"fall_penalty": s.fall_penalty} if s.fall_penalty is not None else None
-    return {k: dict(v) for k, v in (("body", s.body), ("terrain", s.terrain), ("task", task)) if v}
+    parts = (("body", s.body), ("terrain", s.terrain), ("sim", s.sim), ("task", task))
+    return {k: dict(v) for k, v in parts if v}
 
 
 def _check_overrides(s: TrainSettings, spec: TaskSpec, base: TaskSpec) -> None:
     """An override must change something the task uses."""
-    for part, changes in (("body", s.body), ("terrain", s.terrain)):
+    for part, changes in (("body", s.body), ("terrain", s.terrain), ("sim", s.sim)):
         for key, value in (changes or {}).items():
             if getattr(getattr(base.config, part), key) == value:
                 raise ValueError(f"--{part} {key}={value} is {s.experiment}'s own value: nothing would change")
@@ -247,7 +251,7 @@ def resume_command(config: dict, folder: str | os.PathLike) -> str:
         "--epochs",
         str(config["epochs"]),
     ]
-    for part in ("body", "terrain"):
+    for part in ("body", "terrain", "sim"):
         words += [w for k, v in sorted(overrides.get(part, {}).items()) for w in (f"--{part}", f"{k}={value(v)}")]
     if "fall_penalty" in overrides.get("task", {}):
         words += ["--fall-penalty", "on" if overrides["task"]["fall_penalty"] else "off"]
@@ -357,7 +361,12 @@ def _checked(s: TrainSettings):
     check_settings(s)
     epochs = preset.epochs if s.epochs is None else s.epochs
     spec = task_spec(
-        preset.task, time_limit=s.episode_seconds, body=s.body, terrain=s.terrain, fall_penalty=s.fall_penalty
+        preset.task,
+        time_limit=s.episode_seconds,
+        body=s.body,
+        terrain=s.terrain,
+        sim=s.sim,
+        fall_penalty=s.fall_penalty,
     )
     _check_overrides(s, spec, task_spec(preset.task))
     run = RunFolder(s.out or default_out(s.experiment, s.seed))
