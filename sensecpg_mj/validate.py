@@ -55,6 +55,8 @@ __all__ = [
     "gait",
     "GAITS",
     "GAITS_NO_GRIP",
+    "NO_GRIP_STARTS",
+    "gait_without_grips",
     "RATIO_BOUNDS",
     "sensors",
     "SENSOR_BOUNDS",
@@ -95,6 +97,11 @@ GAITS = (("crawl", 0.5), ("crawl", 1.0), ("condition_a", 0.5), ("condition_a", 1
 # friction and contact alone, where the shared notes' prototypes differed by 2x.
 NO_GRIP = {"theta_grip": -1.0}
 GAITS_NO_GRIP = (("crawl", 0.5), ("crawl", 1.0))
+NO_GRIP_STARTS = 16
+"""Starts of each grip-free wave (`gait_without_grips`): its RTTS phases shifted together by
+2 pi k / 16. With no grip the displacement is a small residual of friction, and one start's
+ratio ranges from 0.05 to 0.92 at lag 0.5 (`python train/grip_free_study.py`): one start
+passed or failed by its luck, as the closed-loop gate's rows did on few starts."""
 
 
 def _phase_for_target(body: BodyConfig, target: float) -> float:
@@ -400,6 +407,41 @@ def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None)
         "max_release_difference_s": release,
         "bound": f"same grip sequence, same sign, ratio in {list(RATIO_BOUNDS)}",
         "ok": bool(ok),
+    }
+
+
+def gait_without_grips(
+    task: str, lag: float, seconds: float = 10.0, body: dict | None = None, starts: int = NO_GRIP_STARTS
+) -> dict:
+    """A travelling wave with the grippers off (`NO_GRIP`) in both models, from `starts`
+    starts (`NO_GRIP_STARTS`): the ratio of the mean displacements within `RATIO_BOUNDS`,
+    with the standard error of the start-by-start difference and the range of the
+    start-by-start ratios reported."""
+    spec = task_spec(task, time_limit=seconds, body={**NO_GRIP, **(body or {})})
+    n_rtts = spec.config.body.n_rtts
+    phases = np.repeat(waves.travelling_wave(spec.config.body, lag=lag)[None], starts, axis=0)
+    phases[:, :n_rtts] += np.linspace(0.0, 2 * math.pi, starts, endpoint=False)[:, None]
+    zero = np.zeros(spec.action_size)
+    mj = Engine(spec, starts, threads=1).run(zero, phases=phases, record=True)
+    ref = PointMassEngine(spec, starts, integrator="verlet").run(zero, phases=phases)
+    dx_mj, dx_ref = mj.returns, ref.returns
+    ratio = float(dx_mj.mean() / dx_ref.mean()) if dx_ref.mean() else math.nan
+    # the grip onsets of each start; only a phase of exactly 3 pi / 2 grips, which the wave
+    # gives the tail at t = 0
+    held = mj.record["gripping"].astype(int)
+    grips = int((np.diff(held, axis=0, prepend=0) > 0).sum(axis=(0, 2)).max())
+    label = f"gait {task} lag {lag} " + ",".join(f"{k}={v}" for k, v in {**NO_GRIP, **(body or {})}.items())
+    return {
+        "name": label,
+        "quantity": f"mean displacement in {seconds:g} s, {starts} starts (m)",
+        "mujoco": float(dx_mj.mean()),
+        "reference": float(dx_ref.mean()),
+        "ratio": ratio,
+        "se": float((dx_mj - dx_ref).std(ddof=1) / math.sqrt(starts)),
+        "start_ratios": [float(x) for x in (np.min(dx_mj / dx_ref), np.max(dx_mj / dx_ref))],
+        "grips": grips,
+        "bound": f"ratio of the means in {list(RATIO_BOUNDS)}",
+        "ok": bool(np.sign(dx_mj.mean()) == np.sign(dx_ref.mean()) and RATIO_BOUNDS[0] <= ratio <= RATIO_BOUNDS[1]),
     }
 
 
@@ -895,7 +937,7 @@ def run_all(seconds: float = 10.0, log=print, damping: str | None = None) -> lis
         results.append(gait(task, lag, seconds, body=extra or None))
         _row(results[-1], log)
     for task, lag in GAITS_NO_GRIP:
-        results.append(gait(task, lag, seconds, body={**NO_GRIP, **extra}))
+        results.append(gait_without_grips(task, lag, seconds, body=extra or None))
         _row(results[-1], log)
     if damping is None:
         for task, lag in SENSOR_GAITS:
@@ -910,7 +952,10 @@ def _fmt(v) -> str:
 
 def _row(r: dict, log) -> None:
     extra = ""
-    if "ratio" in r:
+    if "start_ratios" in r:
+        lo, hi = r["start_ratios"]
+        extra = f"ratio {r['ratio']:.3f}; se {r['se']:.4f} m; start by start {lo:.2f} to {hi:.2f}"
+    elif "ratio" in r:
         extra = (
             f"ratio {r['ratio']:.3f}; {r['grips']} grips, same sequence {r['same_grip_sequence']}, "
             f"onsets within {r['max_onset_difference_s']:.2f} s, releases within "

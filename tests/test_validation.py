@@ -54,9 +54,19 @@ def test_open_loop_gaits_agree(task, lag):
         assert r["ratio"] == pytest.approx(1.0, abs=TABLE_1_RATIO_TOLERANCE), r
 
 
-@pytest.mark.parametrize("task, lag", validate.GAITS_NO_GRIP)
+# An open defect (issue 52), strict: with no grip, from 16 starts, MuJoCo's mean displacement
+# at lag 0.5 is about 0.7 of the reference's, at 1 and 0.5 ms and under either lever arm
+# (`python train/grip_free_study.py`); one start had passed at 0.92 by its luck. Lag 1.0 is
+# at 0.90, inside the bound.
+GRIP_FREE_DEFECT = pytest.mark.xfail(strict=True, reason="grip-free waves under-travel in MuJoCo (issue 52)")
+
+
+@pytest.mark.parametrize(
+    "task, lag",
+    [pytest.param(*g, marks=GRIP_FREE_DEFECT) if g == ("crawl", 0.5) else g for g in validate.GAITS_NO_GRIP],
+)
 def test_gaits_without_grips_agree(task, lag):
-    r = validate.gait(task, lag, body=validate.NO_GRIP)
+    r = validate.gait_without_grips(task, lag)
     # theta_grip = -1: only a phase of exactly 3 pi / 2 grips, which the wave gives the tail
     # at t = 0 for one control step
     assert r["grips"] <= 1 and abs(r["reference"]) > 0.005

@@ -24,6 +24,9 @@ from sensecpg_mj.training.run import RunFolder
 
 RUN = "results-v0.2/ground/seed0"
 STARTS = 8
+FINE = {"timestep": 0.00025, "contact_timeconst": 0.002, "hold_timeconst": 0.002}
+"""A quarter of the timestep with the contact's and the hold's time constants kept at the
+default's 2 ms (by default both are two timesteps, so a smaller step also stiffens them)."""
 MUJOCO = (
     {},
     {"ts_lever": "paper"},
@@ -31,6 +34,8 @@ MUJOCO = (
     {"timestep": 0.00025},
     {"ts_lever": "paper", "timestep": 0.00025},
     {"hold_timeconst": 0.01},
+    FINE,
+    {**FINE, "ts_lever": "paper"},
 )
 REFERENCE = ({}, {"lever": "link"}, {"dt_sub": 6.25e-5}, {"integrator": "implicit"})
 
