@@ -2,8 +2,9 @@
 RTTS phases of the travelling wave shifted together by 2 pi k / 16, the grippers open. The
 validation's check runs one start; over 16 the two models' mean displacements, their ratio,
 the standard error of the start-by-start difference, and the range of the start-by-start
-ratios, at two timesteps and under each lever arm (`SimOptions.ts_lever`). The numbers behind
-the open item of docs/DECISIONS.md, "The closed-loop gate".
+ratios, at two timesteps and under each lever arm (`SimOptions.ts_lever`); then at 1 ms with
+the viscous friction off, and with the Coulomb friction off. The numbers behind the open
+item of docs/DECISIONS.md, "The closed-loop gate".
 
     python train/grip_free_study.py
 """
@@ -40,7 +41,52 @@ def main() -> int:
                     f"{task + ', ' + str(lag):<12} {timestep:>8} {lever:<6} {mj.mean():+8.4f} {ref.mean():+9.4f} "
                     f"{mj.mean() / ref.mean():6.3f} {se:7.4f}  {ratios.min():.2f} to {ratios.max():.2f}"
                 )
+    print("the friction's two terms apart, at 1 ms (validate.gait_without_grips):")
+    for body in ({"eta_viscosity": 0.0}, {"eta_static": 0.0, "eta_dynamic": 0.0}):
+        for task, lag in validate.GAITS_NO_GRIP:
+            validate._row(validate.gait_without_grips(task, lag, body=body, starts=STARTS), print)
+    print("the viscous damper switched at every substep on the contact (z <= r_seg), lag 0.5, 1 ms:")
+    mj, ref = substep_damper("crawl", 0.5)
+    print(f"   mujoco {mj.mean():+.4f} m, reference {ref.mean():+.4f} m, ratio {mj.mean() / ref.mean():.3f}")
     return 0
+
+
+def substep_damper(task: str, lag: float):
+    """The grip-free wave from the same starts on one MjData each, the CPG's damper command
+    replaced at every substep by eta_viscosity on the segments whose centre is at most r_seg
+    high (the reference's rule) and 0 on the others."""
+    import mujoco
+
+    from sensecpg_mj.layout import Layout
+    from sensecpg_mj.runtime import IO, Runtime
+
+    spec = task_spec(task, time_limit=10.0, body=validate.NO_GRIP)
+    b = spec.config.body
+    phases = np.repeat(waves.travelling_wave(b, lag)[None], STARTS, axis=0)
+    phases[:, : b.n_rtts] += np.linspace(0.0, 2 * np.pi, STARTS, endpoint=False)[:, None]
+    m = mujoco.MjModel.from_xml_string(spec.xml())
+    lay = Layout.from_model(m, spec.config)
+    zero = np.zeros((1, spec.action_size))
+    out = []
+    for phase in phases:
+        d = mujoco.MjData(m)
+        io, runtime = IO.from_data(d), Runtime(spec, lay, 1)
+        mujoco.mj_forward(m, d)
+        runtime.reset(io, phase[None])
+        mujoco.mj_forward(m, d)
+        x0 = d.qpos[lay.root_x]
+        for _ in range(spec.n_control_steps):
+            runtime.act(io, zero)
+            for _ in range(spec.config.n_substeps):
+                mujoco.mj_kinematics(m, d)
+                on = d.xpos[lay.segment_body, 2] - b.r_seg <= 0.0
+                d.ctrl[lay.damper_x] = np.where(on, b.eta_viscosity, 0.0)
+                mujoco.mj_step(m, d)
+            mujoco.mj_forward(m, d)
+            runtime.settle(io)
+        out.append(d.qpos[lay.root_x] - x0)
+    ref = PointMassEngine(spec, STARTS, integrator="verlet").run(zero[0], phases=phases).returns
+    return np.array(out), ref
 
 
 if __name__ == "__main__":
