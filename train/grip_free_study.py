@@ -3,8 +3,9 @@ RTTS phases of the travelling wave shifted together by 2 pi k / 16, the grippers
 validation's check runs one start; over 16 the two models' mean displacements, their ratio,
 the standard error of the start-by-start difference, and the range of the start-by-start
 ratios, at two timesteps and under each lever arm (`SimOptions.ts_lever`); then at 1 ms with
-the viscous friction off, and with the Coulomb friction off. The numbers behind the open
-item of docs/DECISIONS.md, "The closed-loop gate".
+the viscous friction off, and with the Coulomb friction off; lag 0.5 with the contact's time
+constant and the timestep set apart; and with MuJoCo's viscous damper switched at every
+substep. The numbers behind the open item of docs/DECISIONS.md, "The closed-loop gate".
 
     python train/grip_free_study.py
 """
@@ -19,6 +20,11 @@ from sensecpg_mj.pointmass_engine import PointMassEngine
 from sensecpg_mj.task import task_spec
 
 STARTS = 16
+CONTACT_VARIANTS = (
+    {"timestep": 0.0005, "contact_timeconst": 0.001},
+    {"timestep": 0.00025, "contact_timeconst": 0.002},
+    {"contact_timeconst": 0.005},
+)
 
 
 def main() -> int:
@@ -45,6 +51,15 @@ def main() -> int:
     for body in ({"eta_viscosity": 0.0}, {"eta_static": 0.0, "eta_dynamic": 0.0}):
         for task, lag in validate.GAITS_NO_GRIP:
             validate._row(validate.gait_without_grips(task, lag, body=body, starts=STARTS), print)
+    print("lag 0.5 with the contact's time constant and the timestep apart (default: 2 ms at 1 ms):")
+    for sim in CONTACT_VARIANTS:
+        spec = task_spec("crawl", time_limit=10.0, body=validate.NO_GRIP, sim=sim)
+        phases = np.repeat(waves.travelling_wave(spec.config.body, 0.5)[None], STARTS, axis=0)
+        phases[:, : spec.config.body.n_rtts] += np.linspace(0.0, 2 * np.pi, STARTS, endpoint=False)[:, None]
+        zero = np.zeros(spec.action_size)
+        mj = Engine(spec, STARTS, 1).run(zero, phases=phases).returns
+        ref = PointMassEngine(spec, STARTS, integrator="verlet").run(zero, phases=phases).returns
+        print(f"   {sim}: mujoco {mj.mean():+.4f} m, reference {ref.mean():+.4f} m, ratio {mj.mean() / ref.mean():.3f}")
     print("the viscous damper switched at every substep on the contact (z <= r_seg), lag 0.5, 1 ms:")
     mj, ref = substep_damper("crawl", 0.5)
     print(f"   mujoco {mj.mean():+.4f} m, reference {ref.mean():+.4f} m, ratio {mj.mean() / ref.mean():.3f}")
