@@ -447,7 +447,7 @@ class SimOptions:
     neighbour, as the paper and the authors' simulator apply them, by adding to the hinges'
     torque the difference from their own T / L once per control step (`sensecpg_mj.lever`).
     The two part as links shorten: a head pushed against the step's face shortens its link
-    to 63 mm, and under "link" it is pressed on the ground with half the paper's force and
+    to 66 mm, and under "link" it is pressed on the ground with half the paper's force and
     rides up the face on the step's default wave. "paper" gives MuJoCo the reference's
     forces to rounding and passes that wave, but not yet the closed-loop gate's ground and
     ceiling rows, so it is not the default (docs/DECISIONS.md, "The paper's lever arm")."""

@@ -6,7 +6,7 @@ on each neighbour, along its link's normal (Eqs. 9 and 10; Table 1's torque unit
 authors' simulator applies k (theta_tar - theta) along the normals, with no lever at all).
 A MuJoCo hinge torque acts through the actual link length L: T / L on each neighbour. The
 two agree at rest length and part as the links stretch or shorten; a head pushed against
-the step's face with 2.2 N shortens its link by 7 mm, and MuJoCo then presses it on the
+the step's face with 2.2 N shortens its link by 4 mm, and MuJoCo then presses it on the
 ground with 0.077 N where the paper's forces press with 0.143 N (docs/DECISIONS.md,
 "The paper's lever arm").
 

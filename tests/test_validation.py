@@ -268,7 +268,7 @@ def test_the_closed_loop_gate_catches_the_hold_fighting_the_contact():
 # a grip begins only on the contact (within its 20 um give). At 8.14 s of this wave the head,
 # pushed against the step's face at its foot, rides 0.12 mm up the face in MuJoCo and is
 # denied the grip the reference's takes; the bodies part (95th percentile 8.8 cm). The cause
-# is the hinges' lever arm: the head's link is shortened to 63 mm, and a hinge's T / L presses
+# is the hinges' lever arm: the head's link is shortened to 66 mm, and a hinge's T / L presses
 # the head on the ground with half the paper's T / (2 r_seg). Under ts_lever="paper" the wave
 # passes (the next test), and the reference with the hinges' lever reproduces MuJoCo's wave;
 # "paper" is not the default while it fails the gate's ground and ceiling rows.

@@ -8,7 +8,9 @@ behind docs/DECISIONS.md, "The paper's lever arm".
 2. The open-loop travelling wave on the step, 10 s, each MuJoCo lever against the
    reference with each lever: the middle segment's displacement and how far apart the
    bodies are (median, 95th percentile, largest, over the control steps).
-3. The addition is held over a control step: the same waves with it recomputed at every
+3. The head against the step's face at 8.13 s: its link's length and the forces on it
+   under the hinges' lever, and its height as segment 1 lands, under each lever.
+4. The addition is held over a control step: the same waves with it recomputed at every
    MuJoCo substep instead, how far the bodies then move apart, and each from the reference.
 
     python train/lever_study.py
@@ -89,6 +91,62 @@ def mujoco_wave(spec, phases, every_substep: bool) -> np.ndarray:
     return np.array(out)
 
 
+def at_the_face(step: int = 812) -> None:
+    """The head against the step's face under the hinges' lever, after control step `step`
+    of the default wave (8.13 s): its link's length, the face's push and the ground's normal
+    force on it in MuJoCo, and the z force on it by the paper's forces and by the hinges'
+    (T / L) at MuJoCo's state; then the head's height above r_seg as segment 1 lands, under
+    each lever."""
+    for lever in ("link", "paper"):
+        spec = task_spec("climb_step", time_limit=10.0, sim={"ts_lever": lever})
+        b = spec.config.body
+        eng = Engine(spec, 1, 1)
+        rec = eng.run(np.zeros(spec.action_size), phases=waves.travelling_wave(b), record=True, record_inputs=True)
+        z = rec.record["positions"][step + 1 : step + 5, 0, -1, 1] - b.r_seg
+        heights = ", ".join(f"{v * 1e3:+.2f}" for v in z)
+        print(f"   {lever:<5} the head above r_seg after 8.13 to 8.16 s, mm: {heights}")
+        if lever != "link":
+            continue
+        m, inputs = eng.model, rec.inputs
+        d = mujoco.MjData(m)
+        for k in range(step + 1):  # the recorded inputs, replayed: the state after control step `step`
+            for name in ("ctrl", "eq_active", "mocap_pos", "qfrc_applied"):
+                getattr(d, name)[:] = inputs[name][k, 0]
+            mujoco.mj_step(m, d, spec.config.n_substeps)
+        mujoco.mj_forward(m, d)
+        lay = eng.layout
+        head = m.geom(f"seg{b.n_segments - 1}_contact").id
+        f6, push, normal = np.zeros(6), 0.0, 0.0
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if head in (c.geom1, c.geom2):
+                mujoco.mj_contactForce(m, d, i, f6)
+                other = m.geom(c.geom2 if c.geom1 == head else c.geom1).name
+                push, normal = (f6[0], normal) if other == "step_contact" else (push, normal + f6[0])
+        jac = np.zeros((3, m.nv))
+        vel = []
+        for body in lay.segment_body:
+            mujoco.mj_jacBody(m, d, jac, None, body)
+            vel.append(jac[[0, 2]] @ d.qvel)
+        vel = np.array(vel)
+        pos = d.xpos[lay.segment_body][:, [0, 2]]
+        fz = {}
+        for ref_lever in ("paper", "link"):
+            ref = PointMassModel(spec.config, 1, lever=ref_lever)
+            ref.x, ref.z, ref.vx, ref.vz = pos[None, :, 0], pos[None, :, 1], vel[None, :, 0], vel[None, :, 1]
+            ref.targets = d.ctrl[lay.rtts_actuator][None].copy()
+            ref.gripping[...] = False
+            free = np.zeros((1, b.n_segments), bool)
+            fz[ref_lever] = float(ref._forces(ref._x, ref._z, ref._vx, ref._vz, free)[1][0, -1])
+        length = float(np.hypot(*(pos[-1] - pos[-2])))
+        print(f"   after 8.13 s: the head's link {length * 1e3:.1f} mm, the face pushes it with {push:.2f} N")
+        print(f"   MuJoCo's ground holds it with {normal:.3f} N")
+        print(
+            f"   the z force on it from the body and gravity: {fz['link']:+.3f} N by T / L, "
+            f"{fz['paper']:+.3f} N by T / (2 r_seg)"
+        )
+
+
 def apart(a: np.ndarray, b: np.ndarray) -> str:
     gap = np.abs(a - b).max(axis=(1, 2)) * 1e3
     return f"median {np.median(gap):.2f} mm, p95 {np.percentile(gap, 95):.2f} mm, max {gap.max():.2f} mm"
@@ -118,7 +176,10 @@ def main() -> int:
                 f"apart {apart(pos, rpos)}"
             )
 
-    print("3. the addition held over each control step against recomputed at every substep:")
+    print("3. the head at the step's face, where the two levers part:")
+    at_the_face()
+
+    print("4. the addition held over each control step against recomputed at every substep:")
     for task, lag in (("climb_step", None), ("crawl", 0.5), ("crawl", 1.0)):
         spec = task_spec(task, time_limit=10.0, sim={"ts_lever": "paper"})
         phases = waves.travelling_wave(spec.config.body, lag) if lag else waves.travelling_wave(spec.config.body)
