@@ -57,6 +57,7 @@ __all__ = [
     "GAITS_NO_GRIP",
     "NO_GRIP_STARTS",
     "gait_without_grips",
+    "body_forces_at_random_state",
     "RATIO_BOUNDS",
     "sensors",
     "SENSOR_BOUNDS",
@@ -443,6 +444,49 @@ def gait_without_grips(
         "bound": f"ratio of the means in {list(RATIO_BOUNDS)}",
         "ok": bool(np.sign(dx_mj.mean()) == np.sign(dx_ref.mean()) and RATIO_BOUNDS[0] <= ratio <= RATIO_BOUNDS[1]),
     }
+
+
+def body_forces_at_random_state(
+    task: str, n_segments: int, lever: str, seed: int, ref_lever: str = "paper"
+) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo's generalized forces under `SimOptions.ts_lever = lever` (passive, actuators and
+    the lever's addition) and the reference's forces under `ref_lever` mapped through the
+    segments' Jacobians, (nv,) each, at one random state: bent, links 45 to 85 mm, turned,
+    moving, random RTTS targets; no gravity, contact or grip."""
+    from sensecpg_mj.lever import PaperLever
+
+    rng = np.random.default_rng(seed)
+    spec = task_spec(task, n_segments=n_segments, sim={"ts_lever": lever}, body={"g": 0.0})
+    b, ceiling = spec.config.body, spec.config.terrain.kind == "ceiling"
+    m = mujoco.MjModel.from_xml_string(spec.xml())
+    d = mujoco.MjData(m)
+    lay = Layout.from_model(m, spec.config)
+    d.qpos[lay.bend_qpos] = rng.uniform(-1.0, 1.0, b.n_rtts)
+    d.qpos[lay.link_qpos] = rng.uniform(-0.025, 0.015, n_segments - 1)
+    d.qpos[lay.root_pitch] = rng.uniform(-0.6, 0.6)
+    d.qvel[:] = rng.normal(0.0, 0.5, m.nv)
+    d.ctrl[lay.rtts_actuator] = rng.uniform(b.theta_min, b.theta_max, b.n_rtts)
+    d.ctrl[lay.damper_x] = 0.0
+    if lever == "paper":
+        d.qfrc_applied[:] = PaperLever(lay).forces(d.qpos[None], d.qvel[None], d.ctrl[None])[0]
+    mujoco.mj_forward(m, d)
+    q_mj = d.qfrc_passive + d.qfrc_actuator + d.qfrc_applied
+    jac, rows = np.zeros((3, m.nv)), []
+    for body in lay.segment_body:
+        mujoco.mj_jacBody(m, d, jac, None, body)
+        rows.append(jac[[0, 2]].copy())
+    vel = np.array([j @ d.qvel for j in rows])
+    pos = d.xpos[lay.segment_body][:, [0, 2]]
+    s = -1.0 if ceiling else 1.0  # the reference's z is measured from the substrate
+    ref = PointMassModel(spec.config, 1, lever=ref_lever)
+    ref.x, ref.vx = pos[None, :, 0], vel[None, :, 0]
+    ref.z = (spec.config.terrain.ceiling_height - pos[:, 1] if ceiling else pos[:, 1])[None]
+    ref.vz = s * vel[None, :, 1]
+    ref.targets = d.ctrl[lay.rtts_actuator][None].copy()
+    ref.gripping[...] = False  # no gripper and no substrate: the body's own forces
+    fx, fz = ref._forces(ref._x, ref._z, ref._vx, ref._vz, np.zeros((1, n_segments), bool))[:2]
+    q_ref = sum(j.T @ np.array([fx[0, i], s * fz[0, i]]) for i, j in enumerate(rows))
+    return q_mj, q_ref
 
 
 SENSOR_GROUPS = {"T_s": "RTTS torque", "F_gx": "gripper x tension", "F_gz": "gripper z tension"}

@@ -21,7 +21,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sensecpg_mj import waves
+from sensecpg_mj import validate, waves
 from sensecpg_mj.engine import Engine
 from sensecpg_mj.layout import Layout
 from sensecpg_mj.lever import PaperLever
@@ -31,36 +31,9 @@ from sensecpg_mj.task import task_spec
 
 
 def generalized_forces(lever: str, seed: int) -> float:
-    """Largest |MuJoCo's generalized force - the reference's| at one random state."""
-    rng = np.random.default_rng(seed)
-    spec = task_spec("crawl", sim={"ts_lever": lever}, body={"g": 0.0})
-    b = spec.config.body
-    m = mujoco.MjModel.from_xml_string(spec.xml())
-    d = mujoco.MjData(m)
-    lay = Layout.from_model(m, spec.config)
-    d.qpos[lay.bend_qpos] = rng.uniform(-0.8, 0.8, b.n_rtts)
-    d.qpos[lay.link_qpos] = rng.uniform(-0.02, 0.01, b.n_segments - 1)
-    d.qpos[lay.root_pitch] = rng.uniform(-0.5, 0.5)
-    d.qvel[:] = rng.normal(0.0, 0.3, m.nv)
-    d.ctrl[lay.rtts_actuator] = rng.uniform(b.theta_min, b.theta_max, b.n_rtts)
-    d.ctrl[lay.damper_x] = 0.0
-    if lever == "paper":
-        d.qfrc_applied[:] = PaperLever(lay).forces(d.qpos[None], d.qvel[None], d.ctrl[None])[0]
-    mujoco.mj_forward(m, d)
-    q_mj = d.qfrc_passive + d.qfrc_actuator + d.qfrc_applied
-    jac = np.zeros((3, m.nv))
-    rows = []
-    for body in lay.segment_body:
-        mujoco.mj_jacBody(m, d, jac, None, body)
-        rows.append(jac[[0, 2]].copy())
-    vel = np.array([j @ d.qvel for j in rows])
-    pos = d.xpos[lay.segment_body][:, [0, 2]]
-    ref = PointMassModel(spec.config, 1)  # the paper's lever
-    ref.x, ref.z, ref.vx, ref.vz = pos[None, :, 0], pos[None, :, 1], vel[None, :, 0], vel[None, :, 1]
-    ref.targets = d.ctrl[lay.rtts_actuator][None].copy()
-    ref.gripping[...] = False  # no gripper and no substrate: the body's own forces
-    fx, fz = ref._forces(ref._x, ref._z, ref._vx, ref._vz, np.zeros((1, b.n_segments), bool))[:2]
-    q_ref = sum(j.T @ np.array([fx[0, i], fz[0, i]]) for i, j in enumerate(rows))
+    """Largest |MuJoCo's generalized force - the reference's| at one random state, over the
+    largest reference force (Table 1's body, no gravity, contact or grips)."""
+    q_mj, q_ref = validate.body_forces_at_random_state("crawl", 5, lever, seed)
     return float(np.abs(q_mj - q_ref).max() / np.abs(q_ref).max())
 
 
