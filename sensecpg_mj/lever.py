@@ -37,7 +37,10 @@ class PaperLever:
     def __init__(self, layout: Layout):
         model = layout.model
         if model.nq != model.nv:
-            raise ValueError("the caterpillar chain has only one-degree-of-freedom joints (nq == nv)")
+            raise ValueError(
+                f"PaperLever needs the caterpillar's chain of one-degree-of-freedom joints (nq == nv), got "
+                f"nq = {model.nq}, nv = {model.nv}: build the model with sensecpg_mj.model.to_xml"
+            )
         n = layout.n
         self._bend = layout.bend_qpos  # (N-2,) hinge of interior segment i = 1..N-2
         self._link = layout.link_qpos  # (N-1,) slide of link (l, l+1)
