@@ -93,6 +93,11 @@ def physics_speed(
     batch = mujoco.batch.Batch(m, 1, 1)
     flags = batch.expand("opt.disableflags")
     flags[:] = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # as the engine's substeps run
+    if "tendon_frictionloss" in inputs:
+        # SimOptions.coulomb "tendon": a rollout cannot change a model field as it goes, so the
+        # dry frictions keep their mean limits over the episode (the same constraints, each
+        # held at one limit: the gait differs a little, the cost per step does not)
+        batch.expand("tendon_frictionloss")[:] = inputs["tendon_frictionloss"][:, 0].mean(axis=0)
     wall = math.inf
     for _ in range(repeat):
         batch.reset()

@@ -451,6 +451,18 @@ class SimOptions:
     rides up the face on the step's default wave. "paper" gives MuJoCo the reference's
     forces to rounding and passes that wave, but not yet the closed-loop gate's ground and
     ceiling rows, so it is not the default (docs/DECISIONS.md, "The paper's lever arm")."""
+    coulomb: Literal["contact", "tendon"] = "contact"
+    """Where the substrate's Coulomb friction (eta_dynamic sliding, eta_static at rest) acts.
+    "contact" (the default): MuJoCo's contact friction. MuJoCo's contact is the convex soft
+    model, in which a contact may push its bodies apart while it slides, so a segment pressed
+    on the substrate and sliding fast hops off it, which the paper's contact does not allow:
+    the closed-loop gate's ground row parts on it under the paper's lever
+    (docs/DECISIONS.md, "The ground row's cause"). "tendon": the segment-substrate contacts
+    are frictionless (condim 1), and each segment has a horizontal tendon whose dry friction
+    (MuJoCo's frictionloss, a constraint that holds the segment up to a limit and slides at
+    it) is set each control step to eta N for a free segment on the substrate, N the z force
+    of its contact then and eta eta_static if it is at rest, eta_dynamic if it slides
+    (`sensecpg_mj.cpg`). A batch sets it per copy (`mujoco.batch.Batch.expand`)."""
     contact_timeconst: float | None = None
     """solref[0] of the segment-substrate contacts, s. None picks
     `default_contact_timeconst(body, timestep)`."""
@@ -495,6 +507,8 @@ class SimOptions:
         _check_range(self, "max_bend", 0.0, 3.14159, lo_open=True)
         if self.ts_lever not in ("paper", "link"):
             raise ValueError(f"SimOptions.ts_lever must be 'paper' or 'link', got {self.ts_lever!r}")
+        if self.coulomb not in ("contact", "tendon"):
+            raise ValueError(f"SimOptions.coulomb must be 'contact' or 'tendon', got {self.coulomb!r}")
         if self.grip_start not in ("contact", "touching"):
             raise ValueError(f"SimOptions.grip_start must be 'contact' or 'touching', got {self.grip_start!r}")
         if self.grip_constraint not in ("tendon", "connect", "weld"):
@@ -617,7 +631,8 @@ class CaterpillarConfig:
         landing_tolerance was written before 0.2.3, when a segment was on the substrate
         anywhere within its touch_tolerance; one without a grip_start, before 0.2.4, when a grip
         could begin anywhere within that band; one without a ts_lever, before 0.2.5, with the
-        hinges' own lever ("link"). Unknown sections or fields get a ValueError that
+        hinges' own lever ("link"); one without a coulomb, before 0.2.6, with MuJoCo's contact
+        friction ("contact"). Unknown sections or fields get a ValueError that
         names them."""
         unknown = sorted(set(d) - {"body", "terrain", "sim"})
         if unknown:
@@ -640,4 +655,6 @@ class CaterpillarConfig:
             sim["grip_start"] = "touching"
         if sim and "ts_lever" not in sim:
             sim["ts_lever"] = "link"
+        if sim and "coulomb" not in sim:
+            sim["coulomb"] = "contact"
         return cls(body=body, terrain=Terrain(**d.get("terrain", {})), sim=SimOptions(**sim))

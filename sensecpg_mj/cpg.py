@@ -51,6 +51,10 @@ face, not on the top. The face blocks centres up to eps_hampered (1 mm) below th
 (1 mm at 1 m/s with 2 ms contacts); 4 mm covers both. Before 0.2.3 the line was half the
 step's height, so a head pushed up the face from 40 mm counted as on the top and could grip
 it (docs/DECISIONS.md, "The step in centre space")."""
+COULOMB_SLIP_SPEED = 1.0e-4
+"""m/s: under SimOptions.coulomb "tendon", a segment slower than this at a control step is
+at rest, and its friction's limit is eta_static N; faster, eta_dynamic N (the reference's
+static friction below the same speed, `reference.STATIC_SPEED`)."""
 HAMPER_LOOKAHEAD = 1.0e-3
 """How far ahead of the head Eq. (14)'s step height is looked up, m: MuJoCo's contact keeps
 a centre blocked at the face just short of step_x, where h is 0."""
@@ -86,7 +90,9 @@ class IO(Protocol):
     qfrc_applied: np.ndarray  # (P, nv), written (the paper's lever, SimOptions.ts_lever)
     xpos: np.ndarray  # (P, nbody, 3), read (derived)
     actuator_force: np.ndarray  # (P, nu), read (derived)
+    actuator_velocity: np.ndarray  # (P, nu), read (derived)
     sensordata: np.ndarray  # (P, nsensordata), read (derived)
+    tendon_frictionloss: np.ndarray | None  # (P, ntendon), written (SimOptions.coulomb "tendon")
 
 
 @dataclasses.dataclass
@@ -151,6 +157,9 @@ class CPG:
         self._rtts_act = _index(layout.rtts_actuator)
         self._rtts_scale = cfg.body.rtts_sensor_scale
         self._dx = _index(layout.damper_x)
+        # SimOptions.coulomb "tendon": the z of each segment's contact force, its friction tendon
+        self._normal_z = None if layout.normal_sensor is None else layout.normal_sensor + 2
+        self._friction = None if layout.friction_tendon is None else _index(layout.friction_tendon)
         self._grip_eq = _index(layout.grip_eq)
         self._hold_eq = _index(layout.hold_eq)
         self._sx = np.stack([layout.grip_sensor, layout.hold_sensor])  # x of both forces
@@ -309,8 +318,23 @@ class CPG:
         damping = self.touching * b.eta_viscosity
         damping[grip] = b.c_grip
         io.ctrl[:, self._dx] = damping
+        if self._friction is not None:  # its Coulomb friction (SimOptions.coulomb "tendon")
+            limit = np.where(self.touching & ~grip, self._coulomb_limit(io), 0.0)
+            if rows is not None:  # a reset of some copies: the others keep their limits
+                limit = np.where(rows[:, None], limit, io.tendon_frictionloss[:, self._friction])
+            io.tendon_frictionloss[:, self._friction] = limit
         if self._lever is not None:  # from the state and the targets just written
             self._lever.apply(io, rows)
+
+    def _coulomb_limit(self, io: IO) -> np.ndarray:
+        """(P, N) the paper's Coulomb friction at t_k, as the limit of each segment's dry
+        friction: eta_dynamic N on a sliding segment, eta_static N on one at rest (slower than
+        COULOMB_SLIP_SPEED). N is the z force of its contact, the substrate's normal force (the
+        frictionless face pushes in x)."""
+        b = self.cfg.body
+        normal = np.abs(io.sensordata[:, self._normal_z])
+        sliding = np.abs(io.actuator_velocity[:, self._dx]) > COULOMB_SLIP_SPEED
+        return np.where(sliding, b.eta_dynamic, b.eta_static) * normal
 
     def _anchor(self, io: IO, onset: np.ndarray) -> None:
         """Anchor each new grip where its segment is now, so the grip starts with no

@@ -83,7 +83,9 @@ class Rollout:
     diverged) repeats its last state."""
     inputs: dict[str, np.ndarray] | None = None
     """With `record_inputs=True`: what the CPG wrote before each physics step,
-    `ctrl` (T, P, nu), `eq_active` (T, P, neq), `mocap_pos` (T, P, nmocap, 3)."""
+    `ctrl` (T, P, nu), `eq_active` (T, P, neq), `mocap_pos` (T, P, nmocap, 3),
+    `qfrc_applied` (T, P, nv), and under SimOptions.coulomb "tendon" the per-copy model
+    field `tendon_frictionloss` (T, P, ntendon)."""
 
     @property
     def diverged(self) -> np.ndarray:
@@ -317,6 +319,9 @@ class Engine:
         flags[:] = flags | _SENSORS_OFF  # the bare physics: reading the sensors is the controller's work
         names = ("ctrl", "eq_active", "mocap_pos", "qfrc_applied")
         bound = [batch.bind(name) for name in names]
+        if "tendon_frictionloss" in inputs:  # SimOptions.coulomb "tendon": a per-copy model field
+            names += ("tendon_frictionloss",)
+            bound.append(batch.expand("tendon_frictionloss"))
         for k in range(inputs["ctrl"].shape[0]):
             for name, io in zip(names, bound):
                 io[:] = inputs[name][k]
@@ -383,6 +388,8 @@ class _InputRecorder:
             "mocap_pos": np.zeros((t_total, n, m.nmocap, 3)),
             "qfrc_applied": np.zeros((t_total, n, m.nv)),
         }
+        if self.io.tendon_frictionloss is not None:
+            self.data["tendon_frictionloss"] = np.zeros((t_total, n, m.ntendon))
         self.n = 0
 
     def add(self, k: int) -> None:
@@ -390,6 +397,8 @@ class _InputRecorder:
         self.data["eq_active"][k] = self.io.eq_active
         self.data["mocap_pos"][k] = self.io.mocap_pos
         self.data["qfrc_applied"][k] = self.io.qfrc_applied
+        if self.io.tendon_frictionloss is not None:
+            self.data["tendon_frictionloss"][k] = self.io.tendon_frictionloss
         self.n = k + 1
 
     def result(self) -> dict[str, np.ndarray]:

@@ -48,6 +48,11 @@ class Layout:
     acceleration_sensor: np.ndarray
     """(N,) sensordata address of segment i's acceleration (world frame, an accelerometer's:
     its coordinate acceleration minus gravity)."""
+    normal_sensor: np.ndarray | None
+    """(N,) sensordata address of the net contact force on segment i (x, y, z, world frame),
+    where SimOptions.coulomb is "tendon"; else None."""
+    friction_tendon: np.ndarray | None
+    """(N,) tendon id of segment i's dry friction, where SimOptions.coulomb is "tendon"."""
     bend_qpos: np.ndarray
     """(N-2,) qpos address of the bending hinge of interior segment 1..N-2."""
     link_qpos: np.ndarray
@@ -96,6 +101,8 @@ class Layout:
             grip_sensor=sensor([nm.grip_force(i) for i in range(n)]),
             hold_sensor=sensor([nm.hold_force(i) for i in range(n)]),
             acceleration_sensor=sensor([nm.acceleration(i) for i in range(n)]),
+            normal_sensor=sensor([nm.normal(i) for i in range(n)]) if cfg.sim.coulomb == "tendon" else None,
+            friction_tendon=ids("tendon", [nm.friction(i) for i in range(n)]) if cfg.sim.coulomb == "tendon" else None,
             bend_qpos=qadr([nm.bend(i) for i in range(1, n - 1)]),
             link_qpos=qadr([nm.link(i) for i in range(n - 1)]),
             root_x=int(model.jnt_qposadr[model.joint("root_x").id]),

@@ -145,6 +145,21 @@ class Names:
         return f"acceleration{i}"
 
     @staticmethod
+    def normal(i: int) -> str:
+        """The contact force on segment i (SimOptions.coulomb "tendon")."""
+        return f"normal{i}"
+
+    @staticmethod
+    def friction(i: int) -> str:
+        """Segment i's dry-friction tendon and its far anchor (SimOptions.coulomb "tendon")."""
+        return f"friction{i}"
+
+    @staticmethod
+    def contact(i: int) -> str:
+        """Segment i's collision sphere."""
+        return f"seg{i}_contact"
+
+    @staticmethod
     def grip(i: int) -> str:
         return f"grip{i}"
 
@@ -323,6 +338,8 @@ def _default_geoms(default: ET.Element, cfg: CaterpillarConfig) -> None:
     solimp = _v(s.contact_impedance, s.contact_impedance, 0.001, 0.5, 2)
     d_vis = ET.SubElement(default, "default", {"class": "visual"})
     ET.SubElement(d_vis, "geom", contype="0", conaffinity="0", group="0", mass="0")
+    # condim 1 (frictionless) where the Coulomb friction is a tendon's (SimOptions.coulomb)
+    condim = "1" if s.coulomb == "tendon" else "3"
     d_col = ET.SubElement(default, "default", {"class": "segment_contact"})
     ET.SubElement(
         d_col,
@@ -331,7 +348,7 @@ def _default_geoms(default: ET.Element, cfg: CaterpillarConfig) -> None:
         size=_f(s.contact_radius),
         contype="1",
         conaffinity="0",
-        condim="3",
+        condim=condim,
         friction=_v(mu, 0, 0),
         solref=solref,
         solimp=solimp,
@@ -345,7 +362,7 @@ def _default_geoms(default: ET.Element, cfg: CaterpillarConfig) -> None:
         "geom",
         contype="0",
         conaffinity="1",
-        condim="3",
+        condim=condim,
         friction=_v(mu, 0, 0),
         solref=solref,
         solimp=solimp,
@@ -460,9 +477,14 @@ def _add_worldbody(root: ET.Element, cfg: CaterpillarConfig) -> dict[int, list[t
 
 
 def _add_anchors(world: ET.Element, cfg: CaterpillarConfig, pos0: list[tuple[float, float]]) -> None:
-    """Each gripper's two mocap anchors: the x spring's and the z hold's."""
+    """Each gripper's two mocap anchors: the x spring's and the z hold's; and under
+    SimOptions.coulomb "tendon" each segment's friction anchor, fixed HOLD_LENGTH ahead at its
+    initial height, so that its tendon runs along x (a step's height tilts it by 1e-3 rad)."""
     nm = Names(cfg.body.n_segments)
     sign = substrate_sign(cfg)
+    if cfg.sim.coulomb == "tendon":
+        for i, (x, z) in enumerate(pos0):
+            ET.SubElement(world, "site", name=nm.friction(i), pos=_v(x + HOLD_LENGTH, 0, z), size="0.002", group="4")
     for i, (x, z) in enumerate(pos0):
         # The x spring's anchor: at the segment for a connect or weld, HOLD_LENGTH ahead of it
         # for the tendon (the default).
@@ -574,6 +596,15 @@ def _add_tendons(root: ET.Element, cfg: CaterpillarConfig, turns: dict[int, list
         line = ET.SubElement(tendon, "spatial", name=nm.hold(i), group="4", width="0.0005")
         ET.SubElement(line, "site", site=nm.segment(i))
         ET.SubElement(line, "site", site=nm.hold(i))
+    if s.coulomb == "tendon":
+        # the substrate's Coulomb friction: a dry friction along x whose limit the CPG sets
+        # each control step (frictionloss; 0 here), as hard as the contact
+        solref = _v(cfg.contact_timeconst, 1.0)
+        for i in range(n):
+            attrs = {"name": nm.friction(i), "group": "4", "frictionloss": "0", "solreffriction": solref}
+            line = ET.SubElement(tendon, "spatial", attrs)
+            ET.SubElement(line, "site", site=nm.segment(i))
+            ET.SubElement(line, "site", site=nm.friction(i))
     if s.grip_constraint == "tendon":
         for i in range(n):
             line = ET.SubElement(tendon, "spatial", name=nm.grip(i), group="4", width="0.0005")
@@ -645,6 +676,11 @@ def _add_sensors(root: ET.Element, cfg: CaterpillarConfig) -> None:
         # The segment's acceleration (world frame, plus -gravity, as an accelerometer reads):
         # the hold's force less m a is the force that cancels the segment's other forces.
         ET.SubElement(sensor, "framelinacc", name=nm.acceleration(i), objtype="site", objname=nm.segment(i))
+    if cfg.sim.coulomb == "tendon":
+        for i in range(n):
+            # The net force of the segment's contacts (world frame): its z is the substrate's
+            # normal force N, which sets the damper's Coulomb part (the step's face pushes in x).
+            ET.SubElement(sensor, "contact", name=nm.normal(i), geom1=nm.contact(i), data="force", reduce="netforce")
 
 
 def _set_grip_stiffness(root: ET.Element, grips: list[ET.Element], cfg: CaterpillarConfig) -> None:
@@ -690,7 +726,7 @@ def _segment_contents(body: ET.Element, cfg: CaterpillarConfig, i: int) -> None:
             "rgba": _v(*SEGMENT_RGBA),
         },
     )
-    ET.SubElement(body, "geom", {"name": f"seg{i}_contact", "class": "segment_contact"})
+    ET.SubElement(body, "geom", {"name": Names.contact(i), "class": "segment_contact"})
     ET.SubElement(body, "site", name=f"seg{i}", size="0.002", group="4")
 
 

@@ -44,19 +44,36 @@ class IO:
     """The MuJoCo arrays that the CPG reads and writes, each with a leading batch axis P:
     live views of one MjData (a batch of one) or of a `mujoco.batch.Batch`."""
 
-    FIELDS = ("qpos", "qvel", "ctrl", "eq_active", "mocap_pos", "qfrc_applied", "xpos", "actuator_force", "sensordata")
+    FIELDS = (
+        "qpos",
+        "qvel",
+        "ctrl",
+        "eq_active",
+        "mocap_pos",
+        "qfrc_applied",
+        "xpos",
+        "actuator_force",
+        "actuator_velocity",
+        "sensordata",
+    )
 
-    def __init__(self, arrays: dict[str, np.ndarray], warnings):
+    def __init__(self, arrays: dict[str, np.ndarray], warnings, tendon_frictionloss: np.ndarray | None = None):
         for name in self.FIELDS:
             setattr(self, name, arrays[name])
         self._warnings = warnings
+        self.tendon_frictionloss = tendon_frictionloss
+        """(P, ntendon) the model's per-copy dry friction of its tendons, where the model has
+        friction tendons (SimOptions.coulomb "tendon"): a batch's expanded field, or a single
+        model's own array; else None."""
 
     @classmethod
     def from_data(cls, data: Any) -> "IO":
         data = getattr(data, "ptr", data)  # a dm_control wrapper's MjData
+        model = data.model
         return cls(
             {name: getattr(data, name)[None] for name in cls.FIELDS},
             lambda: np.array([sum(int(data.warning[w].number) for w in DIVERGED_WARNINGS)]),
+            model.tendon_frictionloss[None] if _has_friction_tendons(model) else None,
         )
 
     @classmethod
@@ -66,11 +83,17 @@ class IO:
         lo, hi = min(DIVERGED_WARNINGS), max(DIVERGED_WARNINGS) + 1
         assert hi - lo == len(DIVERGED_WARNINGS)
         counters = batch.warning[:, lo:hi, 1]
-        return cls({name: batch.bind(name) for name in cls.FIELDS}, lambda: counters.sum(axis=1))
+        friction = batch.expand("tendon_frictionloss") if _has_friction_tendons(batch.model) else None
+        return cls({name: batch.bind(name) for name in cls.FIELDS}, lambda: counters.sum(axis=1), friction)
 
     def warning_counts(self) -> np.ndarray:
         """(P,) how many bad-state warnings each copy has had."""
         return self._warnings()
+
+
+def _has_friction_tendons(model: mujoco.MjModel) -> bool:
+    """Whether the model was generated with SimOptions.coulomb "tendon"."""
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, model_lib.Names.friction(0)) >= 0
 
 
 @dataclasses.dataclass

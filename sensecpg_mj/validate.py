@@ -369,15 +369,15 @@ def _grip_intervals(gripping: np.ndarray) -> list[list[tuple[int, int]]]:
     return out
 
 
-def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None) -> dict:
-    """An open-loop travelling wave on flat ground in both models.
+def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None, sim: dict | None = None) -> dict:
+    """An open-loop travelling wave on flat ground in both models (`sim`: MuJoCo's numerics).
 
     The gripping sequences are the same when every segment makes the same number
     of grips in both models and each grip overlaps its counterpart; the timing
     differences of the onsets (which wait for a touch-down, so depend on the
     contact model) and releases (set by the phase alone) are reported.
     """
-    spec = task_spec(task, time_limit=seconds, body=body)
+    spec = task_spec(task, time_limit=seconds, body=body, sim=sim)
     phases = waves.travelling_wave(spec.config.body, lag=lag)
     mj = Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases, record=True)
     ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
@@ -412,13 +412,18 @@ def gait(task: str, lag: float, seconds: float = 10.0, body: dict | None = None)
 
 
 def gait_without_grips(
-    task: str, lag: float, seconds: float = 10.0, body: dict | None = None, starts: int = NO_GRIP_STARTS
+    task: str,
+    lag: float,
+    seconds: float = 10.0,
+    body: dict | None = None,
+    starts: int = NO_GRIP_STARTS,
+    sim: dict | None = None,
 ) -> dict:
     """A travelling wave with the grippers off (`NO_GRIP`) in both models, from `starts`
     starts (`NO_GRIP_STARTS`): the ratio of the mean displacements within `RATIO_BOUNDS`,
     with the standard error of the start-by-start difference and the range of the
     start-by-start ratios reported."""
-    spec = task_spec(task, time_limit=seconds, body={**NO_GRIP, **(body or {})})
+    spec = task_spec(task, time_limit=seconds, body={**NO_GRIP, **(body or {})}, sim=sim)
     n_rtts = spec.config.body.n_rtts
     phases = np.repeat(waves.travelling_wave(spec.config.body, lag=lag)[None], starts, axis=0)
     phases[:, :n_rtts] += np.linspace(0.0, 2 * math.pi, starts, endpoint=False)[:, None]
@@ -725,6 +730,7 @@ def closed_loop_compare(
     seconds: float = CLOSED_LOOP_SECONDS,
     sim: dict | None = None,
     starts: int = CLOSED_LOOP_STARTS,
+    mujoco_body: dict | None = None,
 ) -> dict:
     """One trained controller closed loop in both models, from the same `starts` starts
     (`CLOSED_LOOP_STARTS`): the ratio of the mean displacements (`RATIO_BOUNDS`), each
@@ -732,7 +738,8 @@ def closed_loop_compare(
     starts, and its percentiles, start by start (`CLOSED_SENSOR_BOUNDS`). The gate checks today's MuJoCo model:
     the run's body, terrain, control step and controller with today's numerics
     (`today_numerics`), not the ones the run was trained with, which its config.json keeps
-    for its own evaluation. `sim` then changes MuJoCo's numerics."""
+    for its own evaluation. `sim` then changes MuJoCo's numerics, and `mujoco_body` MuJoCo's
+    body alone (a diagnosis: the reference keeps the run's body)."""
     from sensecpg_mj.controllers import make_controller
     from sensecpg_mj.training.evaluate import evaluation_spec, final_mu
     from sensecpg_mj.training.run import RunFolder
@@ -745,7 +752,10 @@ def closed_loop_compare(
         spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim=sim))
     policy = make_controller(config["controller"], spec).policy(np.repeat(theta[None], starts, axis=0))
     phases = _starts(spec, starts)
-    mj = Engine(spec, starts, threads=1).run(policy, record=True, phases=phases).record
+    mj_spec = spec
+    if mujoco_body:
+        mj_spec = dataclasses.replace(spec, config=spec.config.with_overrides(body=mujoco_body))
+    mj = Engine(mj_spec, starts, threads=1).run(policy, record=True, phases=phases).record
     # the reference's explicit Verlet sub-steps, compiled: the NumPy definition's records to the
     # bit (`tests/test_validation.py`), some twenty times faster
     ref = PointMassEngine(spec, starts, integrator="verlet").run(policy, record=True, phases=phases).record
@@ -800,7 +810,11 @@ def closed_loop_compare(
 
 
 def closed_loop_gate(
-    runs=CLOSED_LOOP_RUNS, seconds: float = CLOSED_LOOP_SECONDS, log=print, sim: dict | None = None
+    runs=CLOSED_LOOP_RUNS,
+    seconds: float = CLOSED_LOOP_SECONDS,
+    log=print,
+    sim: dict | None = None,
+    mujoco_body: dict | None = None,
 ) -> list[dict]:
     """`closed_loop_compare` for each run; prints one row each."""
     rows = []
@@ -809,7 +823,7 @@ def closed_loop_gate(
         f"{'duty':>5} {'mean':>5} {'p10-90':>6} {'in se':>5}  ok"
     )
     for run in runs:
-        r = closed_loop_compare(run, seconds=seconds, sim=sim)
+        r = closed_loop_compare(run, seconds=seconds, sim=sim, mujoco_body=mujoco_body)
         rows.append(r)
         log(
             f"{r['run']:<36} {r['controller']:<9} {r['task']:<12} {r['mujoco_m']:>+8.3f} {r['reference_m']:>+9.3f} "
@@ -969,23 +983,24 @@ def sizes(seconds: float = 10.0, segments=SIZES, log=print) -> list[dict]:
     return rows
 
 
-def run_all(seconds: float = 10.0, log=print, damping: str | None = None) -> list[dict]:
+def run_all(seconds: float = 10.0, log=print, damping: str | None = None, sim: dict | None = None) -> list[dict]:
     """Every check; `damping` ("axial" or "full") sets the intersegment damper of both
-    models in the gait comparisons (default: each body's own, axial)."""
+    models in the gait comparisons (default: each body's own, axial), and `sim` MuJoCo's
+    numerics in the gaits and the sensor checks (the elementary checks keep their own)."""
     results = []
     for f in (rest, relaxation, rtts_step, grip_pull, grip_lift):
         results.append(f())
         _row(results[-1], log)
     extra = {} if damping is None else {"seg_damping": damping}
     for task, lag in GAITS:
-        results.append(gait(task, lag, seconds, body=extra or None))
+        results.append(gait(task, lag, seconds, body=extra or None, sim=sim))
         _row(results[-1], log)
     for task, lag in GAITS_NO_GRIP:
-        results.append(gait_without_grips(task, lag, seconds, body=extra or None))
+        results.append(gait_without_grips(task, lag, seconds, body=extra or None, sim=sim))
         _row(results[-1], log)
     if damping is None:
         for task, lag in SENSOR_GAITS:
-            results.append(sensors(task, lag, seconds))
+            results.append(sensors(task, lag, seconds, sim=sim))
             _row(results[-1], log)
     return results
 
@@ -1077,8 +1092,16 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="FIELD=VALUE",
-        help="with --closed-loop: change one of MuJoCo's SimOptions from today's, e.g. "
-        "timestep=0.0005 (repeatable; contacts follow the timestep unless contact_timeconst is given)",
+        help="with --closed-loop or the open-loop checks: change one of MuJoCo's SimOptions from today's, "
+        "e.g. timestep=0.0005 (repeatable; contacts follow the timestep unless contact_timeconst is given)",
+    )
+    parser.add_argument(
+        "--mujoco-body",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="with --closed-loop: a diagnosis, change one BodyConfig field in MuJoCo alone (the reference "
+        "keeps the run's), e.g. eta_dynamic=0 (repeatable)",
     )
     return parser
 
@@ -1090,17 +1113,20 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--seconds must be positive")
     if args.pitfalls and args.damping is not None:
         parser.error("--damping applies to the gait comparisons and --run, not to --pitfalls")
-    if args.sim and args.closed_loop is None:
-        parser.error("--sim applies to --closed-loop")
+    if args.sim and (args.run or args.sizes or args.pitfalls):
+        parser.error("--sim applies to --closed-loop and the open-loop checks")
+    if args.mujoco_body and args.closed_loop is None:
+        parser.error("--mujoco-body applies to --closed-loop")
     if args.closed_loop is not None:
-        from sensecpg_mj.config import SimOptions, parse_assignments
+        from sensecpg_mj.config import BodyConfig, SimOptions, parse_assignments
 
         try:
             sim = parse_assignments(SimOptions, args.sim, "--sim")
+            body = parse_assignments(BodyConfig, args.mujoco_body, "--mujoco-body")
         except ValueError as e:
             parser.error(str(e))
         seconds = args.seconds if args.seconds != parser.get_default("seconds") else CLOSED_LOOP_SECONDS
-        return _main_gate(parser, args.closed_loop or CLOSED_LOOP_RUNS, seconds, sim or None)
+        return _main_gate(parser, args.closed_loop or CLOSED_LOOP_RUNS, seconds, sim or None, body or None)
     if args.run:
         return _main_run(parser, args)
     if args.sizes:
@@ -1112,18 +1138,26 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             print(_strict_json(rows))
         return 0
-    results = run_all(args.seconds, damping=args.damping)
+    from sensecpg_mj.config import SimOptions, parse_assignments
+
+    try:
+        sim = parse_assignments(SimOptions, args.sim, "--sim")
+    except ValueError as e:
+        parser.error(str(e))
+    results = run_all(args.seconds, damping=args.damping, sim=sim or None)
     if args.json:
         print(_strict_json(results))
     return 0 if all(r["ok"] for r in results) else 1
 
 
-def _main_gate(parser: argparse.ArgumentParser, runs, seconds: float, sim: dict | None = None) -> int:
+def _main_gate(
+    parser: argparse.ArgumentParser, runs, seconds: float, sim: dict | None = None, body: dict | None = None
+) -> int:
     """--closed-loop: the table, then the JSON line; exit 1 unless every row passes."""
     from sensecpg_mj.training.run import RunError
 
     try:
-        rows = closed_loop_gate(runs, seconds, sim=sim)
+        rows = closed_loop_gate(runs, seconds, sim=sim, mujoco_body=body)
     except (RunError, ValueError, FileNotFoundError) as e:
         parser.error(str(e))
     print(_strict_json([{k: r[k] for k in GATE_FIELDS} for r in rows]))

@@ -139,15 +139,32 @@ def test_the_closed_loop_comparison_refuses_bad_input(tmp_path):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--sim", "timestep=0.0005"], "--sim applies to --closed-loop"),
+        (["--sizes", "--sim", "timestep=0.0005"], "--sim applies to --closed-loop and the open-loop checks"),
+        (["--sim", "timstep=1"], "unknown field 'timstep'"),
         (["--closed-loop", "results-v0.2/crawl-sense/seed0", "--sim", "timstep=1"], "unknown field 'timstep'"),
         (["--closed-loop", "results-v0.2/crawl-sense/seed0", "--sim", "timestep"], "KEY=VALUE"),
+        (["--mujoco-body", "eta_dynamic=0"], "--mujoco-body applies to --closed-loop"),
+        (["--closed-loop", "results-v0.2/crawl-sense/seed0", "--mujoco-body", "eta=0"], "unknown field 'eta'"),
     ],
 )
 def test_the_gate_command_refuses_a_bad_sim_option(argv, message, capsys):
     with pytest.raises(SystemExit) as e:
         validate.main(argv)
     assert e.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_a_mujoco_body_diagnosis_changes_mujoco_alone():
+    """`mujoco_body` (the gate's --mujoco-body): MuJoCo's body without the contact's Coulomb
+    friction moves differently, and the reference's side of the comparison is the same."""
+    folder = NEW_RUNS / "crawl-sense" / "seed0"
+    if not (folder / "mu.npz").exists():
+        pytest.skip(f"{folder} is not trained yet")
+    as_is = validate.closed_loop_compare(folder, seconds=2.0, starts=2)
+    frictionless = validate.closed_loop_compare(
+        folder, seconds=2.0, starts=2, mujoco_body={"eta_dynamic": 0.0, "eta_static": 0.0}
+    )
+    assert frictionless["reference_m_per_start"] == as_is["reference_m_per_start"]
+    assert frictionless["mujoco_m_per_start"] != as_is["mujoco_m_per_start"]
 
 
 @pytest.mark.parametrize("task,lag", [("crawl", 1.0), ("condition_a", 1.0), ("condition_b", 1.57)])

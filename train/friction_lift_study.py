@@ -12,7 +12,8 @@ docs/DECISIONS.md, "The paper's lever arm".
 3. The ground row from 8 of the gate's starts, 20 s, under each lever: the mean
    displacement and its range, the highest any segment's centre rose, and the grip duties,
    in MuJoCo and the reference as they are, with Coulomb friction (eta_dynamic and
-   eta_static) off in MuJoCo only, and off in both.
+   eta_static) off in MuJoCo only, off in both, and in MuJoCo on the dry-friction tendon
+   of SimOptions.coulomb "tendon" (the contact frictionless).
 4. The same row under the paper's lever with other MuJoCo numerics, the contact's friction
    on: a smaller hold clearance, an overdamped contact, another impratio, a wider touch band.
 
@@ -45,6 +46,9 @@ STARTS = 8
 TRACE = range(86, 90)
 """Control steps of the trace: the tail's gripper lets go at step 86 of the run's start."""
 FRICTIONLESS = {"eta_dynamic": 0.0, "eta_static": 0.0}
+MODEL = {"coulomb": "contact", "timestep": 0.001}
+"""MuJoCo's numerics of the study, 0.2.5's defaults: the contact's Coulomb friction at 1 ms
+(each row sets its lever)."""
 VARIANTS = (
     {"hold_clearance": 1.0e-4},
     {"hold_clearance": 2.5e-4},
@@ -69,7 +73,7 @@ def _spec(base, sim=None, body=None):
 
 def mujoco_trace(base, config, theta, body=None) -> None:
     """The tail at every substep of TRACE, on one MjData, under the paper's lever."""
-    spec = _spec(base, {"ts_lever": "paper"}, body)
+    spec = _spec(base, {**MODEL, "ts_lever": "paper"}, body)
     m = mujoco.MjModel.from_xml_string(spec.xml())
     d = mujoco.MjData(m)
     lay = Layout.from_model(m, spec.config)
@@ -144,19 +148,20 @@ def ground_rows(base, config, theta) -> None:
         return make_controller(config["controller"], spec).policy(np.repeat(theta[None], STARTS, axis=0))
 
     for lever in ("link", "paper"):
-        for label, mj_body, ref_body in (
-            ("as they are", None, None),
-            ("no Coulomb friction in MuJoCo", FRICTIONLESS, None),
-            ("no Coulomb friction in either", FRICTIONLESS, FRICTIONLESS),
+        for label, mj_sim, mj_body, ref_body in (
+            ("as they are", {}, None, None),
+            ("no Coulomb friction in MuJoCo", {}, FRICTIONLESS, None),
+            ("no Coulomb friction in either", {}, FRICTIONLESS, FRICTIONLESS),
+            ("MuJoCo's Coulomb friction on the tendon", {"coulomb": "tendon"}, None, None),
         ):
-            mj = _spec(base, {"ts_lever": lever}, mj_body)
+            mj = _spec(base, {**MODEL, "ts_lever": lever, **mj_sim}, mj_body)
             ref = _spec(base, None, ref_body)
             result = Engine(mj, STARTS, threads=1).run(policy(mj), record=True, phases=phases)
             _row(f"{lever} lever, {label}: MuJoCo", result)
             eng = PointMassEngine(ref, STARTS, integrator="verlet")
             _row(f"{'':<{len(lever) + len(label) + 8}}reference", eng.run(policy(ref), record=True, phases=phases))
     for sim in VARIANTS:
-        mj = _spec(base, {"ts_lever": "paper", **sim})
+        mj = _spec(base, {**MODEL, "ts_lever": "paper", **sim})
         _row(f"paper lever, {sim}: MuJoCo", Engine(mj, STARTS, threads=1).run(policy(mj), record=True, phases=phases))
 
 
