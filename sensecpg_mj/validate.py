@@ -715,6 +715,12 @@ def _starts(spec, n: int, seed: int = 0) -> np.ndarray:
     return phases + jitter
 
 
+MODEL_0_2_5 = {"ts_lever": "link", "coulomb": "contact", "timestep": 0.001}
+"""MuJoCo's numerics of 0.2.5 on the 5-segment bodies (the hinges' lever, the contact's
+Coulomb friction, 1 ms with 2 ms contacts), which the studies of that model pin so that
+their committed outputs stay what their commands print (train/*_study.py)."""
+
+
 def today_numerics(spec):
     """`spec` with today's default SimOptions (its own control step kept): a trained run's
     body and task in the MuJoCo model as it is now."""

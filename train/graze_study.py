@@ -13,6 +13,10 @@ begun). A controller whose segments come down within a fraction of a millimetre 
 substrate grips or not on that fraction: the reference's band and MuJoCo's contact
 penetration on landing (about v tc / 2) decide it.
 
+MuJoCo runs 0.2.5's numerics (`validate.MODEL_0_2_5`: the hinges' lever, the contact's
+friction, 1 ms) wherever a row does not set its own, so that the committed output stays
+what this prints.
+
     python train/graze_study.py results-v0.2/crawl-local/seed0
 """
 
@@ -77,6 +81,7 @@ def main(argv=None) -> int:
     config = run.read_config()
     theta = final_mu(run)[0]
     spec = validate.today_numerics(evaluation_spec(config, validate.CLOSED_LOOP_SECONDS))
+    spec = dataclasses.replace(spec, config=spec.config.with_overrides(sim=validate.MODEL_0_2_5))
     phases = validate._starts(spec, starts)
     np.set_printoptions(precision=3, suppress=True)
 

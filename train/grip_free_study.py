@@ -7,6 +7,10 @@ the viscous friction off, and with the Coulomb friction off; lag 0.5 with the co
 constant and the timestep set apart; and with MuJoCo's viscous damper switched at every
 substep. The numbers behind the open item of docs/DECISIONS.md, "The closed-loop gate".
 
+MuJoCo runs 0.2.5's numerics (`validate.MODEL_0_2_5`: the hinges' lever, the contact's
+friction, 1 ms) wherever a row does not set its own, so that the committed output stays
+what this prints.
+
     python train/grip_free_study.py
 """
 
@@ -33,7 +37,7 @@ def main() -> int:
     for task, lag in validate.GAITS_NO_GRIP:
         for timestep in (0.001, 0.0005):
             for lever in ("link", "paper"):
-                sim = {"timestep": timestep, "ts_lever": lever}
+                sim = {**validate.MODEL_0_2_5, "timestep": timestep, "ts_lever": lever}
                 spec = task_spec(task, time_limit=10.0, body=validate.NO_GRIP, sim=sim)
                 n_rtts = spec.config.body.n_rtts
                 phases = np.repeat(waves.travelling_wave(spec.config.body, lag)[None], STARTS, axis=0)
@@ -50,10 +54,11 @@ def main() -> int:
     print("the friction's two terms apart, at 1 ms (validate.gait_without_grips):")
     for body in ({"eta_viscosity": 0.0}, {"eta_static": 0.0, "eta_dynamic": 0.0}):
         for task, lag in validate.GAITS_NO_GRIP:
-            validate._row(validate.gait_without_grips(task, lag, body=body, starts=STARTS), print)
+            r = validate.gait_without_grips(task, lag, body=body, starts=STARTS, sim=validate.MODEL_0_2_5)
+            validate._row(r, print)
     print("lag 0.5 with the contact's time constant and the timestep apart (default: 2 ms at 1 ms):")
     for sim in CONTACT_VARIANTS:
-        spec = task_spec("crawl", time_limit=10.0, body=validate.NO_GRIP, sim=sim)
+        spec = task_spec("crawl", time_limit=10.0, body=validate.NO_GRIP, sim={**validate.MODEL_0_2_5, **sim})
         phases = np.repeat(waves.travelling_wave(spec.config.body, 0.5)[None], STARTS, axis=0)
         phases[:, : spec.config.body.n_rtts] += np.linspace(0.0, 2 * np.pi, STARTS, endpoint=False)[:, None]
         zero = np.zeros(spec.action_size)
@@ -75,7 +80,7 @@ def substep_damper(task: str, lag: float):
     from sensecpg_mj.layout import Layout
     from sensecpg_mj.runtime import IO, Runtime
 
-    spec = task_spec(task, time_limit=10.0, body=validate.NO_GRIP)
+    spec = task_spec(task, time_limit=10.0, body=validate.NO_GRIP, sim=validate.MODEL_0_2_5)
     b = spec.config.body
     phases = np.repeat(waves.travelling_wave(b, lag)[None], STARTS, axis=0)
     phases[:, : b.n_rtts] += np.linspace(0.0, 2 * np.pi, STARTS, endpoint=False)[:, None]

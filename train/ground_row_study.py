@@ -5,6 +5,10 @@ displacement and its range over the starts, the highest any segment's centre ros
 segment's grip duty. The numbers behind the open item of docs/DECISIONS.md, "The paper's
 lever arm": the reference's row stays put; MuJoCo's rears up under most changes.
 
+MuJoCo runs 0.2.5's numerics (`validate.MODEL_0_2_5`: the hinges' lever, the contact's
+friction, 1 ms) wherever a row does not set its own, so that the committed output stays
+what this prints.
+
     python train/ground_row_study.py
 """
 
@@ -52,6 +56,7 @@ def main() -> int:
     config = run.read_config()
     theta = final_mu(run)[0]
     base = validate.today_numerics(evaluation_spec(config, validate.CLOSED_LOOP_SECONDS))
+    base = dataclasses.replace(base, config=base.config.with_overrides(sim=validate.MODEL_0_2_5))
     phases = validate._starts(base, STARTS)
 
     def policy(spec):

@@ -13,6 +13,10 @@ behind docs/DECISIONS.md, "The paper's lever arm".
 4. The addition is held over a control step: the same waves with it recomputed at every
    MuJoCo substep instead, how far the bodies then move apart, and each from the reference.
 
+MuJoCo runs 0.2.5's numerics (`validate.MODEL_0_2_5`: the hinges' lever, the contact's
+friction, 1 ms) wherever a row does not set its own, so that the committed output stays
+what this prints.
+
     python train/lever_study.py
 """
 
@@ -71,7 +75,7 @@ def at_the_face(step: int = 812) -> None:
     (T / L) at MuJoCo's state; then the head's height above r_seg as segment 1 lands, under
     each lever."""
     for lever in ("link", "paper"):
-        spec = task_spec("climb_step", time_limit=10.0, sim={"ts_lever": lever})
+        spec = task_spec("climb_step", time_limit=10.0, sim={**validate.MODEL_0_2_5, "ts_lever": lever})
         b = spec.config.body
         eng = Engine(spec, 1, 1)
         rec = eng.run(np.zeros(spec.action_size), phases=waves.travelling_wave(b), record=True, record_inputs=True)
@@ -134,7 +138,7 @@ def main() -> int:
     print("2. the open-loop wave on the step, 10 s:")
     refs = {}
     for lever in ("paper", "link"):
-        spec = task_spec("climb_step", time_limit=10.0, sim={"ts_lever": lever})
+        spec = task_spec("climb_step", time_limit=10.0, sim={**validate.MODEL_0_2_5, "ts_lever": lever})
         phases = waves.travelling_wave(spec.config.body)
         zero = np.zeros(spec.action_size)
         mj = Engine(spec, 1, 1).run(zero, phases=phases, record=True)
@@ -154,7 +158,7 @@ def main() -> int:
 
     print("4. the addition held over each control step against recomputed at every substep:")
     for task, lag in (("climb_step", None), ("crawl", 0.5), ("crawl", 1.0)):
-        spec = task_spec(task, time_limit=10.0, sim={"ts_lever": "paper"})
+        spec = task_spec(task, time_limit=10.0, sim={**validate.MODEL_0_2_5, "ts_lever": "paper"})
         phases = waves.travelling_wave(spec.config.body, lag) if lag else waves.travelling_wave(spec.config.body)
         held, every = mujoco_wave(spec, phases, False), mujoco_wave(spec, phases, True)
         ref = PointMassModel(spec.config, 1).run(np.zeros(spec.action_size), spec.n_control_steps, phases=phases)
