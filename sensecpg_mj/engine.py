@@ -238,15 +238,20 @@ class Engine:
         if self._pool is None:
             parts = [self._run_group(*j) for j in jobs]
         else:
-            futures = [self._pool.submit(self._run_group, *j) for j in jobs]
+            self._stop.clear()
+            futures = []
             try:
+                for j in jobs:
+                    futures.append(self._pool.submit(self._run_group, *j))
                 parts = [f.result() for f in futures]
             except BaseException:
                 # Ctrl-C or SIGTERM reaches the main thread while the groups' threads step: they
-                # stop at their next control step, so the episode is dropped within milliseconds
+                # stop at their next control step, so the episode is dropped within milliseconds.
+                # The flag stays set until the next run: a group submitted in the instant the
+                # interrupt came, and so missing from `futures`, stops too, rather than running
+                # its whole episode while the interpreter waits on the pool to exit.
                 self._stop.set()
                 concurrent.futures.wait(futures)
-                self._stop.clear()
                 raise
         cat = np.concatenate
         returns = cat([p["returns"] for p in parts])

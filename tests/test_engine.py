@@ -203,3 +203,28 @@ def test_the_env_and_the_engine_observe_the_same_keys_shapes_and_dtypes():
         assert seen[0][key].shape == env_obs[key].shape and seen[0][key].dtype == env_obs[key].dtype, key
         env.observation_spec()[key].validate(seen[0][key])
     np.testing.assert_array_equal(seen[0]["bending_angles"], env_obs["bending_angles"])
+
+
+def test_an_interrupt_while_the_groups_are_submitted_stops_every_group():
+    """Ctrl-C or SIGTERM can reach the main thread while it is still handing the groups to
+    its pool: a group already submitted must stop at its next control step, not run its whole
+    episode while the interpreter waits on the pool to exit (it once did, for a test's
+    1000 s episode)."""
+    spec = suite.task_spec("crawl", time_limit=1000.0)
+    eng = engine.Engine(spec, 2, threads=2)
+    pool, submitted = eng._pool, []
+
+    def submit_then_interrupt(fn, *args):
+        if submitted:
+            raise KeyboardInterrupt
+        submitted.append(pool.__class__.submit(pool, fn, *args))
+        return submitted[-1]
+
+    eng._pool = type("Pool", (), {"submit": staticmethod(submit_then_interrupt)})()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            eng.run(np.zeros(spec.action_size))
+        # the first group's thread ends within moments, by the stop flag (its episode is 1000 s)
+        assert isinstance(submitted[0].exception(timeout=10), engine._Stopped)
+    finally:
+        eng._pool = pool

@@ -300,6 +300,12 @@ def test_under_the_papers_lever_the_open_loop_wave_meets_the_step_alike(wave):
     _step_wave_agrees(wave, sim={"ts_lever": "paper"})
 
 
+def test_under_the_candidate_default_the_open_loop_wave_meets_the_step_alike(wave):
+    """The same wave under the numerics the gate and the grip-free waves all pass with (the
+    paper's lever, the Coulomb tendon, 0.5 ms: docs/DECISIONS.md, "The candidate default")."""
+    _step_wave_agrees(wave, sim={"ts_lever": "paper", "coulomb": "tendon", "timestep": 0.0005})
+
+
 def _step_wave_agrees(wave, sim):
     """The default travelling wave on the step: the head is stopped at the face, reaches the
     top over the edge between 2 and 5 s, is pulled back off it, and presses on the face
