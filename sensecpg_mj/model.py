@@ -679,7 +679,7 @@ def _add_sensors(root: ET.Element, cfg: CaterpillarConfig) -> None:
     if cfg.sim.coulomb == "tendon":
         for i in range(n):
             # The net force of the segment's contacts (world frame): its z is the substrate's
-            # normal force N, which sets the damper's Coulomb part (the step's face pushes in x).
+            # normal force N, which sets its dry friction's limit (the step's face pushes in x).
             ET.SubElement(sensor, "contact", name=nm.normal(i), geom1=nm.contact(i), data="force", reduce="netforce")
 
 

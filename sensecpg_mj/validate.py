@@ -1123,14 +1123,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--sim applies to --closed-loop and the open-loop checks")
     if args.mujoco_body and args.closed_loop is None:
         parser.error("--mujoco-body applies to --closed-loop")
-    if args.closed_loop is not None:
-        from sensecpg_mj.config import BodyConfig, SimOptions, parse_assignments
+    from sensecpg_mj.config import BodyConfig, SimOptions, parse_assignments
 
-        try:
-            sim = parse_assignments(SimOptions, args.sim, "--sim")
-            body = parse_assignments(BodyConfig, args.mujoco_body, "--mujoco-body")
-        except ValueError as e:
-            parser.error(str(e))
+    try:
+        sim = parse_assignments(SimOptions, args.sim, "--sim")
+        body = parse_assignments(BodyConfig, args.mujoco_body, "--mujoco-body")
+    except ValueError as e:
+        parser.error(str(e))
+    if args.closed_loop is not None:
         seconds = args.seconds if args.seconds != parser.get_default("seconds") else CLOSED_LOOP_SECONDS
         return _main_gate(parser, args.closed_loop or CLOSED_LOOP_RUNS, seconds, sim or None, body or None)
     if args.run:
@@ -1144,12 +1144,6 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             print(_strict_json(rows))
         return 0
-    from sensecpg_mj.config import SimOptions, parse_assignments
-
-    try:
-        sim = parse_assignments(SimOptions, args.sim, "--sim")
-    except ValueError as e:
-        parser.error(str(e))
     results = run_all(args.seconds, damping=args.damping, sim=sim or None)
     if args.json:
         print(_strict_json(results))
