@@ -86,7 +86,7 @@ def _py_forces(x, z, vx, vz, on, grip, xg, zg, targets, ext, par, flags, fx, fz,
     for i in range(n - 1):
         dx, dz = x[i + 1] - x[i], z[i + 1] - z[i]
         dvx, dvz = vx[i + 1] - vx[i], vz[i + 1] - vz[i]
-        length = math.hypot(dx, dz)
+        length = math.sqrt(dx * dx + dz * dz)  # not hypot: as the NumPy model (pointmass._hypot)
         ux[i], uz[i] = dx / length, dz / length
         spring = par[K_SEG] * (length - two_r)
         if flags[AXIAL]:
@@ -232,7 +232,7 @@ def _py_assemble(x, z, vx, on, grip, par, flags, band):
         band[r, BAND] = par[MASS]
     for i in range(n - 1):
         dx, dz = x[i + 1] - x[i], z[i + 1] - z[i]
-        length = math.hypot(dx, dz)
+        length = math.sqrt(dx * dx + dz * dz)  # not hypot: as the NumPy model (pointmass._hypot)
         ux, uz = dx / length, dz / length
         if flags[AXIAL]:
             bxx, bxz, bzz = c_seg * ux * ux, c_seg * ux * uz, c_seg * uz * uz
@@ -246,7 +246,7 @@ def _py_assemble(x, z, vx, on, grip, par, flags, band):
     gx, gz, hx, hz = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     for j in range(n - 2):
         ax_, az_, bx_, bz_ = x[j + 1] - x[j], z[j + 1] - z[j], x[j + 2] - x[j + 1], z[j + 2] - z[j + 1]
-        la, lb = math.hypot(ax_, az_), math.hypot(bx_, bz_)
+        la, lb = math.sqrt(ax_ * ax_ + az_ * az_), math.sqrt(bx_ * bx_ + bz_ * bz_)
         nax, naz, nbx, nbz = -az_ / la, ax_ / la, -bz_ / lb, bx_ / lb
         gx[0], gz[0], gx[1], gz[1], gx[2], gz[2] = -nax, -naz, nax + nbx, naz + nbz, -nbx, -nbz
         wax, waz, wbx, wbz = nax / la, naz / la, nbx / lb, nbz / lb

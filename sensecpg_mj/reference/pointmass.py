@@ -160,6 +160,25 @@ __all__ = [
     "STATIC_SPEED",
 ]
 
+# Functions that give the same bits in NumPy and in the compiled engine
+# (`sensecpg_mj.reference.compiled`) on every CPU. NumPy's np.arctan2 and np.hypot dispatch
+# to SIMD kernels on CPUs with AVX-512 that round differently from the C library in the
+# last bit, and Python's math.hypot is not the C library's either, so the two engines
+# parted by an ulp on such a CPU. atan2 is the C library's element by element (N - 2 calls
+# a force evaluation cost little), as the compiled engine's; a length is the square root
+# of the sum of squares, rounded as IEEE 754 prescribes in both (a link is 70 mm: no
+# overflow for hypot to guard against).
+_ATAN2 = np.frompyfunc(math.atan2, 2, 1)
+
+
+def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.asarray(_ATAN2(y, x), dtype=np.float64)
+
+
+def _hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.sqrt(x * x + y * y)
+
+
 INTEGRATORS = ("verlet", "implicit")
 """The sub-step schemes (`PointMassModel(integrator=...)`; see the module docstring)."""
 
@@ -414,7 +433,7 @@ class PointMassModel:
         # any plausible workspace (the bounds are the MuJoCo side's, model.MAX_*)
         with np.errstate(invalid="ignore"):
             impossible = (
-                (np.hypot(self._vx, self._vz) > MAX_SPEED)
+                (_hypot(self._vx, self._vz) > MAX_SPEED)
                 | (self._z > MAX_HEIGHT + 10.0 * self.cfg.body.body_length + self.cfg.body.r_seg)
                 | (np.abs(self._x) > MAX_TRAVEL)
             )
@@ -553,7 +572,7 @@ class PointMassModel:
         # theta = alpha_a - alpha_b, alpha the direction of a link: positive when the
         # chain turns clockwise (x right, z away from the substrate) at i, i.e. when
         # segment i lies above the line through its neighbours.
-        theta = np.arctan2(az * bx - ax * bz, ax * bx + az * bz)
+        theta = _atan2(az * bx - ax * bz, ax * bx + az * bz)
         len2 = dx * dx + dz * dz
         dalpha = (dx * dvz - dz * dvx) / len2  # d(alpha)/dt of every link
         return theta, dalpha[:, :-1] - dalpha[:, 1:]
@@ -572,7 +591,7 @@ class PointMassModel:
         # Links: Kelvin-Voigt elements, rest length 2 r_seg.
         dx, dz = x[:, 1:] - x[:, :-1], z[:, 1:] - z[:, :-1]
         dvx, dvz = vx[:, 1:] - vx[:, :-1], vz[:, 1:] - vz[:, :-1]
-        length = np.hypot(dx, dz)
+        length = _hypot(dx, dz)
         ux, uz = dx / length, dz / length
         spring = b.k_seg * (length - 2.0 * r)
         if self.damping == "axial":
@@ -701,7 +720,7 @@ class PointMassModel:
         p, n = x.shape
         jac = np.zeros((p, n, 2, n, 2))
         dx, dz = x[:, 1:] - x[:, :-1], z[:, 1:] - z[:, :-1]
-        length = np.hypot(dx, dz)
+        length = _hypot(dx, dz)
         ux, uz = dx / length, dz / length
         u = np.stack([ux, uz], axis=-1)  # (P, N-1, 2)
 
