@@ -15,10 +15,10 @@
       <geom contype="0" conaffinity="0" group="0" mass="0" />
     </default>
     <default class="segment_contact">
-      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="3" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
+      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="1" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
     </default>
     <default class="substrate_contact">
-      <geom contype="0" conaffinity="1" condim="3" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
+      <geom contype="0" conaffinity="1" condim="1" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
     </default>
     <default class="bend">
       <joint type="hinge" stiffness="0.007" damping="0.007" springref="0" limited="true" range="-2.5 2.5" solreflimit="0.005 1" solimplimit="0.99 0.99 0.001 0.5 2" />
@@ -129,6 +129,46 @@
     <geom name="mark78" class="visual" type="box" pos="19 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
     <geom name="mark79" class="visual" type="box" pos="19.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
     <geom name="mark80" class="visual" type="box" pos="20 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <site name="friction0" pos="100 0 0.035" size="0.002" group="4" />
+    <site name="friction1" pos="100.07 0 0.035" size="0.002" group="4" />
+    <site name="friction2" pos="100.14 0 0.035" size="0.002" group="4" />
+    <site name="friction3" pos="100.21 0 0.035" size="0.002" group="4" />
+    <site name="friction4" pos="100.28 0 0.035" size="0.002" group="4" />
+    <site name="friction5" pos="100.35 0 0.035" size="0.002" group="4" />
+    <site name="friction6" pos="100.42 0 0.035" size="0.002" group="4" />
+    <site name="friction7" pos="100.49 0 0.035" size="0.002" group="4" />
+    <site name="friction8" pos="100.56 0 0.035" size="0.002" group="4" />
+    <site name="friction9" pos="100.63 0 0.035" size="0.002" group="4" />
+    <site name="friction10" pos="100.7 0 0.035" size="0.002" group="4" />
+    <site name="friction11" pos="100.77 0 0.035" size="0.002" group="4" />
+    <site name="friction12" pos="100.84 0 0.035" size="0.002" group="4" />
+    <site name="friction13" pos="100.91 0 0.035" size="0.002" group="4" />
+    <site name="friction14" pos="100.98 0 0.035" size="0.002" group="4" />
+    <site name="friction15" pos="101.05 0 0.035" size="0.002" group="4" />
+    <site name="friction16" pos="101.12 0 0.035" size="0.002" group="4" />
+    <site name="friction17" pos="101.19 0 0.035" size="0.002" group="4" />
+    <site name="friction18" pos="101.26 0 0.035" size="0.002" group="4" />
+    <site name="friction19" pos="101.33 0 0.035" size="0.002" group="4" />
+    <site name="friction20" pos="101.4 0 0.035" size="0.002" group="4" />
+    <site name="friction21" pos="101.47 0 0.035" size="0.002" group="4" />
+    <site name="friction22" pos="101.54 0 0.035" size="0.002" group="4" />
+    <site name="friction23" pos="101.61 0 0.035" size="0.002" group="4" />
+    <site name="friction24" pos="101.68 0 0.035" size="0.002" group="4" />
+    <site name="friction25" pos="101.75 0 0.035" size="0.002" group="4" />
+    <site name="friction26" pos="101.82 0 0.035" size="0.002" group="4" />
+    <site name="friction27" pos="101.89 0 0.035" size="0.002" group="4" />
+    <site name="friction28" pos="101.96 0 0.035" size="0.002" group="4" />
+    <site name="friction29" pos="102.03 0 0.035" size="0.002" group="4" />
+    <site name="friction30" pos="102.1 0 0.035" size="0.002" group="4" />
+    <site name="friction31" pos="102.17 0 0.035" size="0.002" group="4" />
+    <site name="friction32" pos="102.24 0 0.035" size="0.002" group="4" />
+    <site name="friction33" pos="102.31 0 0.035" size="0.002" group="4" />
+    <site name="friction34" pos="102.38 0 0.035" size="0.002" group="4" />
+    <site name="friction35" pos="102.45 0 0.035" size="0.002" group="4" />
+    <site name="friction36" pos="102.52 0 0.035" size="0.002" group="4" />
+    <site name="friction37" pos="102.59 0 0.035" size="0.002" group="4" />
+    <site name="friction38" pos="102.66 0 0.035" size="0.002" group="4" />
+    <site name="friction39" pos="102.73 0 0.035" size="0.002" group="4" />
     <body name="anchor0" mocap="true" pos="100 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>
@@ -892,6 +932,166 @@
       <site site="seg39" />
       <site site="hold39" />
     </spatial>
+    <spatial name="friction0" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg0" />
+      <site site="friction0" />
+    </spatial>
+    <spatial name="friction1" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg1" />
+      <site site="friction1" />
+    </spatial>
+    <spatial name="friction2" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg2" />
+      <site site="friction2" />
+    </spatial>
+    <spatial name="friction3" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg3" />
+      <site site="friction3" />
+    </spatial>
+    <spatial name="friction4" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg4" />
+      <site site="friction4" />
+    </spatial>
+    <spatial name="friction5" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg5" />
+      <site site="friction5" />
+    </spatial>
+    <spatial name="friction6" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg6" />
+      <site site="friction6" />
+    </spatial>
+    <spatial name="friction7" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg7" />
+      <site site="friction7" />
+    </spatial>
+    <spatial name="friction8" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg8" />
+      <site site="friction8" />
+    </spatial>
+    <spatial name="friction9" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg9" />
+      <site site="friction9" />
+    </spatial>
+    <spatial name="friction10" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg10" />
+      <site site="friction10" />
+    </spatial>
+    <spatial name="friction11" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg11" />
+      <site site="friction11" />
+    </spatial>
+    <spatial name="friction12" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg12" />
+      <site site="friction12" />
+    </spatial>
+    <spatial name="friction13" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg13" />
+      <site site="friction13" />
+    </spatial>
+    <spatial name="friction14" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg14" />
+      <site site="friction14" />
+    </spatial>
+    <spatial name="friction15" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg15" />
+      <site site="friction15" />
+    </spatial>
+    <spatial name="friction16" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg16" />
+      <site site="friction16" />
+    </spatial>
+    <spatial name="friction17" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg17" />
+      <site site="friction17" />
+    </spatial>
+    <spatial name="friction18" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg18" />
+      <site site="friction18" />
+    </spatial>
+    <spatial name="friction19" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg19" />
+      <site site="friction19" />
+    </spatial>
+    <spatial name="friction20" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg20" />
+      <site site="friction20" />
+    </spatial>
+    <spatial name="friction21" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg21" />
+      <site site="friction21" />
+    </spatial>
+    <spatial name="friction22" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg22" />
+      <site site="friction22" />
+    </spatial>
+    <spatial name="friction23" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg23" />
+      <site site="friction23" />
+    </spatial>
+    <spatial name="friction24" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg24" />
+      <site site="friction24" />
+    </spatial>
+    <spatial name="friction25" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg25" />
+      <site site="friction25" />
+    </spatial>
+    <spatial name="friction26" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg26" />
+      <site site="friction26" />
+    </spatial>
+    <spatial name="friction27" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg27" />
+      <site site="friction27" />
+    </spatial>
+    <spatial name="friction28" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg28" />
+      <site site="friction28" />
+    </spatial>
+    <spatial name="friction29" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg29" />
+      <site site="friction29" />
+    </spatial>
+    <spatial name="friction30" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg30" />
+      <site site="friction30" />
+    </spatial>
+    <spatial name="friction31" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg31" />
+      <site site="friction31" />
+    </spatial>
+    <spatial name="friction32" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg32" />
+      <site site="friction32" />
+    </spatial>
+    <spatial name="friction33" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg33" />
+      <site site="friction33" />
+    </spatial>
+    <spatial name="friction34" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg34" />
+      <site site="friction34" />
+    </spatial>
+    <spatial name="friction35" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg35" />
+      <site site="friction35" />
+    </spatial>
+    <spatial name="friction36" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg36" />
+      <site site="friction36" />
+    </spatial>
+    <spatial name="friction37" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg37" />
+      <site site="friction37" />
+    </spatial>
+    <spatial name="friction38" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg38" />
+      <site site="friction38" />
+    </spatial>
+    <spatial name="friction39" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg39" />
+      <site site="friction39" />
+    </spatial>
     <spatial name="grip0" group="4" width="0.0005">
       <site site="seg0" />
       <site site="anchor0" />
@@ -1336,5 +1536,45 @@
     <framelinacc name="acceleration37" objtype="site" objname="seg37" />
     <framelinacc name="acceleration38" objtype="site" objname="seg38" />
     <framelinacc name="acceleration39" objtype="site" objname="seg39" />
+    <contact name="normal0" geom1="seg0_contact" data="force" reduce="netforce" />
+    <contact name="normal1" geom1="seg1_contact" data="force" reduce="netforce" />
+    <contact name="normal2" geom1="seg2_contact" data="force" reduce="netforce" />
+    <contact name="normal3" geom1="seg3_contact" data="force" reduce="netforce" />
+    <contact name="normal4" geom1="seg4_contact" data="force" reduce="netforce" />
+    <contact name="normal5" geom1="seg5_contact" data="force" reduce="netforce" />
+    <contact name="normal6" geom1="seg6_contact" data="force" reduce="netforce" />
+    <contact name="normal7" geom1="seg7_contact" data="force" reduce="netforce" />
+    <contact name="normal8" geom1="seg8_contact" data="force" reduce="netforce" />
+    <contact name="normal9" geom1="seg9_contact" data="force" reduce="netforce" />
+    <contact name="normal10" geom1="seg10_contact" data="force" reduce="netforce" />
+    <contact name="normal11" geom1="seg11_contact" data="force" reduce="netforce" />
+    <contact name="normal12" geom1="seg12_contact" data="force" reduce="netforce" />
+    <contact name="normal13" geom1="seg13_contact" data="force" reduce="netforce" />
+    <contact name="normal14" geom1="seg14_contact" data="force" reduce="netforce" />
+    <contact name="normal15" geom1="seg15_contact" data="force" reduce="netforce" />
+    <contact name="normal16" geom1="seg16_contact" data="force" reduce="netforce" />
+    <contact name="normal17" geom1="seg17_contact" data="force" reduce="netforce" />
+    <contact name="normal18" geom1="seg18_contact" data="force" reduce="netforce" />
+    <contact name="normal19" geom1="seg19_contact" data="force" reduce="netforce" />
+    <contact name="normal20" geom1="seg20_contact" data="force" reduce="netforce" />
+    <contact name="normal21" geom1="seg21_contact" data="force" reduce="netforce" />
+    <contact name="normal22" geom1="seg22_contact" data="force" reduce="netforce" />
+    <contact name="normal23" geom1="seg23_contact" data="force" reduce="netforce" />
+    <contact name="normal24" geom1="seg24_contact" data="force" reduce="netforce" />
+    <contact name="normal25" geom1="seg25_contact" data="force" reduce="netforce" />
+    <contact name="normal26" geom1="seg26_contact" data="force" reduce="netforce" />
+    <contact name="normal27" geom1="seg27_contact" data="force" reduce="netforce" />
+    <contact name="normal28" geom1="seg28_contact" data="force" reduce="netforce" />
+    <contact name="normal29" geom1="seg29_contact" data="force" reduce="netforce" />
+    <contact name="normal30" geom1="seg30_contact" data="force" reduce="netforce" />
+    <contact name="normal31" geom1="seg31_contact" data="force" reduce="netforce" />
+    <contact name="normal32" geom1="seg32_contact" data="force" reduce="netforce" />
+    <contact name="normal33" geom1="seg33_contact" data="force" reduce="netforce" />
+    <contact name="normal34" geom1="seg34_contact" data="force" reduce="netforce" />
+    <contact name="normal35" geom1="seg35_contact" data="force" reduce="netforce" />
+    <contact name="normal36" geom1="seg36_contact" data="force" reduce="netforce" />
+    <contact name="normal37" geom1="seg37_contact" data="force" reduce="netforce" />
+    <contact name="normal38" geom1="seg38_contact" data="force" reduce="netforce" />
+    <contact name="normal39" geom1="seg39_contact" data="force" reduce="netforce" />
   </sensor>
 </mujoco>

@@ -2,7 +2,7 @@
      Do not edit; regenerate the standard models as the README says. -->
 <mujoco model="caterpillar5_ceiling">
   <compiler angle="radian" autolimits="true" />
-  <option timestep="0.001" integrator="implicitfast" cone="elliptic" solver="Newton" iterations="50" ls_iterations="20" tolerance="1e-08" impratio="1" gravity="0 0 -9.8" />
+  <option timestep="0.0005" integrator="implicitfast" cone="elliptic" solver="Newton" iterations="50" ls_iterations="20" tolerance="1e-08" impratio="1" gravity="0 0 -9.8" />
   <visual>
     <global offwidth="1280" offheight="720" azimuth="90" elevation="-10" />
     <map znear="0.01" zfar="100" />
@@ -15,16 +15,16 @@
       <geom contype="0" conaffinity="0" group="0" mass="0" />
     </default>
     <default class="segment_contact">
-      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="3" friction="0.1 0 0" solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
+      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="1" friction="0.1 0 0" solref="0.001 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
     </default>
     <default class="substrate_contact">
-      <geom contype="0" conaffinity="1" condim="3" friction="0.1 0 0" solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
+      <geom contype="0" conaffinity="1" condim="1" friction="0.1 0 0" solref="0.001 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
     </default>
     <default class="bend">
-      <joint type="hinge" stiffness="0.007" damping="0.007" springref="0" limited="true" range="-2.5 2.5" solreflimit="0.002 1" solimplimit="0.99 0.99 0.001 0.5 2" />
+      <joint type="hinge" stiffness="0.007" damping="0.007" springref="0" limited="true" range="-2.5 2.5" solreflimit="0.001 1" solimplimit="0.99 0.99 0.001 0.5 2" />
     </default>
     <default class="link">
-      <joint type="slide" axis="1 0 0" stiffness="300" damping="10" springref="0" limited="true" range="-0.035 1000" solreflimit="0.002 1" solimplimit="0.99 0.99 0.001 0.5 2" />
+      <joint type="slide" axis="1 0 0" stiffness="300" damping="10" springref="0" limited="true" range="-0.035 1000" solreflimit="0.001 1" solimplimit="0.99 0.99 0.001 0.5 2" />
     </default>
     <default class="damper">
       <damper kv="1" ctrlrange="0 10" />
@@ -33,7 +33,7 @@
       <equality active="false" solimp="0.05 0.05 0.001 0.5 2" />
     </default>
     <default class="hold">
-      <equality active="false" solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2" />
+      <equality active="false" solref="0.001 1" solimp="0.99 0.99 0.001 0.5 2" />
     </default>
   </default>
   <asset>
@@ -130,6 +130,11 @@
     <geom name="mark79" class="visual" type="box" pos="19.5 0 0.4995" size="0.003 0.3 0.0005" material="mark" />
     <geom name="mark80" class="visual" type="box" pos="20 0 0.4995" size="0.006 0.3 0.0005" material="mark" />
     <light name="below" pos="0 -1 -2.5" dir="0 0.3 1" directional="true" diffuse="0.6 0.6 0.6" />
+    <site name="friction0" pos="100 0 0.465" size="0.002" group="4" />
+    <site name="friction1" pos="100.07 0 0.465" size="0.002" group="4" />
+    <site name="friction2" pos="100.14 0 0.465" size="0.002" group="4" />
+    <site name="friction3" pos="100.21 0 0.465" size="0.002" group="4" />
+    <site name="friction4" pos="100.28 0 0.465" size="0.002" group="4" />
     <body name="anchor0" mocap="true" pos="100 0 0.465">
       <site name="anchor0" size="0.002" group="4" />
     </body>
@@ -228,6 +233,26 @@
       <site site="seg4" />
       <site site="hold4" />
     </spatial>
+    <spatial name="friction0" group="4" frictionloss="0" solreffriction="0.001 1">
+      <site site="seg0" />
+      <site site="friction0" />
+    </spatial>
+    <spatial name="friction1" group="4" frictionloss="0" solreffriction="0.001 1">
+      <site site="seg1" />
+      <site site="friction1" />
+    </spatial>
+    <spatial name="friction2" group="4" frictionloss="0" solreffriction="0.001 1">
+      <site site="seg2" />
+      <site site="friction2" />
+    </spatial>
+    <spatial name="friction3" group="4" frictionloss="0" solreffriction="0.001 1">
+      <site site="seg3" />
+      <site site="friction3" />
+    </spatial>
+    <spatial name="friction4" group="4" frictionloss="0" solreffriction="0.001 1">
+      <site site="seg4" />
+      <site site="friction4" />
+    </spatial>
     <spatial name="grip0" group="4" width="0.0005">
       <site site="seg0" />
       <site site="anchor0" />
@@ -287,5 +312,10 @@
     <framelinacc name="acceleration2" objtype="site" objname="seg2" />
     <framelinacc name="acceleration3" objtype="site" objname="seg3" />
     <framelinacc name="acceleration4" objtype="site" objname="seg4" />
+    <contact name="normal0" geom1="seg0_contact" data="force" reduce="netforce" />
+    <contact name="normal1" geom1="seg1_contact" data="force" reduce="netforce" />
+    <contact name="normal2" geom1="seg2_contact" data="force" reduce="netforce" />
+    <contact name="normal3" geom1="seg3_contact" data="force" reduce="netforce" />
+    <contact name="normal4" geom1="seg4_contact" data="force" reduce="netforce" />
   </sensor>
 </mujoco>

@@ -15,10 +15,10 @@
       <geom contype="0" conaffinity="0" group="0" mass="0" />
     </default>
     <default class="segment_contact">
-      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="3" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
+      <geom type="sphere" size="0.0001" contype="1" conaffinity="0" condim="1" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="1 0 0 1" mass="0" />
     </default>
     <default class="substrate_contact">
-      <geom contype="0" conaffinity="1" condim="3" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
+      <geom contype="0" conaffinity="1" condim="1" friction="0.1 0 0" solref="0.005 1" solimp="0.99 0.99 0.001 0.5 2" group="3" rgba="0.9 0.6 0.3 0.3" />
     </default>
     <default class="bend">
       <joint type="hinge" stiffness="0.007" damping="0.007" springref="0" limited="true" range="-2.5 2.5" solreflimit="0.005 1" solimplimit="0.99 0.99 0.001 0.5 2" />
@@ -137,6 +137,86 @@
     <geom name="mark86" class="visual" type="box" pos="21 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
     <geom name="mark87" class="visual" type="box" pos="21.5 0 0.0005" size="0.003 0.3 0.0005" material="mark" />
     <geom name="mark88" class="visual" type="box" pos="22 0 0.0005" size="0.006 0.3 0.0005" material="mark" />
+    <site name="friction0" pos="100 0 0.035" size="0.002" group="4" />
+    <site name="friction1" pos="100.07 0 0.035" size="0.002" group="4" />
+    <site name="friction2" pos="100.14 0 0.035" size="0.002" group="4" />
+    <site name="friction3" pos="100.21 0 0.035" size="0.002" group="4" />
+    <site name="friction4" pos="100.28 0 0.035" size="0.002" group="4" />
+    <site name="friction5" pos="100.35 0 0.035" size="0.002" group="4" />
+    <site name="friction6" pos="100.42 0 0.035" size="0.002" group="4" />
+    <site name="friction7" pos="100.49 0 0.035" size="0.002" group="4" />
+    <site name="friction8" pos="100.56 0 0.035" size="0.002" group="4" />
+    <site name="friction9" pos="100.63 0 0.035" size="0.002" group="4" />
+    <site name="friction10" pos="100.7 0 0.035" size="0.002" group="4" />
+    <site name="friction11" pos="100.77 0 0.035" size="0.002" group="4" />
+    <site name="friction12" pos="100.84 0 0.035" size="0.002" group="4" />
+    <site name="friction13" pos="100.91 0 0.035" size="0.002" group="4" />
+    <site name="friction14" pos="100.98 0 0.035" size="0.002" group="4" />
+    <site name="friction15" pos="101.05 0 0.035" size="0.002" group="4" />
+    <site name="friction16" pos="101.12 0 0.035" size="0.002" group="4" />
+    <site name="friction17" pos="101.19 0 0.035" size="0.002" group="4" />
+    <site name="friction18" pos="101.26 0 0.035" size="0.002" group="4" />
+    <site name="friction19" pos="101.33 0 0.035" size="0.002" group="4" />
+    <site name="friction20" pos="101.4 0 0.035" size="0.002" group="4" />
+    <site name="friction21" pos="101.47 0 0.035" size="0.002" group="4" />
+    <site name="friction22" pos="101.54 0 0.035" size="0.002" group="4" />
+    <site name="friction23" pos="101.61 0 0.035" size="0.002" group="4" />
+    <site name="friction24" pos="101.68 0 0.035" size="0.002" group="4" />
+    <site name="friction25" pos="101.75 0 0.035" size="0.002" group="4" />
+    <site name="friction26" pos="101.82 0 0.035" size="0.002" group="4" />
+    <site name="friction27" pos="101.89 0 0.035" size="0.002" group="4" />
+    <site name="friction28" pos="101.96 0 0.035" size="0.002" group="4" />
+    <site name="friction29" pos="102.03 0 0.035" size="0.002" group="4" />
+    <site name="friction30" pos="102.1 0 0.035" size="0.002" group="4" />
+    <site name="friction31" pos="102.17 0 0.035" size="0.002" group="4" />
+    <site name="friction32" pos="102.24 0 0.035" size="0.002" group="4" />
+    <site name="friction33" pos="102.31 0 0.035" size="0.002" group="4" />
+    <site name="friction34" pos="102.38 0 0.035" size="0.002" group="4" />
+    <site name="friction35" pos="102.45 0 0.035" size="0.002" group="4" />
+    <site name="friction36" pos="102.52 0 0.035" size="0.002" group="4" />
+    <site name="friction37" pos="102.59 0 0.035" size="0.002" group="4" />
+    <site name="friction38" pos="102.66 0 0.035" size="0.002" group="4" />
+    <site name="friction39" pos="102.73 0 0.035" size="0.002" group="4" />
+    <site name="friction40" pos="102.8 0 0.035" size="0.002" group="4" />
+    <site name="friction41" pos="102.87 0 0.035" size="0.002" group="4" />
+    <site name="friction42" pos="102.94 0 0.035" size="0.002" group="4" />
+    <site name="friction43" pos="103.01 0 0.035" size="0.002" group="4" />
+    <site name="friction44" pos="103.08 0 0.035" size="0.002" group="4" />
+    <site name="friction45" pos="103.15 0 0.035" size="0.002" group="4" />
+    <site name="friction46" pos="103.22 0 0.035" size="0.002" group="4" />
+    <site name="friction47" pos="103.29 0 0.035" size="0.002" group="4" />
+    <site name="friction48" pos="103.36 0 0.035" size="0.002" group="4" />
+    <site name="friction49" pos="103.43 0 0.035" size="0.002" group="4" />
+    <site name="friction50" pos="103.5 0 0.035" size="0.002" group="4" />
+    <site name="friction51" pos="103.57 0 0.035" size="0.002" group="4" />
+    <site name="friction52" pos="103.64 0 0.035" size="0.002" group="4" />
+    <site name="friction53" pos="103.71 0 0.035" size="0.002" group="4" />
+    <site name="friction54" pos="103.78 0 0.035" size="0.002" group="4" />
+    <site name="friction55" pos="103.85 0 0.035" size="0.002" group="4" />
+    <site name="friction56" pos="103.92 0 0.035" size="0.002" group="4" />
+    <site name="friction57" pos="103.99 0 0.035" size="0.002" group="4" />
+    <site name="friction58" pos="104.06 0 0.035" size="0.002" group="4" />
+    <site name="friction59" pos="104.13 0 0.035" size="0.002" group="4" />
+    <site name="friction60" pos="104.2 0 0.035" size="0.002" group="4" />
+    <site name="friction61" pos="104.27 0 0.035" size="0.002" group="4" />
+    <site name="friction62" pos="104.34 0 0.035" size="0.002" group="4" />
+    <site name="friction63" pos="104.41 0 0.035" size="0.002" group="4" />
+    <site name="friction64" pos="104.48 0 0.035" size="0.002" group="4" />
+    <site name="friction65" pos="104.55 0 0.035" size="0.002" group="4" />
+    <site name="friction66" pos="104.62 0 0.035" size="0.002" group="4" />
+    <site name="friction67" pos="104.69 0 0.035" size="0.002" group="4" />
+    <site name="friction68" pos="104.76 0 0.035" size="0.002" group="4" />
+    <site name="friction69" pos="104.83 0 0.035" size="0.002" group="4" />
+    <site name="friction70" pos="104.9 0 0.035" size="0.002" group="4" />
+    <site name="friction71" pos="104.97 0 0.035" size="0.002" group="4" />
+    <site name="friction72" pos="105.04 0 0.035" size="0.002" group="4" />
+    <site name="friction73" pos="105.11 0 0.035" size="0.002" group="4" />
+    <site name="friction74" pos="105.18 0 0.035" size="0.002" group="4" />
+    <site name="friction75" pos="105.25 0 0.035" size="0.002" group="4" />
+    <site name="friction76" pos="105.32 0 0.035" size="0.002" group="4" />
+    <site name="friction77" pos="105.39 0 0.035" size="0.002" group="4" />
+    <site name="friction78" pos="105.46 0 0.035" size="0.002" group="4" />
+    <site name="friction79" pos="105.53 0 0.035" size="0.002" group="4" />
     <body name="anchor0" mocap="true" pos="100 0 0.035">
       <site name="anchor0" size="0.002" group="4" />
     </body>
@@ -1660,6 +1740,326 @@
       <site site="seg79" />
       <site site="hold79" />
     </spatial>
+    <spatial name="friction0" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg0" />
+      <site site="friction0" />
+    </spatial>
+    <spatial name="friction1" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg1" />
+      <site site="friction1" />
+    </spatial>
+    <spatial name="friction2" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg2" />
+      <site site="friction2" />
+    </spatial>
+    <spatial name="friction3" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg3" />
+      <site site="friction3" />
+    </spatial>
+    <spatial name="friction4" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg4" />
+      <site site="friction4" />
+    </spatial>
+    <spatial name="friction5" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg5" />
+      <site site="friction5" />
+    </spatial>
+    <spatial name="friction6" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg6" />
+      <site site="friction6" />
+    </spatial>
+    <spatial name="friction7" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg7" />
+      <site site="friction7" />
+    </spatial>
+    <spatial name="friction8" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg8" />
+      <site site="friction8" />
+    </spatial>
+    <spatial name="friction9" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg9" />
+      <site site="friction9" />
+    </spatial>
+    <spatial name="friction10" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg10" />
+      <site site="friction10" />
+    </spatial>
+    <spatial name="friction11" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg11" />
+      <site site="friction11" />
+    </spatial>
+    <spatial name="friction12" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg12" />
+      <site site="friction12" />
+    </spatial>
+    <spatial name="friction13" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg13" />
+      <site site="friction13" />
+    </spatial>
+    <spatial name="friction14" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg14" />
+      <site site="friction14" />
+    </spatial>
+    <spatial name="friction15" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg15" />
+      <site site="friction15" />
+    </spatial>
+    <spatial name="friction16" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg16" />
+      <site site="friction16" />
+    </spatial>
+    <spatial name="friction17" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg17" />
+      <site site="friction17" />
+    </spatial>
+    <spatial name="friction18" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg18" />
+      <site site="friction18" />
+    </spatial>
+    <spatial name="friction19" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg19" />
+      <site site="friction19" />
+    </spatial>
+    <spatial name="friction20" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg20" />
+      <site site="friction20" />
+    </spatial>
+    <spatial name="friction21" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg21" />
+      <site site="friction21" />
+    </spatial>
+    <spatial name="friction22" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg22" />
+      <site site="friction22" />
+    </spatial>
+    <spatial name="friction23" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg23" />
+      <site site="friction23" />
+    </spatial>
+    <spatial name="friction24" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg24" />
+      <site site="friction24" />
+    </spatial>
+    <spatial name="friction25" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg25" />
+      <site site="friction25" />
+    </spatial>
+    <spatial name="friction26" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg26" />
+      <site site="friction26" />
+    </spatial>
+    <spatial name="friction27" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg27" />
+      <site site="friction27" />
+    </spatial>
+    <spatial name="friction28" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg28" />
+      <site site="friction28" />
+    </spatial>
+    <spatial name="friction29" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg29" />
+      <site site="friction29" />
+    </spatial>
+    <spatial name="friction30" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg30" />
+      <site site="friction30" />
+    </spatial>
+    <spatial name="friction31" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg31" />
+      <site site="friction31" />
+    </spatial>
+    <spatial name="friction32" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg32" />
+      <site site="friction32" />
+    </spatial>
+    <spatial name="friction33" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg33" />
+      <site site="friction33" />
+    </spatial>
+    <spatial name="friction34" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg34" />
+      <site site="friction34" />
+    </spatial>
+    <spatial name="friction35" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg35" />
+      <site site="friction35" />
+    </spatial>
+    <spatial name="friction36" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg36" />
+      <site site="friction36" />
+    </spatial>
+    <spatial name="friction37" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg37" />
+      <site site="friction37" />
+    </spatial>
+    <spatial name="friction38" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg38" />
+      <site site="friction38" />
+    </spatial>
+    <spatial name="friction39" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg39" />
+      <site site="friction39" />
+    </spatial>
+    <spatial name="friction40" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg40" />
+      <site site="friction40" />
+    </spatial>
+    <spatial name="friction41" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg41" />
+      <site site="friction41" />
+    </spatial>
+    <spatial name="friction42" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg42" />
+      <site site="friction42" />
+    </spatial>
+    <spatial name="friction43" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg43" />
+      <site site="friction43" />
+    </spatial>
+    <spatial name="friction44" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg44" />
+      <site site="friction44" />
+    </spatial>
+    <spatial name="friction45" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg45" />
+      <site site="friction45" />
+    </spatial>
+    <spatial name="friction46" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg46" />
+      <site site="friction46" />
+    </spatial>
+    <spatial name="friction47" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg47" />
+      <site site="friction47" />
+    </spatial>
+    <spatial name="friction48" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg48" />
+      <site site="friction48" />
+    </spatial>
+    <spatial name="friction49" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg49" />
+      <site site="friction49" />
+    </spatial>
+    <spatial name="friction50" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg50" />
+      <site site="friction50" />
+    </spatial>
+    <spatial name="friction51" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg51" />
+      <site site="friction51" />
+    </spatial>
+    <spatial name="friction52" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg52" />
+      <site site="friction52" />
+    </spatial>
+    <spatial name="friction53" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg53" />
+      <site site="friction53" />
+    </spatial>
+    <spatial name="friction54" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg54" />
+      <site site="friction54" />
+    </spatial>
+    <spatial name="friction55" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg55" />
+      <site site="friction55" />
+    </spatial>
+    <spatial name="friction56" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg56" />
+      <site site="friction56" />
+    </spatial>
+    <spatial name="friction57" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg57" />
+      <site site="friction57" />
+    </spatial>
+    <spatial name="friction58" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg58" />
+      <site site="friction58" />
+    </spatial>
+    <spatial name="friction59" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg59" />
+      <site site="friction59" />
+    </spatial>
+    <spatial name="friction60" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg60" />
+      <site site="friction60" />
+    </spatial>
+    <spatial name="friction61" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg61" />
+      <site site="friction61" />
+    </spatial>
+    <spatial name="friction62" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg62" />
+      <site site="friction62" />
+    </spatial>
+    <spatial name="friction63" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg63" />
+      <site site="friction63" />
+    </spatial>
+    <spatial name="friction64" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg64" />
+      <site site="friction64" />
+    </spatial>
+    <spatial name="friction65" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg65" />
+      <site site="friction65" />
+    </spatial>
+    <spatial name="friction66" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg66" />
+      <site site="friction66" />
+    </spatial>
+    <spatial name="friction67" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg67" />
+      <site site="friction67" />
+    </spatial>
+    <spatial name="friction68" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg68" />
+      <site site="friction68" />
+    </spatial>
+    <spatial name="friction69" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg69" />
+      <site site="friction69" />
+    </spatial>
+    <spatial name="friction70" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg70" />
+      <site site="friction70" />
+    </spatial>
+    <spatial name="friction71" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg71" />
+      <site site="friction71" />
+    </spatial>
+    <spatial name="friction72" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg72" />
+      <site site="friction72" />
+    </spatial>
+    <spatial name="friction73" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg73" />
+      <site site="friction73" />
+    </spatial>
+    <spatial name="friction74" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg74" />
+      <site site="friction74" />
+    </spatial>
+    <spatial name="friction75" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg75" />
+      <site site="friction75" />
+    </spatial>
+    <spatial name="friction76" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg76" />
+      <site site="friction76" />
+    </spatial>
+    <spatial name="friction77" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg77" />
+      <site site="friction77" />
+    </spatial>
+    <spatial name="friction78" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg78" />
+      <site site="friction78" />
+    </spatial>
+    <spatial name="friction79" group="4" frictionloss="0" solreffriction="0.005 1">
+      <site site="seg79" />
+      <site site="friction79" />
+    </spatial>
     <spatial name="grip0" group="4" width="0.0005">
       <site site="seg0" />
       <site site="anchor0" />
@@ -2544,5 +2944,85 @@
     <framelinacc name="acceleration77" objtype="site" objname="seg77" />
     <framelinacc name="acceleration78" objtype="site" objname="seg78" />
     <framelinacc name="acceleration79" objtype="site" objname="seg79" />
+    <contact name="normal0" geom1="seg0_contact" data="force" reduce="netforce" />
+    <contact name="normal1" geom1="seg1_contact" data="force" reduce="netforce" />
+    <contact name="normal2" geom1="seg2_contact" data="force" reduce="netforce" />
+    <contact name="normal3" geom1="seg3_contact" data="force" reduce="netforce" />
+    <contact name="normal4" geom1="seg4_contact" data="force" reduce="netforce" />
+    <contact name="normal5" geom1="seg5_contact" data="force" reduce="netforce" />
+    <contact name="normal6" geom1="seg6_contact" data="force" reduce="netforce" />
+    <contact name="normal7" geom1="seg7_contact" data="force" reduce="netforce" />
+    <contact name="normal8" geom1="seg8_contact" data="force" reduce="netforce" />
+    <contact name="normal9" geom1="seg9_contact" data="force" reduce="netforce" />
+    <contact name="normal10" geom1="seg10_contact" data="force" reduce="netforce" />
+    <contact name="normal11" geom1="seg11_contact" data="force" reduce="netforce" />
+    <contact name="normal12" geom1="seg12_contact" data="force" reduce="netforce" />
+    <contact name="normal13" geom1="seg13_contact" data="force" reduce="netforce" />
+    <contact name="normal14" geom1="seg14_contact" data="force" reduce="netforce" />
+    <contact name="normal15" geom1="seg15_contact" data="force" reduce="netforce" />
+    <contact name="normal16" geom1="seg16_contact" data="force" reduce="netforce" />
+    <contact name="normal17" geom1="seg17_contact" data="force" reduce="netforce" />
+    <contact name="normal18" geom1="seg18_contact" data="force" reduce="netforce" />
+    <contact name="normal19" geom1="seg19_contact" data="force" reduce="netforce" />
+    <contact name="normal20" geom1="seg20_contact" data="force" reduce="netforce" />
+    <contact name="normal21" geom1="seg21_contact" data="force" reduce="netforce" />
+    <contact name="normal22" geom1="seg22_contact" data="force" reduce="netforce" />
+    <contact name="normal23" geom1="seg23_contact" data="force" reduce="netforce" />
+    <contact name="normal24" geom1="seg24_contact" data="force" reduce="netforce" />
+    <contact name="normal25" geom1="seg25_contact" data="force" reduce="netforce" />
+    <contact name="normal26" geom1="seg26_contact" data="force" reduce="netforce" />
+    <contact name="normal27" geom1="seg27_contact" data="force" reduce="netforce" />
+    <contact name="normal28" geom1="seg28_contact" data="force" reduce="netforce" />
+    <contact name="normal29" geom1="seg29_contact" data="force" reduce="netforce" />
+    <contact name="normal30" geom1="seg30_contact" data="force" reduce="netforce" />
+    <contact name="normal31" geom1="seg31_contact" data="force" reduce="netforce" />
+    <contact name="normal32" geom1="seg32_contact" data="force" reduce="netforce" />
+    <contact name="normal33" geom1="seg33_contact" data="force" reduce="netforce" />
+    <contact name="normal34" geom1="seg34_contact" data="force" reduce="netforce" />
+    <contact name="normal35" geom1="seg35_contact" data="force" reduce="netforce" />
+    <contact name="normal36" geom1="seg36_contact" data="force" reduce="netforce" />
+    <contact name="normal37" geom1="seg37_contact" data="force" reduce="netforce" />
+    <contact name="normal38" geom1="seg38_contact" data="force" reduce="netforce" />
+    <contact name="normal39" geom1="seg39_contact" data="force" reduce="netforce" />
+    <contact name="normal40" geom1="seg40_contact" data="force" reduce="netforce" />
+    <contact name="normal41" geom1="seg41_contact" data="force" reduce="netforce" />
+    <contact name="normal42" geom1="seg42_contact" data="force" reduce="netforce" />
+    <contact name="normal43" geom1="seg43_contact" data="force" reduce="netforce" />
+    <contact name="normal44" geom1="seg44_contact" data="force" reduce="netforce" />
+    <contact name="normal45" geom1="seg45_contact" data="force" reduce="netforce" />
+    <contact name="normal46" geom1="seg46_contact" data="force" reduce="netforce" />
+    <contact name="normal47" geom1="seg47_contact" data="force" reduce="netforce" />
+    <contact name="normal48" geom1="seg48_contact" data="force" reduce="netforce" />
+    <contact name="normal49" geom1="seg49_contact" data="force" reduce="netforce" />
+    <contact name="normal50" geom1="seg50_contact" data="force" reduce="netforce" />
+    <contact name="normal51" geom1="seg51_contact" data="force" reduce="netforce" />
+    <contact name="normal52" geom1="seg52_contact" data="force" reduce="netforce" />
+    <contact name="normal53" geom1="seg53_contact" data="force" reduce="netforce" />
+    <contact name="normal54" geom1="seg54_contact" data="force" reduce="netforce" />
+    <contact name="normal55" geom1="seg55_contact" data="force" reduce="netforce" />
+    <contact name="normal56" geom1="seg56_contact" data="force" reduce="netforce" />
+    <contact name="normal57" geom1="seg57_contact" data="force" reduce="netforce" />
+    <contact name="normal58" geom1="seg58_contact" data="force" reduce="netforce" />
+    <contact name="normal59" geom1="seg59_contact" data="force" reduce="netforce" />
+    <contact name="normal60" geom1="seg60_contact" data="force" reduce="netforce" />
+    <contact name="normal61" geom1="seg61_contact" data="force" reduce="netforce" />
+    <contact name="normal62" geom1="seg62_contact" data="force" reduce="netforce" />
+    <contact name="normal63" geom1="seg63_contact" data="force" reduce="netforce" />
+    <contact name="normal64" geom1="seg64_contact" data="force" reduce="netforce" />
+    <contact name="normal65" geom1="seg65_contact" data="force" reduce="netforce" />
+    <contact name="normal66" geom1="seg66_contact" data="force" reduce="netforce" />
+    <contact name="normal67" geom1="seg67_contact" data="force" reduce="netforce" />
+    <contact name="normal68" geom1="seg68_contact" data="force" reduce="netforce" />
+    <contact name="normal69" geom1="seg69_contact" data="force" reduce="netforce" />
+    <contact name="normal70" geom1="seg70_contact" data="force" reduce="netforce" />
+    <contact name="normal71" geom1="seg71_contact" data="force" reduce="netforce" />
+    <contact name="normal72" geom1="seg72_contact" data="force" reduce="netforce" />
+    <contact name="normal73" geom1="seg73_contact" data="force" reduce="netforce" />
+    <contact name="normal74" geom1="seg74_contact" data="force" reduce="netforce" />
+    <contact name="normal75" geom1="seg75_contact" data="force" reduce="netforce" />
+    <contact name="normal76" geom1="seg76_contact" data="force" reduce="netforce" />
+    <contact name="normal77" geom1="seg77_contact" data="force" reduce="netforce" />
+    <contact name="normal78" geom1="seg78_contact" data="force" reduce="netforce" />
+    <contact name="normal79" geom1="seg79_contact" data="force" reduce="netforce" />
   </sensor>
 </mujoco>

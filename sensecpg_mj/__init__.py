@@ -42,7 +42,7 @@ def _headless_rendering() -> None:
 
 _headless_rendering()
 
-__version__ = "0.2.6"
+__version__ = "0.2.7"
 
 PHYSICS_VERSION = "0.2.0"
 """The first version whose physics and sensors today's code runs (CHANGELOG.md). A run

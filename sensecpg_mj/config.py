@@ -441,28 +441,29 @@ class SimOptions:
     one resting with little load can read a few micrometres above its resting height. At 0
     such a segment missed the grip the paper's gave it, and Table 1's lag-1.0 wave went
     8.6 % further than the reference's; at 20 um the two agree within 0.4 %."""
-    ts_lever: Literal["paper", "link"] = "link"
-    """The lever arm of the TS and RTTS forces. "link" (the default): the MuJoCo hinges
-    alone, T / L through each link's actual length. "paper": F = T / (2 r_seg) on each
-    neighbour, as the paper and the authors' simulator apply them, by adding to the hinges'
-    torque the difference from their own T / L once per control step (`sensecpg_mj.lever`).
-    The two part as links shorten: a head pushed against the step's face shortens its link
-    to 66 mm, and under "link" it is pressed on the ground with half the paper's force and
-    rides up the face on the step's default wave. "paper" gives MuJoCo the reference's
-    forces to rounding and passes that wave, but not yet the closed-loop gate's ground and
-    ceiling rows, so it is not the default (docs/DECISIONS.md, "The paper's lever arm")."""
-    coulomb: Literal["contact", "tendon"] = "contact"
+    ts_lever: Literal["paper", "link"] = "paper"
+    """The lever arm of the TS and RTTS forces. "paper" (the default since 0.2.7): F = T / (2 r_seg)
+    on each neighbour, as the paper and the authors' simulator apply them, by adding to the
+    hinges' torque the difference from their own T / L once per control step
+    (`sensecpg_mj.lever`). "link" (the default until 0.2.6, the ablation): the MuJoCo hinges alone,
+    T / L through each link's actual length. The two part as links shorten: a head pushed
+    against the step's face shortens its link to 66 mm, and under "link" it is pressed on the
+    ground with half the paper's force and rides up the face on the step's default wave.
+    "paper" gives MuJoCo the reference's forces to rounding (docs/DECISIONS.md, "The paper's
+    lever arm")."""
+    coulomb: Literal["contact", "tendon"] = "tendon"
     """Where the substrate's Coulomb friction (eta_dynamic sliding, eta_static at rest) acts.
-    "contact" (the default): MuJoCo's contact friction. MuJoCo's contact is the convex soft
-    model, in which a contact may push its bodies apart while it slides, so a segment pressed
-    on the substrate and sliding fast hops off it, which the paper's contact does not allow:
-    the closed-loop gate's ground row parts on it under the paper's lever
-    (docs/DECISIONS.md, "The ground row's cause"). "tendon": the segment-substrate contacts
-    are frictionless (condim 1), and each segment has a horizontal tendon whose dry friction
-    (MuJoCo's frictionloss, a constraint that holds the segment up to a limit and slides at
-    it) is set each control step to eta N for a free segment on the substrate, N the z force
-    of its contact then and eta eta_static if it is at rest, eta_dynamic if it slides
-    (`sensecpg_mj.cpg`). A batch sets it per copy (`mujoco.batch.Batch.expand`)."""
+    "tendon" (the default since 0.2.7): the segment-substrate contacts are frictionless (condim 1),
+    and each segment has a horizontal tendon whose dry friction (MuJoCo's frictionloss, a
+    constraint that holds the segment up to a limit and slides at it) is set each control
+    step to eta N for a free segment on the substrate, N the z force of its contact then and
+    eta eta_static if it is at rest, eta_dynamic if it slides (`sensecpg_mj.cpg`). A batch
+    sets it per copy (`mujoco.batch.Batch.expand`). "contact" (the default until 0.2.6, the
+    ablation): MuJoCo's contact friction. MuJoCo's contact is the convex soft model, in which
+    a contact may push its bodies apart while it slides, so a segment pressed on the
+    substrate and sliding fast hops off it, which the paper's contact does not allow: the
+    closed-loop gate's ground row parts on it under the paper's lever (docs/DECISIONS.md,
+    "The ground row's cause")."""
     contact_timeconst: float | None = None
     """solref[0] of the segment-substrate contacts, s. None picks
     `default_contact_timeconst(body, timestep)`."""
@@ -529,18 +530,20 @@ MANY_SEGMENTS = 40
 def default_timestep(body: BodyConfig) -> float:
     """The physics timestep used when SimOptions.timestep is None, by RTTS stiffness.
 
-    1 ms up to k_RTTS = 1 (Table 1's 0.07, the default body, condition A's 0.049, condition
-    B's 0.21 and the ground/ceiling body's 0.35, under the force reading), and 2.5 ms for
-    the soft body (k_RTTS <= 0.1) with `MANY_SEGMENTS` segments or more (40 and 80); 0.5 ms
-    above k_RTTS = 1 (the torque ablation's B and ground bodies, 3 and 5). The contacts
-    take two timesteps (`default_contact_timeconst`), so the timestep sets how hard they
-    are: the 5-segment bodies' 1 ms, with 2 ms contacts, is what the closed-loop gate needs
-    (docs/DECISIONS.md, "The timestep"). Stability over 100 s with random feedback (no copy
-    diverges, none passes through the substrate): `python -m sensecpg_mj.stability`.
+    0.5 ms for every body below `MANY_SEGMENTS` segments (Table 1's, conditions A and B,
+    the ground/ceiling body, under either k_RTTS reading), and 2.5 ms for the soft body
+    (k_RTTS <= 0.1) with `MANY_SEGMENTS` segments or more (40 and 80); 0.5 ms for a stiff
+    body at any length. The contacts and the grippers' z hold take two timesteps
+    (`default_contact_timeconst`), so the timestep sets how hard they are: the ceiling's
+    gripper tensions are the give of the soft contact and hold under load, and at 1 ms they
+    fail the closed-loop gate's ceiling row, at 0.5 ms they pass it (docs/DECISIONS.md,
+    "The timestep"; `python train/ceiling_row_study.py`). 0.2.5 took 1 ms up to k_RTTS = 1.
+    Stability over 100 s with random feedback (no copy diverges, none passes through the
+    substrate): `python -m sensecpg_mj.stability`.
     """
     if body.k_rtts <= 0.1 and body.n_segments >= MANY_SEGMENTS:
         return 0.0025
-    return 0.001 if body.k_rtts <= 1.0 else 0.0005
+    return 0.0005
 
 
 def default_contact_timeconst(body: BodyConfig, timestep: float) -> float:

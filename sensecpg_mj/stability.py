@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from sensecpg_mj import config as config_lib
 from sensecpg_mj import waves
 from sensecpg_mj import model as model_lib
 from sensecpg_mj.engine import Engine
@@ -96,18 +97,26 @@ def check(
     }
 
 
-def accuracy(task: str, timesteps, *, seconds: float = 10.0, threads: int = 2, n_segments: int | None = None) -> dict:
+def accuracy(
+    task: str,
+    timesteps,
+    *,
+    seconds: float = 10.0,
+    threads: int = 2,
+    n_segments: int | None = None,
+    sim: dict | None = None,
+) -> dict:
     """Displacement of the four waves at each timestep, and the relative error against
     the finest timestep (the error is divided by max(|reference|, 5 cm)), with the
-    body's default contacts throughout."""
+    body's default contacts throughout. `sim` overrides other SimOptions."""
     timesteps = sorted(timesteps, reverse=True)
     # the contacts stay the body's default (at its default timestep) at every timestep, so
     # the error is the integrator's alone
-    tc = task_spec(task, n_segments=n_segments).config.contact_timeconst
+    tc = task_spec(task, n_segments=n_segments, sim=sim).config.contact_timeconst
     out = {}
     for dt in timesteps:
-        sim = {"timestep": dt, "contact_timeconst": tc}
-        spec = task_spec(task, time_limit=seconds, sim=sim, n_segments=n_segments)
+        sim_dt = {**(sim or {}), "timestep": dt, "contact_timeconst": tc}
+        spec = task_spec(task, time_limit=seconds, sim=sim_dt, n_segments=n_segments)
         phases = np.stack([waves.travelling_wave(spec.config.body, lag=lag) for lag in WAVE_LAGS])
         r = Engine(spec, len(WAVE_LAGS), threads=threads).run(np.zeros(spec.action_size), phases=phases)
         out[dt] = r.returns
@@ -158,6 +167,13 @@ def _parser() -> argparse.ArgumentParser:
         help="the contacts' solref time constant, s (default: the body's, config.default_contact_timeconst)",
     )
     parser.add_argument(
+        "--sim",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change one of MuJoCo's SimOptions from today's, e.g. ts_lever=link (0.2.6's lever); repeat for more",
+    )
+    parser.add_argument(
         "--accuracy",
         action="store_true",
         help="measure accuracy against the finest timestep instead (default timesteps 0.002,0.001,0.0005,0.00025)",
@@ -176,6 +192,11 @@ def main(argv: list[str] | None = None) -> int:
         unknown = [b for b in bodies if b not in BODIES]
         if unknown:
             raise ValueError(f"unknown bodies {unknown}; choose from {list(BODIES)}")
+        args.sim = config_lib.parse_assignments(config_lib.SimOptions, args.sim, "--sim")
+        if "timestep" in args.sim:
+            raise ValueError("--sim timestep=...: give the candidate timesteps with --timesteps")
+        if args.contact_timeconst is not None:
+            args.sim["contact_timeconst"] = args.contact_timeconst
     except ValueError as e:
         parser.error(str(e))
     if args.accuracy:
@@ -191,7 +212,7 @@ def _main_accuracy(args, bodies: list[str], timesteps: list[float]) -> int:
         f"  | relative error"
     )
     for name in bodies:
-        acc = accuracy(BODIES[name], timesteps, threads=args.threads, n_segments=args.segments)
+        acc = accuracy(BODIES[name], timesteps, threads=args.threads, n_segments=args.segments, sim=args.sim)
         acc["body"] = name
         out.append(acc)
         for row in acc["rows"]:
@@ -218,7 +239,7 @@ def _main_stability(parser, args, bodies: list[str], timesteps: list[float]) -> 
                     n_random=args.random,
                     seed=args.seed,
                     threads=args.threads,
-                    sim=None if args.contact_timeconst is None else {"contact_timeconst": args.contact_timeconst},
+                    sim=args.sim,
                 )
             except ValueError as e:
                 parser.error(str(e))

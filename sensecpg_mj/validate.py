@@ -505,7 +505,14 @@ in that step) and freezes a gripping segment's z at once; MuJoCo's soft contact 
 a few milliseconds, a few millimetres deep, and its hold then brings a segment that grips as
 it lands to its held height over a few tens of milliseconds, the z tensions of it and its
 gripping neighbours swinging by up to about 1 N meanwhile (docs/DECISIONS.md, "The
-gripper"). The largest |F_gz| inside those windows is reported (`onset_peak_F_gz`)."""
+gripper"). What a gripper passes inside those windows is compared as an impulse
+(`_largest_window_impulse`)."""
+
+ONSET_IMPULSE_FACTOR = 1.5
+"""Open-loop waves: the largest z impulse a gripper passes in one settling window
+(`_largest_window_impulse`) agrees within this factor either way. Measured 0.79 to 1.03 over
+the four `SENSOR_GAITS` at 0.5 and 1 ms and on 0.2.5's numerics, 27 to 89 with the hold
+fighting the contact (docs/DECISIONS.md, "The gripper's onset is compared as an impulse")."""
 
 SENSOR_BOUNDS = {"T_s": 0.1, "F_gx": 0.2, "F_gz": 0.3}
 """Open-loop waves, outside the settling windows: the largest RMS difference of a channel's
@@ -589,11 +596,29 @@ def _settling(events: np.ndarray, steps: int) -> np.ndarray:
     return out
 
 
+def _largest_window_impulse(f: np.ndarray, windows: np.ndarray, dt: float) -> float:
+    """The largest |sum of f dt| over one run of consecutive True steps of `windows` (T,), of
+    any channel of f (T, K), N s: the impulse a gripper passes while a touch-down or a grip
+    settles. Not the largest sample: there the reference's contact stops a landing segment
+    within one substep and MuJoCo's soft one over about a millisecond, so a force sampled
+    every control step catches that jerk, or not, by where the sample falls (the reference's
+    largest |F_gz| on Table 1's lag-0.5 wave is 1.90 N, one sample as a neighbour lands,
+    where MuJoCo's reads 0.36 N, and on condition A's the other way round). The momentum it
+    passes does not depend on how fast the contact stops it (docs/DECISIONS.md, "The
+    gripper's onset")."""
+    steps = np.flatnonzero(windows)
+    if not len(steps):
+        return 0.0
+    runs = np.split(steps, np.flatnonzero(np.diff(steps) > 1) + 1)
+    return float(max(np.abs(f[run].sum(axis=0)).max() for run in runs) * dt)
+
+
 def sensors(task: str, lag: float, seconds: float = 10.0, sim: dict | None = None) -> dict:
     """An open-loop wave in both models: each sensor channel's time series against the
     reference's (`SENSOR_BOUNDS`), outside the windows in which a new grip settles
-    (`SENSOR_SETTLE_STEPS`); `onset_peak` compares the largest |F_gz| inside them. `sim`
-    changes MuJoCo's numerics (a negative control)."""
+    (`SENSOR_SETTLE_STEPS`); `onset_impulse_F_gz` is the largest z impulse a gripper passes
+    in one of those windows (`_largest_window_impulse`), in each model. `sim` changes
+    MuJoCo's numerics (a negative control)."""
     spec = task_spec(task, time_limit=seconds, sim=sim)
     phases = waves.travelling_wave(spec.config.body, lag=lag)
     mj = Engine(spec, 1, threads=1).run(np.zeros(spec.action_size), phases=phases, record=True).record
@@ -621,9 +646,9 @@ def sensors(task: str, lag: float, seconds: float = 10.0, sim: dict | None = Non
             )
             worst[group] = max(worst.get(group, 0.0), rms)
     gz = _sensor_groups(names)["F_gz"]
-    peak = {
-        "mujoco": float(np.abs(a[settling][:, gz]).max()) if settling.any() else 0.0,
-        "reference": float(np.abs(b[settling][:, gz]).max()) if settling.any() else 0.0,
+    impulse = {
+        "mujoco": _largest_window_impulse(a[:, gz], settling, spec.config.sim.control_dt),
+        "reference": _largest_window_impulse(b[:, gz], settling, spec.config.sim.control_dt),
     }
     label = f"sensors {task} lag {lag}" + (" " + ",".join(f"{k}={v}" for k, v in sim.items()) if sim else "")
     return {
@@ -634,9 +659,13 @@ def sensors(task: str, lag: float, seconds: float = 10.0, sim: dict | None = Non
         "worst": worst,
         "channels": channels,
         "settling_fraction": float(settling.mean()),
-        "onset_peak_F_gz": peak,
-        "bound": f"per group {SENSOR_BOUNDS}, means within {SENSOR_MEAN_BOUND}",
-        "ok": all(c["ok"] for c in channels),
+        "onset_impulse_F_gz": impulse,
+        "bound": f"per group {SENSOR_BOUNDS}, means within {SENSOR_MEAN_BOUND}, "
+        f"onset impulses within a factor of {ONSET_IMPULSE_FACTOR}",
+        "ok": all(c["ok"] for c in channels)
+        and impulse["reference"] / ONSET_IMPULSE_FACTOR
+        <= impulse["mujoco"]
+        <= ONSET_IMPULSE_FACTOR * impulse["reference"],
     }
 
 
@@ -1030,6 +1059,9 @@ def _row(r: dict, log) -> None:
         extra = f"analytic {_fmt(r['analytic'])}"
     elif "worst" in r:
         extra = "worst per group " + ", ".join(f"{k} {v:.3f}" for k, v in r["worst"].items())
+        if "onset_impulse_F_gz" in r:
+            i = r["onset_impulse_F_gz"]
+            extra += f"; onset impulse F_gz {i['mujoco']:.4f} against {i['reference']:.4f} N s"
     elif "max_difference" in r:
         extra = f"max difference {r['max_difference']:.4f}"
     log(

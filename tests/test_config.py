@@ -156,7 +156,7 @@ def test_overrides_and_round_trip():
         CaterpillarConfig().with_overrides(body={"k_rts": 0.5})
     with pytest.raises(ValueError, match="k_seg"):
         CaterpillarConfig().with_overrides(body={"k_seg": -3})
-    assert dataclasses.is_dataclass(cfg) and CaterpillarConfig().n_substeps == 10
+    assert dataclasses.is_dataclass(cfg) and CaterpillarConfig().n_substeps == 20
 
 
 def test_key_value_assignments_take_the_fields_types_and_refuse_bad_items():
@@ -179,21 +179,20 @@ def test_key_value_assignments_take_the_fields_types_and_refuse_bad_items():
 
 def test_the_timestep_and_the_contacts_follow_the_rtts_stiffness():
     bodies = {name: CaterpillarConfig(body=config.variant(name)) for name in config.VARIANTS}
-    # the force reading's bodies: 1 ms up to k_RTTS = 1, all with contacts of two timesteps
-    assert all(c.timestep == 0.001 and c.contact_timeconst == 0.002 for c in bodies.values())
+    # every 5-segment body: 0.5 ms, with contacts of two timesteps (0.2.7; until 0.2.6 1 ms)
+    assert all(c.timestep == 0.0005 and c.contact_timeconst == 0.001 for c in bodies.values())
     # the soft body with 40 segments or more: 2.5 ms, 5 ms contacts (docs/DECISIONS.md, "The timestep")
     many = {n: CaterpillarConfig(body=BodyConfig(n_segments=n)) for n in (20, 39, 40, 80)}
-    assert {n: c.timestep for n, c in many.items()} == {20: 0.001, 39: 0.001, 40: 0.0025, 80: 0.0025}
+    assert {n: c.timestep for n, c in many.items()} == {20: 0.0005, 39: 0.0005, 40: 0.0025, 80: 0.0025}
     assert many[80].contact_timeconst == 0.005
     stiff40 = dataclasses.replace(config.condition_b(), n_segments=40)
-    assert CaterpillarConfig(body=stiff40).timestep == 0.001  # the stiff bodies keep theirs
-    # the torque reading's stiff bodies get 0.5 ms and the stiffest stable contact
+    assert CaterpillarConfig(body=stiff40).timestep == 0.0005  # the stiff bodies keep theirs
+    # the torque reading's bodies too, with the stiffest stable contact
     stiff = [
         CaterpillarConfig(body=config.variant(name, rtts_reading="torque"))
-        for name in ("condition_b", "ground_ceiling")
+        for name in ("condition_a", "condition_b", "ground_ceiling")
     ]
     assert all(c.timestep == 0.0005 and c.contact_timeconst == 2 * c.timestep for c in stiff)
-    assert CaterpillarConfig(body=config.variant("condition_a", rtts_reading="torque")).timestep == 0.001
     chosen = CaterpillarConfig(body=config.variant("condition_b"), sim=SimOptions(contact_timeconst=0.003))
     assert chosen.contact_timeconst == 0.003  # an explicit value wins
     with pytest.raises(ValueError, match="contact_timeconst"):

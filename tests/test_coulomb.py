@@ -58,9 +58,10 @@ def test_under_the_tendon_every_substrate_contact_is_frictionless(task):
     m = mujoco.MjModel.from_xml_string(spec.xml())
     colliding = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
     assert colliding and all(m.geom_condim[g] == 1 for g in colliding)
-    default = mujoco.MjModel.from_xml_string(task_spec(task).xml())
-    segment = default.geom(f"seg{spec.config.body.middle}_contact").id
-    assert default.geom_condim[segment] == 3  # "contact", the default: MuJoCo's friction
+    assert task_spec(task).config.sim.coulomb == "tendon"  # the default since 0.2.7
+    contact = mujoco.MjModel.from_xml_string(task_spec(task, sim={"coulomb": "contact"}).xml())
+    segment = contact.geom(f"seg{spec.config.body.middle}_contact").id
+    assert contact.geom_condim[segment] == 3  # "contact", the ablation: MuJoCo's friction
 
 
 FLAT = {**validate.NO_GRIP, "k_rtts": 0.0}

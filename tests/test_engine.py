@@ -85,15 +85,15 @@ def test_batched_policy_and_records(wave):
 
 def test_diverged_copies_are_marked_not_raised():
     # the ground body at a 10 ms timestep, far past its stability limit: random feedback
-    # blows it up, the open-loop wave (the last copy) does not
-    spec = suite.task_spec("ground", time_limit=3.0, sim={"timestep": 0.01})
+    # blows it up within 0.9 s, the open-loop wave (the last copy) lasts 1.5 s
+    spec = suite.task_spec("ground", time_limit=1.2, sim={"timestep": 0.01})
     fs = linear_policies(spec, 5, seed=0, scale=2.0) + [lambda obs: np.zeros(spec.action_size)]
     r = engine.Engine(spec, 6, threads=2).run(engine.per_copy(fs))
     assert r.diverged.any() and not r.diverged[-1]
     assert np.all(np.isnan(r.returns[r.diverged])) and np.all(np.isfinite(r.returns[~r.diverged]))
     i = int(np.flatnonzero(r.diverged)[0])
     with pytest.raises(suite.SimulationDiverged, match=rf"control step {r.diverged_at[i]} "):
-        single_env_trajectory("ground", 3.0, fs[i], sim={"timestep": 0.01})
+        single_env_trajectory("ground", 1.2, fs[i], sim={"timestep": 0.01})
 
 
 def test_fall_matches_the_environment():
@@ -137,9 +137,9 @@ def test_bad_arguments():
 
 
 def test_a_body_pushed_through_the_ground_is_a_divergence_in_engine_and_suite():
-    # 1e6 m/s^2 of gravity presses the segments through the soft contact (the body's weight
-    # is 10^5 times Table 1's); 1e5 sinks them 1 cm, less than r_seg, and is not flagged.
-    for g, through in ((1e5, False), (1e6, True)):
+    # 1e7 m/s^2 of gravity presses the segments through the soft contact (the body's weight
+    # is 10^6 times Table 1's); 1e6 sinks them 8 mm, less than r_seg, and is not flagged.
+    for g, through in ((1e6, False), (1e7, True)):
         spec = suite.task_spec("crawl", time_limit=0.5, body={"g": g})
         r = engine.Engine(spec, 2, threads=1).run(np.zeros(spec.action_size), record=True)
         z = r.record["positions"][..., 1]

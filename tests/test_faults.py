@@ -62,12 +62,12 @@ def test_a_diverged_evaluation_is_reported_in_valid_json(tmp_path):
 
 
 def test_a_physically_impossible_state_is_a_divergence_in_every_engine():
-    """Segments of 1e-9 kg are flung kilometres high: the engine, the single environment
+    """Segments of 1e-10 kg are flung kilometres high: the engine, the single environment
     and the reference model each stop them as diverged."""
-    spec = suite.task_spec("crawl", time_limit=2.0, body={"m_seg": 1e-9})
+    spec = suite.task_spec("crawl", time_limit=2.0, body={"m_seg": 1e-10})
     r = engine.Engine(spec, 2, threads=1).run(np.zeros((2, 16)))
     assert r.diverged.all() and np.isnan(r.returns).all()
-    env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 2.0, "body": {"m_seg": 1e-9}})
+    env = suite.load("caterpillar", "crawl", task_kwargs={"time_limit": 2.0, "body": {"m_seg": 1e-10}})
     env.reset()
     with pytest.raises(suite.SimulationDiverged, match="plausible"):
         for _ in range(200):

@@ -37,8 +37,9 @@ def test_mujoco_bends_with_the_papers_lever_at_any_state(task, n, seed):
 
 
 def test_the_hinges_alone_act_through_the_link_length():
-    """ts_lever "link" (the default): MuJoCo's hinges give T / L, the reference's lever="link"
-    to rounding and not the paper's; so the addition is what makes the difference."""
+    """ts_lever "link" (the ablation, the default until 0.2.6): MuJoCo's hinges give T / L,
+    the reference's lever="link" to rounding and not the paper's; so the addition is what
+    makes the difference."""
     for seed in range(5):
         q_link, q_paper = _forces_both("crawl", 5, "link", seed)
         _, q_ref_link = _forces_both("crawl", 5, "link", seed, ref_lever="link")
@@ -72,10 +73,10 @@ def test_the_engine_writes_the_addition_only_under_the_papers_lever():
 def test_ts_lever_is_checked_and_old_configs_keep_the_hinges():
     with pytest.raises(ValueError, match="ts_lever"):
         CaterpillarConfig.from_dict({"sim": {"ts_lever": "arm"}})
-    assert CaterpillarConfig().sim.ts_lever == "link"  # not yet the default (docs/DECISIONS.md)
+    assert CaterpillarConfig().sim.ts_lever == "paper"  # the default since 0.2.7 (docs/DECISIONS.md)
     saved = CaterpillarConfig().to_dict()
-    saved["sim"]["ts_lever"] = "paper"
-    assert CaterpillarConfig.from_dict(saved).sim.ts_lever == "paper"  # a saved choice is kept
+    saved["sim"]["ts_lever"] = "link"
+    assert CaterpillarConfig.from_dict(saved).sim.ts_lever == "link"  # a saved choice is kept
     del saved["sim"]["ts_lever"]
     assert CaterpillarConfig.from_dict(saved).sim.ts_lever == "link"  # as it ran, before 0.2.5
 

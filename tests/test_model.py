@@ -33,8 +33,10 @@ def test_committed_models_load_and_have_a_following_camera(fname):
     m = mujoco.MjModel.from_xml_path(str(MODELS / fname))
     n = model.STANDARD_MODELS[fname]().body.n_segments
     assert m.nq == m.nv == 2 * n  # the 2N degrees of freedom of N planar point masses
-    # RTTS and x dampers; per gripper an x spring and a z hold, each with a mocap anchor
-    assert m.nu == (n - 2) + n and m.neq == 2 * n and m.nmocap == 2 * n and m.ntendon == 2 * n  # x springs, z holds
+    # RTTS and x dampers; per gripper an x spring and a z hold, each with a mocap anchor; per
+    # segment a dry-friction tendon to a fixed site (SimOptions.coulomb "tendon", the default)
+    assert m.nu == (n - 2) + n and m.neq == 2 * n and m.nmocap == 2 * n
+    assert m.ntendon == 3 * n  # x springs, z holds, friction
     cam = m.camera("side")
     assert cam.mode[0] == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -94,7 +96,8 @@ def test_the_full_dampers_tendons_measure_each_links_world_angle(n, kind, seed):
     angle, length = measure()
     # turning about +y lowers +x; the tendons sum angles unwrapped, the arctan wraps them
     np.testing.assert_allclose(np.angle(np.exp(1j * (length - length0 + angle - angle0))), 0.0, atol=1e-9)
-    assert compile_(CaterpillarConfig(body=BodyConfig(n_segments=n)))[0].ntendon == 2 * n  # the grippers only
+    # the axial body's tendons: the grippers' two and the dry friction's one per segment
+    assert compile_(CaterpillarConfig(body=BodyConfig(n_segments=n)))[0].ntendon == 3 * n
 
 
 @pytest.mark.parametrize("seg_damping", ["axial", "full"])
@@ -171,7 +174,9 @@ def test_a_turned_segment_slides_instead_of_rolling():
     roll r_seg * angle; with the contact at the centre the segment stays put."""
 
     def turn(contact_radius):
-        cfg = CaterpillarConfig(sim=SimOptions(contact_radius=contact_radius))
+        # MuJoCo's contact friction, which rolls a sphere; under the default coulomb "tendon"
+        # the contact is frictionless and cannot roll a segment at all
+        cfg = CaterpillarConfig(sim=SimOptions(contact_radius=contact_radius, coulomb="contact"))
         m = mujoco.MjModel.from_xml_string(model.segment_probe_xml(cfg))
         d = mujoco.MjData(m)
         mujoco.mj_step(m, d, 200)
@@ -263,7 +268,7 @@ def test_passive_energy_decays_without_drive():
     d.qpos[lay.link_qpos] = [0.01, -0.01, 0.005, 0.0]
     mujoco.mj_forward(m, d)
     energy = [d.energy.sum()]
-    for _ in range(500):
+    for _ in range(round(0.5 / m.opt.timestep)):  # 0.5 s
         mujoco.mj_step(m, d)
         energy.append(d.energy.sum())
     energy = np.array(energy)
@@ -319,7 +324,11 @@ def test_the_steps_face_only_blocks_and_its_top_rubs():
     a push smaller than eta N moves a resting segment by no more than the contact's give."""
     from sensecpg_mj.config import Terrain
 
-    cfg = CaterpillarConfig(body=BodyConfig(eta_viscosity=0.0), terrain=Terrain(kind="step"))
+    # the probe has no CPG to set the friction tendon's limit, so the top's friction is
+    # MuJoCo's contact friction here; tests/test_coulomb.py checks the tendon's
+    cfg = CaterpillarConfig(
+        body=BodyConfig(eta_viscosity=0.0), terrain=Terrain(kind="step"), sim=SimOptions(coulomb="contact")
+    )
     t, r = cfg.terrain, cfg.body.r_seg
     m = mujoco.MjModel.from_xml_string(model.segment_probe_xml(cfg))
     d = mujoco.MjData(m)

@@ -97,7 +97,7 @@ def test_bench_runs_and_ends_with_json(capsys):
     rows = result["bench"]
     assert [r["segments"] for r in rows] == [5, 6]
     for r in rows:
-        assert r["steps_per_s"] > 0 and r["floor_s"] > 0 and r["batch_s"] > 0 and r["timestep"] == 0.001
+        assert r["steps_per_s"] > 0 and r["floor_s"] > 0 and r["batch_s"] > 0 and r["timestep"] == 0.0005
         assert 0 < r["grip_fraction"] < 1, "the benchmark must measure a gait with grips"
     assert "p" in result["cost_exponent"]
     # one entry per engine and N, with the fields the performance page and the budget read
@@ -120,6 +120,20 @@ def test_stability_check_separates_stable_from_unstable():
     assert ok["diverged"] == 0 and ok["copies"] == 6
     bad = stability.check("ground", 0.01, seconds=1.0, n_random=2, threads=1)
     assert bad["diverged"] > 0 and bad["first_divergence_s"] is not None
+
+
+def test_stability_takes_mujocos_options_and_refuses_bad_ones(capsys):
+    """--sim runs the table on other numerics (0.2.6's, to remeasure its files); the
+    timestep is --timesteps' alone."""
+    args = ["--bodies", "table1", "--timesteps", "0.002", "--seconds", "0.2", "--random", "1", "--threads", "1"]
+    assert stability.main(args + ["--sim", "ts_lever=link", "--sim", "coulomb=contact"]) == 0
+    assert '"diverged": 0' in capsys.readouterr().out
+    for bad, why in ((["--sim", "timestep=0.001"], "--timesteps"), (["--sim", "lever=1"], "unknown field 'lever'")):
+        with pytest.raises(SystemExit):
+            stability.main(args + bad)
+        assert why in capsys.readouterr().err
+    acc = stability.accuracy("crawl", [0.002, 0.001], seconds=0.2, threads=1, sim={"coulomb": "contact"})
+    assert len(acc["rows"]) == 2 and acc["rows"][-1]["rel_error"] == [0.0] * 4
 
 
 def test_training_benchmark_times_whole_epochs():

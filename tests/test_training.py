@@ -434,25 +434,25 @@ def test_a_body_override_is_trained_recorded_labelled_and_kept_on_resume(tmp_pat
 
 
 def test_a_sim_override_is_trained_recorded_labelled_and_resumed(tmp_path, capsys):
-    """--sim ts_lever=paper: the paper's lever arm as an ablation run."""
+    """--sim ts_lever=link: the hinges' own lever (0.2.5's) as an ablation run."""
     from sensecpg_mj.suite import TaskSpec
 
     out = tmp_path / "lever"
     args = ["train", "crawl-sense", "--pairs", "2", "--episode-seconds", "0.2", "--out", str(out)]
     args += ["--quiet", "--no-evaluate", "--threads", "1"]
-    assert cli.main(args + ["--epochs", "1", "--sim", "ts_lever=paper"]) == 0
+    assert cli.main(args + ["--epochs", "1", "--sim", "ts_lever=link"]) == 0
     cfg = RunFolder(out).read_config()
-    assert cfg["overrides"] == {"sim": {"ts_lever": "paper"}}
-    assert trainer.run_label(cfg) == "crawl-sense [ts_lever=paper] (pairs=2, episode 0.2 s)"
-    assert TaskSpec.from_dict(cfg["task"]).config.sim.ts_lever == "paper"
+    assert cfg["overrides"] == {"sim": {"ts_lever": "link"}}
+    assert trainer.run_label(cfg) == "crawl-sense [ts_lever=link] (pairs=2, episode 0.2 s)"
+    assert TaskSpec.from_dict(cfg["task"]).config.sim.ts_lever == "link"
     command = trainer.resume_command(cfg, out)
-    assert "--sim ts_lever=paper" in command
+    assert "--sim ts_lever=link" in command
     assert cli.main(args + ["--epochs", "2", "--resume"]) == 2  # without the change: refused
     assert "task differ" in capsys.readouterr().err
-    assert cli.main(args + ["--epochs", "2", "--resume", "--sim", "ts_lever=paper"]) == 0
+    assert cli.main(args + ["--epochs", "2", "--resume", "--sim", "ts_lever=link"]) == 0
     assert len(RunFolder(out).read_metrics()) == 2
     bad = tmp_path / "bad"
-    for change, why in ((["--sim", "ts_lever=link"], "own value"), (["--sim", "lever=1"], "unknown field 'lever'")):
+    for change, why in ((["--sim", "ts_lever=paper"], "own value"), (["--sim", "lever=1"], "unknown field 'lever'")):
         assert cli.main(["train", "crawl-sense", "--out", str(bad), "--quiet"] + change) == 2
         assert why in capsys.readouterr().err and not bad.exists()
 

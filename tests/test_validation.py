@@ -54,22 +54,24 @@ def test_open_loop_gaits_agree(task, lag):
         assert r["ratio"] == pytest.approx(1.0, abs=TABLE_1_RATIO_TOLERANCE), r
 
 
-# An open defect (issue 52), strict: with no grip, from 16 starts, MuJoCo's mean displacement
-# at lag 0.5 is about 0.7 of the reference's, at 1 and 0.5 ms and under either lever arm
-# (`python train/grip_free_study.py`); one start had passed at 0.92 by its luck. Lag 1.0 is
-# at 0.90, inside the bound.
-GRIP_FREE_DEFECT = pytest.mark.xfail(strict=True, reason="grip-free waves under-travel in MuJoCo (issue 52)")
-
-
-@pytest.mark.parametrize(
-    "task, lag",
-    [pytest.param(*g, marks=GRIP_FREE_DEFECT) if g == ("crawl", 0.5) else g for g in validate.GAITS_NO_GRIP],
-)
+@pytest.mark.parametrize("task, lag", validate.GAITS_NO_GRIP)
 def test_gaits_without_grips_agree(task, lag):
     r = validate.gait_without_grips(task, lag)
     # theta_grip = -1: only a phase of exactly 3 pi / 2 grips, which the wave gives the tail
     # at t = 0 for one control step
     assert r["grips"] <= 1 and abs(r["reference"]) > 0.005
+    lo, hi = validate.RATIO_BOUNDS
+    assert lo <= r["ratio"] <= hi, r
+
+
+# 0.2.5's numerics, strict: with no grip, from 16 starts, MuJoCo's mean displacement at lag
+# 0.5 was 0.67 of the reference's, because MuJoCo's contact friction lifts a pressed, sliding
+# segment off the substrate (docs/DECISIONS.md, "The ground row's cause"); under the Coulomb
+# tendon it is 0.935 (`python -m sensecpg_mj.validate`). A change that makes it pass has
+# changed what 0.2.5's options mean.
+@pytest.mark.xfail(strict=True, reason="0.2.5's contact friction lifts a sliding segment (issue 52)")
+def test_on_0_2_5s_numerics_the_grip_free_lag_05_wave_under_travels_in_mujoco():
+    r = validate.gait_without_grips("crawl", 0.5, sim=validate.MODEL_0_2_5)
     lo, hi = validate.RATIO_BOUNDS
     assert lo <= r["ratio"] <= hi, r
 
@@ -193,12 +195,14 @@ def test_the_full_damper_stops_the_lag_05_wave_in_both_models(task):
 def test_the_sensor_time_series_match_the_references(task, lag):
     """Each channel of Eq. (12) on an open-loop wave, against the reference's, outside the
     windows in which a touch-down or a new grip settles (validate.SENSOR_BOUNDS); the largest
-    z tension inside those windows agrees within a factor of 1.5 either way."""
+    z impulse a gripper passes inside one of those windows agrees within a factor of 1.5
+    either way (0.79 to 1.03 at 0.5 and 1 ms and on 0.2.5's numerics; 27 to 89 times with the
+    hold fighting the contact, the next test)."""
     r = validate.sensors(task, lag)
     assert r["ok"], [c for c in r["channels"] if not c["ok"]]
     assert r["settling_fraction"] < 0.3
-    peak = r["onset_peak_F_gz"]
-    assert peak["reference"] / 1.5 <= peak["mujoco"] <= 1.5 * peak["reference"], peak
+    impulse, factor = r["onset_impulse_F_gz"], validate.ONSET_IMPULSE_FACTOR
+    assert impulse["reference"] / factor <= impulse["mujoco"] <= factor * impulse["reference"], impulse
 
 
 def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
@@ -207,6 +211,8 @@ def test_the_sensor_comparison_catches_the_hold_fighting_the_contact():
     r = validate.sensors("crawl", 0.5, sim={"hold_clearance": None})
     assert not r["ok"]
     assert r["worst"]["F_gz"] > 5 * validate.SENSOR_BOUNDS["F_gz"]
+    impulse = r["onset_impulse_F_gz"]
+    assert impulse["mujoco"] > 10 * impulse["reference"], impulse
 
 
 # -- the closed-loop gate ------------------------------------------------------------------------
@@ -281,29 +287,26 @@ def test_the_closed_loop_gate_catches_the_hold_fighting_the_contact():
     assert not r["sensors_ok"] and not r["ok"], r
 
 
-# An open defect (issue 52), strict: a fix that makes it pass must drop the mark. Since 0.2.4
-# a grip begins only on the contact (within its 20 um give). At 8.14 s of this wave the head,
-# pushed against the step's face at its foot, rides 0.12 mm up the face in MuJoCo and is
-# denied the grip the reference's takes; the bodies part (95th percentile 8.8 cm). The cause
-# is the hinges' lever arm: the head's link is shortened to 66 mm, and a hinge's T / L presses
-# the head on the ground with half the paper's T / (2 r_seg). Under ts_lever="paper" the wave
-# passes (the next test), and the reference with the hinges' lever reproduces MuJoCo's wave;
-# "paper" is not the default while it fails the gate's ground and ceiling rows.
-@pytest.mark.xfail(strict=True, reason="the hinges' lever arm, T / L (issue 52; ts_lever)")
 def test_the_open_loop_wave_meets_the_step_alike_in_both_models(wave):
     _step_wave_agrees(wave, sim=None)
 
 
-def test_under_the_papers_lever_the_open_loop_wave_meets_the_step_alike(wave):
-    """The same wave with ts_lever="paper": MuJoCo's bending forces are the reference's, and
-    the head at the face's foot keeps its grip as the reference's does."""
-    _step_wave_agrees(wave, sim={"ts_lever": "paper"})
+# 0.2.5's numerics, strict. Since 0.2.4 a grip begins only on the contact (within its 20 um
+# give). At 8.14 s of this wave the head, pushed against the step's face at its foot, rides
+# 0.12 mm up the face in MuJoCo and is denied the grip the reference's takes; the bodies part
+# (95th percentile 8.8 cm). The cause is the hinges' lever arm: the head's link is shortened to
+# 66 mm, and a hinge's T / L presses the head on the ground with half the paper's
+# T / (2 r_seg). The paper's lever alone makes it pass (the next test), and the reference with
+# the hinges' lever reproduces MuJoCo's wave (`python train/lever_study.py`).
+@pytest.mark.xfail(strict=True, reason="the hinges' lever arm, T / L (issue 52; ts_lever)")
+def test_on_0_2_5s_numerics_the_wave_parts_at_the_steps_face(wave):
+    _step_wave_agrees(wave, sim=validate.MODEL_0_2_5)
 
 
-def test_under_the_candidate_default_the_open_loop_wave_meets_the_step_alike(wave):
-    """The same wave under the numerics the gate and the grip-free waves all pass with (the
-    paper's lever, the Coulomb tendon, 0.5 ms: docs/DECISIONS.md, "The candidate default")."""
-    _step_wave_agrees(wave, sim={"ts_lever": "paper", "coulomb": "tendon", "timestep": 0.0005})
+def test_the_papers_lever_alone_makes_0_2_5s_wave_meet_the_step_alike(wave):
+    """0.2.5's numerics with ts_lever="paper": MuJoCo's bending forces are the reference's,
+    and the head at the face's foot keeps its grip as the reference's does."""
+    _step_wave_agrees(wave, sim={**validate.MODEL_0_2_5, "ts_lever": "paper"})
 
 
 def _step_wave_agrees(wave, sim):
