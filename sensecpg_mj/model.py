@@ -264,11 +264,11 @@ def to_xml(cfg: CaterpillarConfig | None = None, *, model_name: str | None = Non
     option, visual, default, asset, worldbody, tendon, actuator, equality, sensor."""
     cfg = cfg or CaterpillarConfig()
     b, t, s = cfg.body, cfg.terrain, cfg.sim
-    if not math.isclose(b.eta_static, b.eta_dynamic):
+    if s.coulomb == "contact" and not math.isclose(b.eta_static, b.eta_dynamic):
         raise ValueError(
             f"BodyConfig.eta_static ({b.eta_static}) and eta_dynamic ({b.eta_dynamic}) differ, but "
-            "MuJoCo's Coulomb friction has one coefficient; set them equal for the MuJoCo model "
-            "(the reference model supports both)"
+            "MuJoCo's contact friction has one coefficient; set them equal under "
+            "SimOptions.coulomb='contact', or use coulomb='tendon', which takes both"
         )
     if s.contact_radius >= b.r_seg:
         raise ValueError(

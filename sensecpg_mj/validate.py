@@ -982,7 +982,7 @@ def sizes(seconds: float = 10.0, segments=SIZES, log=print) -> list[dict]:
     sensors (SIZE_FEEDBACK_COPIES copies, waves of lags 0.3 to 1.5), each a displacement
     ratio within RATIO_BOUNDS. A random-feedback body is chaotic, so its copies part one by
     one; their mean is what the two engines must share (`docs/measurements/validate_sizes.txt`:
-    within 4.3 % open loop at every size, 1.00 to 1.07 closed loop)."""
+    within 3.6 % open loop at every size, 0.96 to 1.10 closed loop)."""
     from sensecpg_mj import bench
     from sensecpg_mj.pointmass_engine import PointMassEngine
 

@@ -88,12 +88,22 @@ def test_a_resting_body_reads_its_weight_and_its_friction_limit():
     assert np.allclose(m.tendon_frictionloss[lay.friction_tendon], b.eta_static * normal, rtol=1e-12)
 
 
-@pytest.mark.parametrize("fraction, expect_slide", [(0.5, False), (2.0, True)])
-def test_a_push_below_the_limit_holds_and_above_it_slides_at_the_analytic_speed(fraction, expect_slide):
+@pytest.mark.parametrize(
+    "fraction, expect_slide, eta",
+    [
+        (0.5, False, None),
+        (2.0, True, None),
+        # the paper's two coefficients apart (Table 1 has them equal): a push between
+        # eta_dynamic and eta_static m g is held at rest, one above eta_static slides
+        (0.75, False, {"eta_static": 0.2, "eta_dynamic": 0.1}),
+        (1.5, True, {"eta_static": 0.2, "eta_dynamic": 0.1}),
+    ],
+)
+def test_a_push_below_the_limit_holds_and_above_it_slides_at_the_analytic_speed(fraction, expect_slide, eta):
     """Every segment of the flat body pushed along x by `fraction` of eta_static m g: below 1,
     static friction holds it; above, it slides at the terminal speed of the paper's law,
     m dv/dt = F - eta_dynamic m g - eta_viscosity v, so v = (F - eta_dynamic m g) / eta_viscosity."""
-    spec, m, d, lay, io, runtime = _body("crawl", "tendon", seconds=2.0, body=FLAT)
+    spec, m, d, lay, io, runtime = _body("crawl", "tendon", seconds=2.0, body={**FLAT, **(eta or {})})
     b = spec.config.body
     _control_steps(spec, m, d, io, runtime, 20)
     x0 = d.qpos[lay.root_x]
@@ -131,3 +141,11 @@ def test_the_ground_row_keeps_to_the_reference_under_the_papers_lever_and_the_te
     folder = REPO / "results-v0.2" / "ground" / "seed0"
     r = validate.closed_loop_compare(folder, sim={"ts_lever": "paper", "coulomb": "tendon"})
     assert r["ok"], r
+
+
+def test_unequal_coefficients_need_the_tendon():
+    """MuJoCo's contact friction has one coefficient; the tendon takes the paper's two."""
+    body = {"eta_static": 0.2, "eta_dynamic": 0.1}
+    with pytest.raises(ValueError, match="coulomb='tendon'"):
+        task_spec("crawl", body=body, sim={"coulomb": "contact"}).xml()
+    assert "frictionloss" in task_spec("crawl", body=body).xml()

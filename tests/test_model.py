@@ -210,9 +210,10 @@ def test_weld_and_connect_grippers_are_the_same_constraint(wave):
     np.testing.assert_allclose(out[0], out[1], atol=1e-12)
 
 
-def test_mujoco_needs_one_friction_coefficient():
+def test_mujocos_contact_friction_needs_one_coefficient():
+    """Under coulomb "contact" (the tendon takes both: tests/test_coulomb.py)."""
     with pytest.raises(ValueError, match="eta_static"):
-        model.to_xml(CaterpillarConfig(body=BodyConfig(eta_static=0.2)))
+        model.to_xml(CaterpillarConfig(body=BodyConfig(eta_static=0.2), sim=SimOptions(coulomb="contact")))
     with pytest.raises(ValueError, match="contact_radius"):
         model.to_xml(CaterpillarConfig(sim=SimOptions(contact_radius=0.05)))
 

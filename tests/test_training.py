@@ -652,3 +652,63 @@ def test_the_phase_heatmap_window_holds_at_most_its_cycles_from_the_start():
             assert t[k] == pytest.approx(HEATMAP_CYCLES / hz, abs=0.05)
             assert (phases[k - 1, 0] - phases[0, 0]) / (2 * np.pi) <= HEATMAP_CYCLES
     assert heatmap_window(np.zeros((1, 3)), n_rtts=3) == 1
+
+
+def test_a_run_saved_before_a_default_changed_resumes_on_its_own_numerics(tmp_path, capsys):
+    """A run whose config.json was written by 0.2.6 (no ts_lever, no coulomb, 1 ms) has the
+    hinges' lever, the contact's friction and 1 ms: its resume command names them, so that
+    --resume continues it on them, and the reproduction's runner does the same."""
+    import json
+
+    from sensecpg_mj.suite import TaskSpec
+
+    out = tmp_path / "old"
+    args = ["train", "crawl-sense", "--pairs", "2", "--episode-seconds", "0.2", "--out", str(out)]
+    args += ["--quiet", "--no-evaluate", "--threads", "1"]
+    assert cli.main(args + ["--epochs", "1"]) == 0
+    path = out / "config.json"
+    cfg = json.loads(path.read_text())
+    sim = cfg["task"]["config"]["sim"]
+    del sim["ts_lever"], sim["coulomb"]
+    sim.update(timestep=0.001, contact_timeconst=0.002)
+    path.write_text(json.dumps(cfg))
+    assert trainer.saved_numerics(cfg) == {"timestep": 0.001, "ts_lever": "link", "coulomb": "contact"}
+    words = trainer.resume_command(cfg, out).split()
+    assert {words[k + 1] for k, w in enumerate(words) if w == "--sim"} == {
+        "coulomb=contact",
+        "timestep=0.001",
+        "ts_lever=link",
+    }
+    assert cli.main(args + ["--epochs", "2", "--resume"]) == 2  # on today's defaults: refused
+    assert "task differ" in capsys.readouterr().err
+    assert cli.main(words[1:-1] + ["--epochs", "2", "--resume", "--quiet", "--threads", "1", "--no-evaluate"]) == 0
+    kept = TaskSpec.from_dict(RunFolder(out).read_config()["task"]).config
+    assert (kept.sim.ts_lever, kept.sim.coulomb, kept.timestep) == ("link", "contact", 0.001)
+    assert len(RunFolder(out).read_metrics()) == 2
+    assert trainer.saved_numerics(RunFolder(out).read_config()) == trainer.saved_numerics(cfg)
+
+
+def test_the_reproduction_resumes_a_run_on_the_numerics_it_began_with(tmp_path, monkeypatch):
+    """`sensecpg reproduce` hands the trainer a resumed run's saved numerics (as --sim), and
+    nothing for a new run."""
+    import json
+
+    from sensecpg_mj.reproduction import plan
+    from sensecpg_mj.task import task_spec
+    from sensecpg_mj.training import evaluate
+
+    seen = []
+    monkeypatch.setattr(trainer, "train", lambda s, **kw: seen.append(s) or RunFolder(s.out))
+    monkeypatch.setattr(evaluate, "evaluate", lambda run, video=False: {"displacement_m": 0.0, "seconds": 1.0,
+                        "gait_frequency_hz": 0.0, "gait_type": "none"})  # fmt: skip
+    old = task_spec("crawl").to_dict()
+    del old["config"]["sim"]["ts_lever"], old["config"]["sim"]["coulomb"]
+    folder = tmp_path / "crawl-sense" / "seed0"
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"preset": {"name": "crawl-sense"}, "task": old}))
+    plan.run_plan([plan.Item("crawl-sense", 0, 3), plan.Item("crawl-sense", 1, 3)], tmp_path, progress=False,
+                  log=lambda s: None)  # fmt: skip
+    assert [(s.seed, s.resume, s.sim) for s in seen] == [
+        (0, True, {"ts_lever": "link", "coulomb": "contact"}),
+        (1, False, None),
+    ]

@@ -6,8 +6,9 @@ onset is compared as an impulse".
 For each of `validate.SENSOR_GAITS` and each of MuJoCo's numerics below, both models run the
 open-loop wave for 10 s, and the study prints MuJoCo's value over the reference's for both
 statistics, and the reference's own values. The settling windows are the check's own (each
-model's touch-downs and grip onsets, `validate.SENSOR_SETTLE_STEPS`). Then, for the sampled
-peak's largest window on Table 1's lag-0.5 wave, each model's F_gz there, step by step.
+model's touch-downs and grip onsets, `validate.SENSOR_SETTLE_STEPS`). Then each model's F_gz,
+step by step, around the reference's largest sample on Table 1's lag-0.5 wave and MuJoCo's
+on condition A's lag-1.0 wave.
 
     python train/onset_impulse_study.py
 """
@@ -60,12 +61,16 @@ def main() -> int:
                 f"  {peak[1]:>12.3f}  {imp[1]:>17.4f}",
                 flush=True,
             )
-    spec, a, b, settling = _records("crawl", 0.5, None)
-    k = int(np.argmax(np.where(settling, np.abs(b).max(axis=1), 0.0)))
-    window = np.arange(max(k - 1, 0), min(k + 5, len(b)))
-    print(f"\nTable 1's lag-0.5 wave at the defaults: F_gz (N) of segments 1-5, steps {window[0]}-{window[-1]}")
-    for step in window:
-        print(f"  step {step:4d}  mujoco {np.round(a[step], 2).tolist()}  reference {np.round(b[step], 2).tolist()}")
+    for task, lag, whose in (("crawl", 0.5, "reference"), ("condition_a", 1.0, "mujoco")):
+        spec, a, b, settling = _records(task, lag, None)
+        largest = b if whose == "reference" else a
+        k = int(np.argmax(np.where(settling, np.abs(largest).max(axis=1), 0.0)))
+        window = np.arange(max(k - 1, 0), min(k + 5, len(b)))
+        print(f"\n{task} lag {lag} at the defaults, around the {whose}'s largest sample: F_gz (N) of segments 1-5")
+        for step in window:
+            print(
+                f"  step {step:4d}  mujoco {np.round(a[step], 2).tolist()}  reference {np.round(b[step], 2).tolist()}"
+            )
     return 0
 
 

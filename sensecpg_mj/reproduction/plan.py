@@ -224,7 +224,7 @@ def run_plan(
 ) -> None:
     """Train every item that is not finished (resuming it), then evaluate it."""
     from sensecpg_mj.training.evaluate import evaluate
-    from sensecpg_mj.training.trainer import TrainSettings, no_checkpoint_message, train
+    from sensecpg_mj.training.trainer import TrainSettings, no_checkpoint_message, saved_numerics, train
 
     for i, item in enumerate(items, 1):
         st = status(item, results)
@@ -262,13 +262,16 @@ def run_plan(
             )
             continue
         log(f"[{i}/{len(items)}] {item.preset} seed {item.seed}: epoch {st['done']} of {item.epochs}")
+        resume = (folder / "config.json").exists()
         run = train(
             TrainSettings(
                 item.preset,
                 epochs=item.epochs,
                 seed=item.seed,
                 out=str(folder),
-                resume=(folder / "config.json").exists(),
+                resume=resume,
+                # a run started before a default changed goes on with the numerics it began with
+                sim=(saved_numerics(RunFolder(folder).read_config()) or None) if resume else None,
                 threads=threads,
                 evaluate=False,
                 physics=physics_of(item, folder),

@@ -36,6 +36,7 @@ __all__ = [
     "build",
     "run_label",
     "resume_command",
+    "saved_numerics",
     "check_settings",
     "memory_needed",
     "SETTING_RANGES",
@@ -233,10 +234,55 @@ def run_label(config: dict) -> str:
     return label + (f" ({', '.join(other)})" if other else "")
 
 
+def saved_numerics(config: dict) -> dict:
+    """The MuJoCo options (`SimOptions` fields) of a run's saved task that today's defaults,
+    with the run's own overrides, would not give it: what a resume must name to continue the
+    run on the numerics it was trained with, after a default changed (0.2.7's lever, Coulomb
+    friction and timestep). {} for a run on today's defaults, or a config without a task."""
+    from sensecpg_mj.training.presets import PRESETS
+
+    preset = PRESETS.get(config.get("preset", {}).get("name"))
+    try:
+        saved = TaskSpec.from_dict(config["task"]).to_dict()["config"]["sim"]
+    except (KeyError, TypeError, ValueError):
+        return {}
+    if preset is None:
+        return {}
+    overrides, _, episode, _ = _changes(config)
+    sim = dict(overrides.get("sim", {}))
+
+    def today(extra: dict) -> dict | None:
+        try:
+            spec = task_spec(
+                preset.task,
+                time_limit=episode,
+                body=overrides.get("body"),
+                terrain=overrides.get("terrain"),
+                sim={**sim, **extra} or None,
+                fall_penalty=overrides.get("task", {}).get("fall_penalty"),
+            )
+        except ValueError:  # a partial set of options that do not fit together
+            return None
+        return spec.to_dict()["config"]["sim"]
+
+    base = today({})
+    if base is None:
+        return {}
+    out = {k: v for k, v in saved.items() if k not in sim and base.get(k) != v}
+    # drop what follows from the rest (the contacts' and the hold's time constants follow the
+    # timestep), so that the command names only what was chosen
+    for name in sorted(out, key=lambda k: k != "contact_timeconst"):
+        fewer = {k: v for k, v in out.items() if k != name}
+        if today(fewer) == saved:
+            out = fewer
+    return out
+
+
 def resume_command(config: dict, folder: str | os.PathLike) -> str:
     """The `sensecpg train` command that continues the run of `config` in `folder`: the
-    preset, seed and planned epochs, and every change of `_changes` (--resume requires
-    them to agree). Raises ValueError for a setting the command line cannot give."""
+    preset, seed and planned epochs, every change of `_changes`, and the numerics of
+    `saved_numerics` (--resume requires them to agree). Raises ValueError for a setting the
+    command line cannot give."""
 
     def value(v):
         return str(v).lower() if isinstance(v, bool) else (v if isinstance(v, str) else repr(v))
@@ -251,8 +297,9 @@ def resume_command(config: dict, folder: str | os.PathLike) -> str:
         "--epochs",
         str(config["epochs"]),
     ]
+    parts = {**overrides, "sim": {**overrides.get("sim", {}), **saved_numerics(config)}}
     for part in ("body", "terrain", "sim"):
-        words += [w for k, v in sorted(overrides.get(part, {}).items()) for w in (f"--{part}", f"{k}={value(v)}")]
+        words += [w for k, v in sorted(parts.get(part, {}).items()) for w in (f"--{part}", f"{k}={value(v)}")]
     if "fall_penalty" in overrides.get("task", {}):
         words += ["--fall-penalty", "on" if overrides["task"]["fall_penalty"] else "off"]
     for k, v in pgpe.items():
