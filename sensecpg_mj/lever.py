@@ -18,8 +18,8 @@ one ahead). tau_i is the hinge's own torque
 (RTTS actuator, TS spring and damper), and c_i = +-1 relates the hinge's angle to
 psi_behind - psi_ahead. The hinge's torque with the addition is the paper's force pair
 F = T / (2 r_seg), exactly at the start of the control step; within it, the addition is held
-while the hinge's part follows the state. It is not yet the default: with it the closed-loop
-gate's ground and ceiling rows fail (docs/DECISIONS.md).
+while the hinge's part follows the state. It is the default since 0.2.7, with the Coulomb
+tendon and 0.5 ms (docs/DECISIONS.md, "The default since 0.2.7").
 """
 
 from __future__ import annotations
